@@ -1,0 +1,1 @@
+"""Feature-based multi-action tabletop rearrangement on TorchRL + ManiSkill3."""

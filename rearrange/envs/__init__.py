@@ -1,0 +1,28 @@
+"""Simulation side: the ManiSkill3 task, objects, scenarios, heightmaps, robots, primitives and the
+TorchRL env. Submodules import ManiSkill lazily, so ``rearrange.envs.actions`` and
+``rearrange.envs.workspace`` stay light."""
+
+from __future__ import annotations
+
+import importlib
+
+_LAZY = {
+    "RearrangeEnv": "torchrl_env",
+    "encode_action": "actions",
+    "decode_action": "actions",
+    "Primitive": "actions",
+    "Workspace": "workspace",
+    "pixel_to_world": "workspace",
+    "world_to_pixel": "workspace",
+    "clutter_coefficient": "scenarios",
+    "make_scenario": "scenarios",
+}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = list(_LAZY)

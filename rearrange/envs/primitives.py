@@ -1,0 +1,198 @@
+"""PUSH, GRASP and PLACE executed by the robot in physics, from (rotation, pixel) and the heightmap.
+
+The robot moves its TCP along straight Cartesian segments through ManiSkill's ``pd_ee_pose``
+controller (absolute end-effector targets, solved by IK every control step; no motion planner). Each
+primitive starts and ends at the robot's rest pose, out of the camera's view. Nothing is teleported:
+objects move only by contact with the gripper.
+
+Only ``RobotSpec`` numbers are robot-specific; the motions here are the same for every robot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import torch
+from mani_skill.utils.geometry.rotation_conversions import matrix_to_euler_angles
+
+from .task import TabletopRearrangeEnv, quaternion_yaw
+
+TRAVEL_HEIGHT = 0.20  # TCP height for moving across the workspace (m)
+MAX_SPEED = 0.03  # Cartesian waypoint spacing per control step when travelling (m)
+SLOW_SPEED = 0.012  # waypoint spacing near objects (m)
+MAX_TURN = 0.35  # yaw change per control step (rad)
+POSITION_TOLERANCE = 0.004  # a segment ends when the TCP is this close to its target (m)
+PUSH_LENGTH = 0.10  # VPG's push length (m)
+PUSH_HEIGHT = 0.012  # TCP height above the surface during a push (m)
+PUSH_BACKOFF = 0.025  # the push starts this far behind the chosen point (m)
+PLACE_CLEARANCE = 0.008  # gap between the held object's bottom and the surface when released (m)
+
+
+def top_down_rotation(yaw: float) -> np.ndarray:
+    """World rotation of a TCP pointing straight down with its closing axis (TCP y) at ``yaw``."""
+    closing = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    approach = np.array([0.0, 0.0, -1.0])
+    return np.stack([np.cross(closing, approach), closing, approach], axis=1)
+
+
+@dataclass
+class MotionResult:
+    reached: bool
+    error: float  # final TCP position error (m)
+    steps: int
+
+
+class RobotMotion:
+    """Cartesian motions of one robot's TCP in a ``TabletopRearrangeEnv``."""
+
+    def __init__(self, task: TabletopRearrangeEnv, on_control_step: Callable[[], None] | None = None):
+        self.task = task
+        self.spec = task.robot_spec
+        self.on_control_step = on_control_step
+        self.control_steps = 0
+        self.gripper_target = self.spec.gripper_open
+
+    # ---------------------------------------------------------------- low level
+    def tcp_position(self) -> np.ndarray:
+        return self.task.agent.tcp.pose.p[0].cpu().numpy().astype(np.float64)
+
+    def tcp_yaw(self) -> float:
+        """Yaw of the closing axis (TCP y axis) about world z."""
+        q = self.task.agent.tcp.pose.q[0].cpu().numpy().astype(np.float64)
+        # the TCP y axis is R[:, 1]; its yaw is atan2 of its xy components
+        w, x, y, z = q
+        ry = np.array([2 * (x * y - w * z), 1 - 2 * (x * x + z * z)])
+        return float(np.arctan2(ry[1], ry[0]))
+
+    def finger_gap(self) -> float:
+        """Distance between the fingers (m), from the gripper joints (the paper's antipodal distance)."""
+        qpos = self.task.agent.robot.get_qpos()[0].cpu().numpy()
+        return float(np.sum(qpos[-2:]))
+
+    def _command(self, position: np.ndarray, yaw: float):
+        base = self.task.agent.robot.pose
+        base_p = base.p[0].cpu().numpy().astype(np.float64)
+        base_yaw = float(quaternion_yaw(base.q[0].cpu().numpy()))
+        c, s = np.cos(-base_yaw), np.sin(-base_yaw)
+        to_base = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+        rot = to_base @ top_down_rotation(yaw)
+        euler = matrix_to_euler_angles(torch.as_tensor(rot[None], dtype=torch.float32), "XYZ")[0].numpy()
+        action = np.concatenate([to_base @ (position - base_p), euler, [self.gripper_target]]).astype(np.float32)
+        self.task.control_step(action)
+        self.control_steps += 1
+        if self.on_control_step is not None:
+            self.on_control_step()
+
+    # ---------------------------------------------------------------- motions
+    def move_to(self, position, yaw: float, speed: float = MAX_SPEED, settle_steps: int = 25) -> MotionResult:
+        """Straight line from the current TCP position to ``position`` (world), turning to ``yaw``."""
+        position = np.asarray(position, dtype=np.float64)
+        start, start_yaw = self.tcp_position(), self.tcp_yaw()
+        turn = (yaw - start_yaw + np.pi) % (2 * np.pi) - np.pi
+        # wrist rotation is in the commanded yaw itself; interpolate it with the position
+        n = int(max(np.ceil(np.linalg.norm(position - start) / speed), np.ceil(abs(turn) / MAX_TURN), 1))
+        steps = 0
+        for i in range(1, n + 1):
+            a = i / n
+            self._command(start + a * (position - start), start_yaw + a * turn if abs(turn) > 1e-9 else yaw)
+            steps += 1
+        for _ in range(settle_steps):
+            if np.linalg.norm(self.tcp_position() - position) < POSITION_TOLERANCE:
+                break
+            self._command(position, yaw)
+            steps += 1
+        error = float(np.linalg.norm(self.tcp_position() - position))
+        return MotionResult(error < POSITION_TOLERANCE, error, steps)
+
+    def set_gripper(self, target: float, steps: int = 12):
+        position, yaw = self.tcp_position(), self.tcp_yaw()
+        self.gripper_target = target
+        for _ in range(steps):
+            self._command(position, yaw)
+
+    def go_rest(self, steps: int = 25):
+        """Lift, then interpolate in joint space back to the rest configuration. Joint space (not
+        Cartesian) so that the redundant arm's elbow returns to the same place every time instead
+        of drifting through its null space over many IK-driven primitives."""
+        pos = self.tcp_position()
+        if pos[2] < TRAVEL_HEIGHT - 0.01:
+            self.move_to([pos[0], pos[1], TRAVEL_HEIGHT], self.tcp_yaw(), settle_steps=5)
+        arm = self.task.agent.controller.controllers["arm"]
+        n_arm = len(arm.joints)
+        start = self.task.agent.robot.get_qpos()[0, :n_arm].clone()
+        rest = torch.as_tensor(self.spec.rest_qpos[:n_arm], dtype=start.dtype)
+        for i in range(1, steps + 1):
+            arm.set_drive_targets((start + (rest - start) * min(1.0, i / (steps - 5)))[None])
+            self.task.control_step(None)
+            self.control_steps += 1
+            if self.on_control_step is not None:
+                self.on_control_step()
+        arm.reset()  # the controller's own targets restart from where the arm now is
+
+
+@dataclass
+class PrimitiveOutcome:
+    reached: bool  # every segment reached its target
+    grasped: bool = False  # GRASP: something is between the fingers after the lift
+    tcp_grasp_height: float = 0.0  # GRASP: TCP height while closing (m)
+
+
+class Primitives:
+    """The three motion primitives. ``yaw`` arguments are world angles (rad); positions are world
+    metres; ``surface_height`` is the heightmap value (m) the caller read at the target pixel."""
+
+    def __init__(self, motion: RobotMotion):
+        self.motion = motion
+        self.spec = motion.spec
+
+    def push(self, x: float, y: float, yaw: float, start_height: float) -> PrimitiveOutcome:
+        """Closed gripper lowered just behind (x, y), then a straight 10 cm push along ``yaw``.
+        ``start_height`` is the highest surface under the start of the push: the gripper stays
+        above it, so it never drives down into an object."""
+        m = self.motion
+        direction = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+        start = np.array([x, y, 0.0]) - PUSH_BACKOFF * direction
+        end = start + PUSH_LENGTH * direction
+        z = max(start_height, 0.0) + PUSH_HEIGHT
+        # fingers side by side across the push direction: closing axis perpendicular to it
+        grip_yaw = self.spec.feasible_yaw(yaw + np.pi / 2, symmetric=True)
+        m.set_gripper(self.spec.gripper_closed, steps=6)
+        ok = m.move_to([start[0], start[1], TRAVEL_HEIGHT], grip_yaw).reached
+        ok &= m.move_to([start[0], start[1], z], grip_yaw, speed=SLOW_SPEED).reached
+        ok &= m.move_to([end[0], end[1], z], grip_yaw, speed=SLOW_SPEED, settle_steps=10).reached
+        m.go_rest()
+        m.set_gripper(self.spec.gripper_open, steps=6)
+        return PrimitiveOutcome(bool(ok))
+
+    def grasp(self, x: float, y: float, yaw: float, surface_height: float) -> PrimitiveOutcome:
+        """Top-down grasp: open, descend to ``surface_height - grasp_depth``, close, lift. The closing
+        axis is at ``yaw`` (mod pi: a parallel-jaw grasp is symmetric)."""
+        m, spec = self.motion, self.spec
+        grip_yaw = spec.feasible_yaw(yaw, symmetric=True)
+        z = max(surface_height - spec.grasp_depth, spec.min_tcp_height)
+        m.set_gripper(spec.gripper_open, steps=1)
+        r1 = m.move_to([x, y, TRAVEL_HEIGHT], grip_yaw)
+        r2 = m.move_to([x, y, z], grip_yaw, speed=SLOW_SPEED)
+        ok = r1.reached and r2.reached
+        m.set_gripper(spec.gripper_closed, steps=15)
+        m.move_to([x, y, TRAVEL_HEIGHT], grip_yaw, speed=SLOW_SPEED, settle_steps=5)
+        grasped = m.finger_gap() > spec.held_opening_min
+        m.go_rest()
+        grasped &= m.finger_gap() > spec.held_opening_min
+        return PrimitiveOutcome(bool(ok), grasped=bool(grasped), tcp_grasp_height=z)
+
+    def place(self, x: float, y: float, yaw_change: float, surface_height: float,
+              hang: float) -> PrimitiveOutcome:
+        """Carry the held object above (x, y), turn it by ``yaw_change``, lower it until it would
+        touch ``surface_height`` (the highest surface under it) or meets resistance, open, retreat.
+        ``hang`` is how far the object reaches below the TCP (its TCP height at grasp time)."""
+        m, spec = self.motion, self.spec
+        yaw = spec.feasible_yaw(m.tcp_yaw() + yaw_change, symmetric=False)
+        z = max(surface_height, 0.0) + hang + PLACE_CLEARANCE
+        ok = m.move_to([x, y, TRAVEL_HEIGHT], yaw).reached
+        ok &= m.move_to([x, y, z], yaw, speed=SLOW_SPEED, settle_steps=10).reached
+        m.set_gripper(spec.gripper_open, steps=10)
+        m.go_rest()
+        return PrimitiveOutcome(bool(ok))

@@ -1,0 +1,60 @@
+"""Rewards, success signals and completion (DESIGN.md "Rewards and labels"; every number is a
+``RewardConfig`` field)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    grasp_success: float = 1.0  # GRASP reward when an object is held after the lift
+    push_success: float = 0.5  # PUSH reward when the depth heightmap changed
+    push_min_pixels: int = 300  # VPG's rule: at least this many pixels changed ...
+    push_min_change: float = 0.01  # ... by more than 1 cm ...
+    push_max_change: float = 0.30  # ... and less than 30 cm
+    completion_threshold: float = 0.05  # every object within 5 cm of its goal
+
+    def __post_init__(self):
+        if self.completion_threshold <= 0:
+            raise ValueError(f"completion_threshold={self.completion_threshold!r} must be > 0 (metres)")
+        if self.push_min_pixels < 1:
+            raise ValueError(f"push_min_pixels={self.push_min_pixels!r} must be >= 1")
+        if not 0 <= self.push_min_change < self.push_max_change:
+            raise ValueError(f"need 0 <= push_min_change < push_max_change, got "
+                             f"{self.push_min_change!r}, {self.push_max_change!r}")
+
+
+def goal_distances(positions: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """[N] Euclidean distance (m) of each object's position to its goal position."""
+    return np.linalg.norm(np.asarray(positions) - np.asarray(goals), axis=-1)
+
+
+def place_reward(prev_distances: np.ndarray, distances: np.ndarray) -> float:
+    """Eq. 1, the PLACE reward: ``r_t = (sum_i d_i^{t-1} - sum_i d_i^t) / N``.
+
+    Positive when the objects moved closer to their goals. (The printed equation has the opposite
+    sign; the paper's text says positive means closer, and we follow the text.) ``d^{t-1}`` is taken
+    before the GRASP that picked the object, so that the reward measures the pick-and-place, not
+    the carry from the rest pose.
+
+    Args:
+        prev_distances, distances: [N] goal distances (m) before and after.
+    """
+    prev_distances, distances = np.asarray(prev_distances), np.asarray(distances)
+    return float((prev_distances.sum() - distances.sum()) / len(distances))
+
+
+def depth_changed(before: np.ndarray, after: np.ndarray, config: RewardConfig = RewardConfig()) -> bool:
+    """VPG's PUSH success rule: more than ``push_min_pixels`` heightmap pixels whose height changed
+    by between ``push_min_change`` and ``push_max_change`` metres."""
+    diff = np.abs(np.asarray(after) - np.asarray(before))
+    changed = (diff > config.push_min_change) & (diff < config.push_max_change)
+    return int(changed.sum()) > config.push_min_pixels
+
+
+def is_completed(distances: np.ndarray, threshold: float) -> bool:
+    """Completion (Sec. IV-B): the maximum goal distance is below ``threshold``."""
+    return bool(len(distances) == 0 or np.max(distances) < threshold)

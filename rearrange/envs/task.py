@@ -1,0 +1,226 @@
+"""The ManiSkill3 task ``TabletopRearrange-v1``: a table, a robot, objects, one overhead RGB-D camera.
+
+The task knows the physical scene only: which objects exist, where they are, where they belong, and
+what the camera sees. Scenario generation (``scenarios.py``), the primitives (``primitives.py``) and
+the TensorDict interface (``torchrl_env.py``) sit on top of it.
+
+An episode is set by ``reset(options={"scenario": Scenario})``; the objects are rebuilt (their shapes
+change every episode, so the task reconfigures on every reset). ``_initialize_episode`` first lays
+out the *goal* arrangement with the robot at rest, lets it settle and renders the goal observation;
+then it lays out the initial arrangement. The settled goal positions are the goals.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import sapien
+import torch
+from mani_skill.envs.sapien_env import BaseEnv
+from mani_skill.sensors.camera import CameraConfig
+from mani_skill.utils import sapien_utils
+from mani_skill.utils.registration import register_env
+from mani_skill.utils.structs.pose import Pose
+from mani_skill.utils.structs.types import SimConfig
+
+from .heightmaps import rgbd_to_heightmaps
+from .objects import build_object
+from .robots import get_robot
+from .workspace import Workspace
+
+TABLE_HALF_SIZE = (0.45, 0.45, 0.02)  # the table top is larger than the workspace, centred on it
+CAMERA_HEIGHT = 1.0  # metres above the table; high and narrow keeps the view close to orthographic
+
+
+def yaw_quaternion(yaw) -> np.ndarray:
+    """[..., 4] wxyz quaternions of rotations by ``yaw`` about world z."""
+    yaw = np.asarray(yaw, dtype=np.float64)
+    return np.stack([np.cos(yaw / 2), np.zeros_like(yaw), np.zeros_like(yaw), np.sin(yaw / 2)], axis=-1)
+
+
+def quaternion_yaw(q) -> np.ndarray:
+    """Yaw about world z of wxyz quaternions [..., 4]."""
+    q = np.asarray(q, dtype=np.float64)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+@dataclass
+class RGBD:
+    rgb: np.ndarray  # [h, w, 3] uint8
+    depth: np.ndarray  # [h, w] metres along the optical axis, 0 where nothing was hit
+    intrinsic: np.ndarray  # [3, 3]
+    cam2world: np.ndarray  # [4, 4], OpenCV camera convention
+
+
+@register_env("TabletopRearrange-v1", max_episode_steps=None)
+class TabletopRearrangeEnv(BaseEnv):
+    """Tabletop rearrangement scene; see the module docstring. CPU simulation, one env."""
+
+    SUPPORTED_ROBOTS = ["panda", "ur5"]
+    SUPPORTED_OBS_MODES = ("none",)  # observations are rendered on demand by ``capture_rgbd``
+
+    def __init__(self, *args, robot: str = "panda", workspace: Workspace | None = None,
+                 camera_pixels: int = 320, settle_steps: int = 10, **kwargs):
+        self.robot_spec = get_robot(robot)
+        self.workspace = workspace or Workspace()
+        self.camera_pixels = camera_pixels
+        self.settle_steps = settle_steps
+        self.scenario = None  # set by reset(options={"scenario": ...})
+        self.objects = []
+        self.goal_positions = np.zeros((0, 3))
+        self.goal_yaws = np.zeros(0)
+        self.goal_rgbd: RGBD | None = None
+        kwargs.setdefault("obs_mode", "none")
+        kwargs.setdefault("control_mode", "pd_ee_pose")
+        kwargs.setdefault("sim_backend", "cpu")
+        kwargs.setdefault("render_backend", "cpu")
+        kwargs.setdefault("reconfiguration_freq", 1)
+        kwargs.setdefault("reward_mode", "none")
+        super().__init__(*args, robot_uids=self.robot_spec.agent_uid, **kwargs)
+
+    # ------------------------------------------------------------------ ManiSkill configuration
+    @property
+    def _default_sim_config(self):
+        return SimConfig(sim_freq=100, control_freq=20)
+
+    @property
+    def _default_sensor_configs(self):
+        cx, cy = self.workspace.center
+        pose = sapien_utils.look_at(eye=[cx, cy, CAMERA_HEIGHT], target=[cx, cy, 0.0], up=[1, 0, 0])
+        # Field of view: the workspace plus a 3 cm margin, so edge objects' tops are in view.
+        half = self.workspace.size / 2 + 0.03
+        fov = 2 * np.arctan(half / CAMERA_HEIGHT)
+        n = self.camera_pixels
+        return [CameraConfig("overhead", pose, n, n, fov, 0.05, 3.0)]
+
+    @property
+    def _default_human_render_camera_configs(self):
+        cx, cy = self.workspace.center
+        pose = sapien_utils.look_at(eye=[cx + 0.55, cy + 0.55, 0.6], target=[cx - 0.1, cy, 0.05])
+        return CameraConfig("render_camera", pose, 384, 384, 1.0, 0.01, 10)
+
+    def _load_agent(self, options: dict):
+        spec = self.robot_spec
+        cx, cy = self.workspace.center
+        p = [cx + spec.base_offset[0], cy + spec.base_offset[1], spec.base_offset[2]]
+        super()._load_agent(options, sapien.Pose(p=p, q=yaw_quaternion(spec.base_yaw).tolist()))
+
+    def _load_scene(self, options: dict):
+        cx, cy = self.workspace.center
+        builder = self.scene.create_actor_builder()
+        top = sapien.Pose(p=[cx, cy, -TABLE_HALF_SIZE[2]])
+        builder.add_box_collision(top, TABLE_HALF_SIZE)
+        builder.add_box_visual(top, TABLE_HALF_SIZE, material=sapien.render.RenderMaterial(
+            base_color=[0.55, 0.55, 0.55, 1.0], roughness=0.9))
+        builder.initial_pose = sapien.Pose()
+        self.table = builder.build_static(name="table")
+        ground = self.scene.create_actor_builder()
+        ground.add_plane_collision(sapien.Pose(p=[0, 0, -0.75], q=[0.7071068, 0, -0.7071068, 0]))
+        ground.initial_pose = sapien.Pose()
+        self.ground = ground.build_static(name="ground")
+
+        self.scenario = options.get("scenario", self.scenario)
+        specs = self.scenario.objects if self.scenario is not None else []
+        material = sapien.physx.PhysxMaterial(static_friction=1.0, dynamic_friction=0.9, restitution=0.0)
+        self.objects = []
+        for i, spec in enumerate(specs):
+            # park them far apart below the table until the episode places them
+            park = sapien.Pose(p=[cx + 2.0 + 0.2 * i, cy, -0.5])
+            self.objects.append(build_object(self.scene, spec, f"object_{i}", material, park))
+
+    def _load_lighting(self, options: dict):
+        self.scene.set_ambient_light([0.45, 0.45, 0.45])
+        self.scene.add_directional_light([0.3, 0.2, -1.0], [0.8, 0.8, 0.8], shadow=False)
+
+    # ------------------------------------------------------------------ episodes
+    def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
+        self.rest_robot()
+        if self.scenario is None:
+            return
+        self.set_object_poses(self.scenario.goal_poses)
+        self.settle()
+        self.goal_positions = self.object_positions()
+        self.goal_yaws = self.object_yaws()
+        self.goal_rgbd = self.capture_rgbd()
+        self.set_object_poses(self.scenario.initial_poses)
+        self.settle()
+
+    def evaluate(self) -> dict:
+        return {}
+
+    # ------------------------------------------------------------------ state access
+    def rest_robot(self):
+        """Put the robot at its rest configuration (out of the camera's view), at rest, with the
+        controller's targets there too."""
+        qpos = torch.as_tensor(np.asarray(self.robot_spec.rest_qpos, np.float32))[None]
+        self.agent.robot.set_qpos(qpos)
+        self.agent.robot.set_qvel(torch.zeros_like(qpos))
+        self.agent.controller.reset()
+        # PhysX keeps its old drive targets until told otherwise: hold the arm where it now is.
+        for controller in self.agent.controller.controllers.values():
+            controller.set_drive_targets(controller._target_qpos)
+        self._rest_tcp_position = self.agent.tcp.pose.p[0].cpu().numpy().astype(np.float64)
+
+    @property
+    def rest_tcp_position(self) -> np.ndarray:
+        """Where the TCP is at the rest configuration (computed once per robot load)."""
+        return self._rest_tcp_position
+
+    def control_step(self, action: np.ndarray | None):
+        """One control step (pd_ee_pose arm target + gripper target; None keeps the drive targets),
+        physics only, no rendering."""
+        self._step_action(None if action is None else torch.as_tensor(action, dtype=torch.float32)[None])
+
+    def set_object_poses(self, poses: np.ndarray):
+        """poses: [N, 4] rows (x, y, z_bottom, yaw); objects at rest."""
+        for actor, (x, y, z, yaw) in zip(self.objects, np.asarray(poses, np.float64)):
+            actor.set_pose(Pose.create_from_pq(torch.tensor([[x, y, z]], dtype=torch.float32),
+                                               torch.tensor(yaw_quaternion(yaw)[None], dtype=torch.float32)))
+            actor.set_linear_velocity(torch.zeros(1, 3))
+            actor.set_angular_velocity(torch.zeros(1, 3))
+
+    def settle(self, steps: int | None = None):
+        """Advance physics with the robot holding still, so objects come to rest."""
+        for _ in range((self.settle_steps if steps is None else steps) * self._sim_steps_per_control):
+            self.scene.step()
+
+    def object_positions(self) -> np.ndarray:
+        """[N, 3] object origins (bottom-centre of the footprint box) in world metres."""
+        if not self.objects:
+            return np.zeros((0, 3))
+        return np.stack([a.pose.p[0].cpu().numpy() for a in self.objects]).astype(np.float64)
+
+    def object_yaws(self) -> np.ndarray:
+        if not self.objects:
+            return np.zeros(0)
+        return quaternion_yaw(np.stack([a.pose.q[0].cpu().numpy() for a in self.objects]))
+
+    def object_tilts(self) -> np.ndarray:
+        """[N] angle (rad) between each object's up axis and world up."""
+        if not self.objects:
+            return np.zeros(0)
+        q = np.stack([a.pose.q[0].cpu().numpy() for a in self.objects]).astype(np.float64)
+        w, x, y, z = q.T
+        up_z = 1 - 2 * (x * x + y * y)
+        return np.arccos(np.clip(up_z, -1, 1))
+
+    def capture_rgbd(self) -> RGBD:
+        """Render the overhead camera: RGB, metric depth, intrinsics, camera-to-world (OpenCV)."""
+        self.scene.update_render()
+        camera = self._sensors["overhead"]
+        camera.capture()
+        images = camera.get_obs(rgb=True, depth=True, position=False, segmentation=False)
+        rgb = images["rgb"][0].cpu().numpy().astype(np.uint8)
+        # ManiSkill's minimal shader gives depth as int16 millimetres (like a real RGB-D sensor).
+        depth = images["depth"][0, ..., 0].cpu().numpy().astype(np.float32) / 1000.0
+        params = camera.get_params()
+        extrinsic = params["extrinsic_cv"][0].cpu().numpy()
+        cam2world = np.linalg.inv(np.vstack([extrinsic, [0, 0, 0, 1]]))
+        return RGBD(rgb, depth.astype(np.float32), params["intrinsic_cv"][0].cpu().numpy(), cam2world)
+
+    def heightmaps(self, rgbd: RGBD | None = None):
+        """(color [3,P,P], depth [1,P,P]) heightmaps of the current scene (or of ``rgbd``)."""
+        rgbd = rgbd or self.capture_rgbd()
+        return rgbd_to_heightmaps(rgbd.rgb, rgbd.depth, rgbd.intrinsic, rgbd.cam2world, self.workspace)

@@ -1,0 +1,300 @@
+"""``RearrangeEnv``: the tabletop rearrangement task as a TorchRL ``EnvBase`` speaking TensorDicts.
+
+One step is one primitive, chosen by one integer: the flat index over (primitive, rotation, row,
+col) of ``rearrange.envs.actions``. The env renders the overhead camera after every primitive and
+returns the heightmaps and outcome keys of DESIGN.md. The legal actions (PLACE only while holding;
+PUSH and GRASP only while not) are also kept in the action spec's mask, so TorchRL's random policy
+and ``check_env_specs`` draw legal actions only.
+
+Illegal or malformed actions raise ``ValueError`` before anything moves: the simulation is left
+exactly as it was.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from . import task as _task  # noqa: F401  (registers TabletopRearrange-v1)
+from .actions import NUM_PRIMITIVES, Primitive, decode_action, num_actions
+from .primitives import Primitives, RobotMotion
+from .rewards import RewardConfig, depth_changed, goal_distances, is_completed, place_reward
+from .robots import get_robot
+from .scenarios import SCENARIO_KINDS, Scenario, make_scenario
+from .workspace import Workspace, pixel_to_world, world_to_pixel
+
+OBSERVATION_KEYS = (
+    "color_heightmap", "depth_heightmap", "goal_color_heightmap", "goal_depth_heightmap",
+    "grasp_color_heightmap", "grasp_depth_heightmap", "grasp_pixel", "holding", "primitive_mask",
+)
+OUTCOME_KEYS = ("grasp_success", "push_success", "completed", "out_of_workspace",
+                "max_goal_error", "mean_goal_error")
+PLACE_SUPPORT_RADIUS = 0.02  # PLACE looks for the highest surface within this radius of its pixel (m)
+PUSH_SUPPORT_RADIUS = 0.015  # PUSH keeps above the highest surface within this radius of its start
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Every knob of ``RearrangeEnv``, validated on construction."""
+
+    robot: str = "panda"
+    scenario: str = "general"
+    num_objects: int = 5
+    seed: int = 0
+    shapes: str = "train"  # 'train' (training families), 'test' (novel families) or 'all'
+    num_rotations: int = 16
+    heightmap_pixels: int = 224
+    workspace_size: float = 0.448
+    max_steps: int | None = None  # primitives per episode before truncation; None: 6 per object
+    camera_pixels: int = 320
+    rewards: RewardConfig = field(default_factory=RewardConfig)
+
+    def __post_init__(self):
+        get_robot(self.robot)
+        if self.scenario not in SCENARIO_KINDS:
+            raise ValueError(f"scenario={self.scenario!r}; allowed: {', '.join(SCENARIO_KINDS)}")
+        for name in ("num_objects", "num_rotations", "heightmap_pixels", "camera_pixels"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"{name}={value!r} must be a positive integer")
+        if self.num_rotations % 2:
+            raise ValueError(f"num_rotations={self.num_rotations} must be even (GRASP is symmetric)")
+        if self.max_steps is not None and (not isinstance(self.max_steps, int) or self.max_steps < 1):
+            raise ValueError(f"max_steps={self.max_steps!r} must be a positive integer or None")
+        if not isinstance(self.seed, (int, np.integer)):
+            raise ValueError(f"seed={self.seed!r} must be an integer")
+
+    @property
+    def step_limit(self) -> int:
+        return self.max_steps if self.max_steps is not None else 6 * self.num_objects
+
+
+class RearrangeEnv(EnvBase):
+    """TorchRL env over ``TabletopRearrange-v1``.
+
+    Args are the fields of ``EnvConfig`` (``RearrangeEnv(robot="panda", scenario="general",
+    num_objects=5, seed=0, ...)``). Episode ``e`` after ``set_seed(s)`` (or construction with
+    ``seed=s``) plays the scenario with seed ``s + e``, so evaluations are reproducible.
+    """
+
+    batch_locked = True
+
+    def __init__(self, device: str | torch.device = "cpu", on_control_step=None, **kwargs):
+        super().__init__(device=device, batch_size=torch.Size([]))
+        self.config = EnvConfig(**kwargs)
+        cfg = self.config
+        self.workspace = Workspace(size=cfg.workspace_size, pixels=cfg.heightmap_pixels)
+        self._gym = gym.make("TabletopRearrange-v1", robot=cfg.robot, workspace=self.workspace,
+                             camera_pixels=cfg.camera_pixels)
+        self.task: _task.TabletopRearrangeEnv = self._gym.unwrapped
+        self.motion = RobotMotion(self.task, on_control_step=on_control_step)
+        self.primitives = Primitives(self.motion)
+        self._make_specs()
+        self._base_seed = int(cfg.seed)
+        self._episode = 0
+        self.scenario: Scenario | None = None
+        self._obs: dict[str, np.ndarray] = {}
+
+    # ------------------------------------------------------------------ specs
+    @property
+    def action_shape(self) -> tuple[int, int, int, int]:
+        """(primitives, rotations, rows, cols) of the flat action index."""
+        p = self.config.heightmap_pixels
+        return NUM_PRIMITIVES, self.config.num_rotations, p, p
+
+    def _make_specs(self):
+        p, r = self.config.heightmap_pixels, self.config.num_rotations
+        color = Bounded(0.0, 1.0, shape=(3, p, p), dtype=torch.float32)
+        depth = Unbounded(shape=(1, p, p), dtype=torch.float32)
+        flag = Categorical(2, shape=(1,), dtype=torch.bool)
+        self.observation_spec = Composite(
+            color_heightmap=color, depth_heightmap=depth.clone(),
+            goal_color_heightmap=color.clone(), goal_depth_heightmap=depth.clone(),
+            grasp_color_heightmap=color.clone(), grasp_depth_heightmap=depth.clone(),
+            grasp_pixel=Bounded(0, max(p, r) - 1, shape=(3,), dtype=torch.int64),
+            holding=flag.clone(), primitive_mask=Categorical(2, shape=(3,), dtype=torch.bool),
+            grasp_success=flag.clone(), push_success=flag.clone(), completed=flag.clone(),
+            out_of_workspace=flag.clone(),
+            max_goal_error=Unbounded(shape=(1,), dtype=torch.float32),
+            mean_goal_error=Unbounded(shape=(1,), dtype=torch.float32),
+        )
+        self.action_spec = Categorical(num_actions(r, p, p), shape=(), dtype=torch.int64)
+        self.reward_spec = Unbounded(shape=(1,), dtype=torch.float32)
+        self.done_spec = Composite(done=flag.clone(), terminated=flag.clone(), truncated=flag.clone())
+
+    def _update_action_mask(self, primitive_mask: np.ndarray):
+        block = self.config.num_rotations * self.config.heightmap_pixels ** 2
+        self.action_spec.update_mask(torch.as_tensor(primitive_mask).repeat_interleave(block))
+
+    # ------------------------------------------------------------------ seeding and reset
+    def _set_seed(self, seed: int | None):
+        self._base_seed = 0 if seed is None else int(seed)
+        self._episode = 0
+
+    @property
+    def next_scenario_seed(self) -> int:
+        return self._base_seed + self._episode
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        cfg = self.config
+        seed = self.next_scenario_seed
+        self._episode += 1
+        self.scenario = make_scenario(cfg.scenario, cfg.num_objects, seed, cfg.shapes, self.workspace)
+        self._gym.reset(seed=seed, options=dict(scenario=self.scenario))
+        goal_color, goal_depth = self.task.heightmaps(self.task.goal_rgbd)
+        color, depth = self.task.heightmaps()
+        zeros_c, zeros_d = np.zeros_like(color), np.zeros_like(depth)
+        self.steps = 0
+        self.held_object: int | None = None
+        self._hang = 0.0
+        self._pre_grasp_distances = None
+        self._obs = dict(
+            color_heightmap=color, depth_heightmap=depth, goal_color_heightmap=goal_color,
+            goal_depth_heightmap=goal_depth, grasp_color_heightmap=zeros_c, grasp_depth_heightmap=zeros_d,
+            grasp_pixel=np.zeros(3, np.int64), holding=np.zeros(1, bool),
+            primitive_mask=np.array([True, True, False]),
+        )
+        distances = self.goal_distances()
+        outcome = dict(grasp_success=False, push_success=False, completed=False,
+                       out_of_workspace=False, max_goal_error=float(distances.max(initial=0.0)),
+                       mean_goal_error=float(distances.mean()) if len(distances) else 0.0)
+        self._update_action_mask(self._obs["primitive_mask"])
+        return self._tensordict(outcome, done=False, terminated=False, truncated=False)
+
+    # ------------------------------------------------------------------ stepping
+    def validate_action(self, action) -> tuple[int, int, int, int]:
+        """Decode and check a flat action; raise ValueError naming what is wrong and what is allowed."""
+        if isinstance(action, torch.Tensor):
+            if action.numel() != 1:
+                raise ValueError(f"action must be one flat index, got a tensor of shape {tuple(action.shape)}")
+            if action.is_floating_point() or action.dtype == torch.bool:
+                raise ValueError(f"action={action.item()!r} has dtype {action.dtype}: the action is an "
+                                 f"integer flat index (int64) in [0, {self.action_spec.n})")
+            action = int(action.reshape(()).item())
+        primitive, rotation, row, col = decode_action(action, *self.action_shape[1:])
+        mask = self._obs["primitive_mask"]
+        if not mask[primitive]:
+            legal = [Primitive(i).name for i in range(NUM_PRIMITIVES) if mask[i]]
+            state = "an object is held" if self._obs["holding"][0] else "nothing is held"
+            raise ValueError(f"action={action} is a {Primitive(primitive).name}, which is illegal while "
+                             f"{state}; legal primitives now: {', '.join(legal)}")
+        return primitive, rotation, row, col
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        primitive, rotation, row, col = self.validate_action(tensordict.get("action"))
+        cfg = self.config
+        yaw = rotation * 2 * np.pi / cfg.num_rotations
+        x, y = (float(v) for v in pixel_to_world(row, col, self.workspace))
+        before = self._obs
+        distances_before = self.goal_distances()
+        grasp_success = push_success = False
+        reward = 0.0
+
+        if primitive == Primitive.PUSH:
+            direction = np.array([np.cos(yaw), np.sin(yaw)])
+            from .primitives import PUSH_BACKOFF
+            start = np.array([x, y]) - PUSH_BACKOFF * direction
+            self.primitives.push(x, y, yaw, self.max_height_near(before["depth_heightmap"], start, PUSH_SUPPORT_RADIUS))
+        elif primitive == Primitive.GRASP:
+            height = float(before["depth_heightmap"][0, row, col])
+            outcome = self.primitives.grasp(x, y, yaw, height)
+            grasp_success = outcome.grasped
+            if grasp_success:
+                self._hang = outcome.tcp_grasp_height
+                self._pre_grasp_distances = distances_before
+                self.held_object = self._lifted_object()
+        else:
+            support = self.max_height_near(before["depth_heightmap"], np.array([x, y]), PLACE_SUPPORT_RADIUS)
+            self.primitives.place(x, y, yaw, support, self._hang)
+        self.task.settle(3)
+
+        color, depth = self.task.heightmaps()
+        distances = self.goal_distances()
+        holding = bool(self._obs["holding"][0])
+        if primitive == Primitive.PUSH:
+            push_success = depth_changed(before["depth_heightmap"], depth, cfg.rewards)
+            reward = cfg.rewards.push_success if push_success else 0.0
+        elif primitive == Primitive.GRASP:
+            reward = cfg.rewards.grasp_success if grasp_success else 0.0
+            holding = grasp_success
+        else:
+            reward = place_reward(self._pre_grasp_distances, distances)
+            holding = False
+            self.held_object = None
+
+        obs = dict(before, color_heightmap=color, depth_heightmap=depth, holding=np.array([holding]),
+                   primitive_mask=np.array([not holding, not holding, holding]))
+        if primitive == Primitive.GRASP and grasp_success:
+            obs.update(grasp_color_heightmap=before["color_heightmap"], grasp_depth_heightmap=before["depth_heightmap"],
+                       grasp_pixel=np.array([rotation, row, col], np.int64))
+        elif primitive == Primitive.PLACE:
+            obs.update(grasp_color_heightmap=np.zeros_like(color), grasp_depth_heightmap=np.zeros_like(depth),
+                       grasp_pixel=np.zeros(3, np.int64))
+        self._obs = obs
+        self.steps += 1
+
+        out_of_workspace = self.object_out_of_workspace()
+        completed = (not holding) and is_completed(distances, cfg.rewards.completion_threshold)
+        terminated = completed or out_of_workspace
+        truncated = (not terminated) and self.steps >= cfg.step_limit
+        outcome = dict(grasp_success=grasp_success, push_success=push_success, completed=completed,
+                       out_of_workspace=out_of_workspace, max_goal_error=float(distances.max(initial=0.0)),
+                       mean_goal_error=float(distances.mean()) if len(distances) else 0.0)
+        self._update_action_mask(obs["primitive_mask"])
+        return self._tensordict(outcome, done=terminated or truncated, terminated=terminated,
+                                truncated=truncated, reward=reward)
+
+    # ------------------------------------------------------------------ helpers
+    def _tensordict(self, outcome: dict, done: bool, terminated: bool, truncated: bool, reward=None):
+        data = {k: torch.as_tensor(v) for k, v in self._obs.items()}
+        for k, v in outcome.items():
+            dtype = torch.bool if isinstance(v, (bool, np.bool_)) else torch.float32
+            data[k] = torch.tensor([v], dtype=dtype)
+        data.update(done=torch.tensor([done]), terminated=torch.tensor([terminated]),
+                    truncated=torch.tensor([truncated]))
+        if reward is not None:
+            data["reward"] = torch.tensor([reward], dtype=torch.float32)
+        return TensorDict(data, batch_size=[], device=self.device)
+
+    def goal_distances(self) -> np.ndarray:
+        """[N] distance of every object to its goal (privileged; for rewards and metrics)."""
+        return goal_distances(self.task.object_positions(), self.task.goal_positions)
+
+    def object_out_of_workspace(self) -> bool:
+        """An object left the workspace: fell off the table, or was pushed out of the camera's view.
+        A held object is in the gripper above the table and does not count."""
+        positions = self.task.object_positions()
+        for i, p in enumerate(positions):
+            if i == self.held_object:
+                continue
+            if p[2] < -0.02 or not self.workspace.contains(p[0], p[1], margin=-0.01):
+                return True
+        return False
+
+    def _lifted_object(self) -> int | None:
+        z = self.task.object_positions()[:, 2]
+        return int(np.argmax(z)) if len(z) and z.max() > 0.05 else None
+
+    def max_height_near(self, depth_heightmap: np.ndarray, xy: np.ndarray, radius: float) -> float:
+        """Highest heightmap value within ``radius`` of world point ``xy`` (0 outside the workspace)."""
+        row, col = world_to_pixel(xy[0], xy[1], self.workspace)
+        r = int(np.ceil(radius / self.workspace.resolution))
+        p = self.workspace.pixels
+        rows = np.arange(max(row - r, 0), min(row + r + 1, p))
+        cols = np.arange(max(col - r, 0), min(col + r + 1, p))
+        if len(rows) == 0 or len(cols) == 0:
+            return 0.0
+        patch = depth_heightmap[0][np.ix_(rows, cols)]
+        rr, cc = np.meshgrid(rows - row, cols - col, indexing="ij")
+        inside = rr**2 + cc**2 <= r * r
+        return float(patch[inside].max(initial=0.0))
+
+    def close(self, *, raise_if_closed: bool = True):
+        self._gym.close()
+        super().close(raise_if_closed=raise_if_closed)
