@@ -147,7 +147,7 @@ def sample_object(family: str, rng: np.random.Generator) -> ObjectSpec:
         )
         return ObjectSpec(family, parts, color, (0, 0), 0.0, length)
     if family == "l_block":  # arm along x (grasped across its width) and arm along +y at its end
-        a, b, w, h = u(0.05, 0.065), u(0.035, 0.05), u(0.02, 0.028), u(0.025, 0.045)
+        a, b, w, h = u(0.058, 0.07), u(0.035, 0.05), u(0.02, 0.025), u(0.025, 0.045)
         # footprint bbox: x in [-a/2, a/2], y in [-(b)/2, b/2]; arm1 at the bottom edge
         y0 = -b / 2
         parts = (
@@ -171,10 +171,15 @@ def sample_object(family: str, rng: np.random.Generator) -> ObjectSpec:
 
 
 def sample_objects(n: int, rng: np.random.Generator, shapes: str = "train") -> list[ObjectSpec]:
-    """``n`` objects with families drawn uniformly from the ``shapes`` set ('train', 'test', 'all')."""
-    if shapes not in SHAPE_SETS:
-        raise ValueError(f"shapes={shapes!r} is not a shape set; allowed: {', '.join(SHAPE_SETS)}")
-    families = SHAPE_SETS[shapes]
+    """``n`` objects with families drawn uniformly from ``shapes``: a set ('train', 'test', 'all')
+    or a single family name (e.g. 'cube')."""
+    if shapes in SHAPE_SETS:
+        families = SHAPE_SETS[shapes]
+    elif shapes in FAMILIES:
+        families = (shapes,)
+    else:
+        raise ValueError(f"shapes={shapes!r} is neither a shape set ({', '.join(SHAPE_SETS)}) "
+                         f"nor a family ({', '.join(FAMILIES)})")
     return [sample_object(families[rng.integers(len(families))], rng) for _ in range(n)]
 
 

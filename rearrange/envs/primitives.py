@@ -146,6 +146,11 @@ class Primitives:
     def __init__(self, motion: RobotMotion):
         self.motion = motion
         self.spec = motion.spec
+        self.grasp_yaw = 0.0  # closing-axis yaw of the last GRASP; PLACE turns relative to it
+
+    def place_yaw(self, yaw_change: float) -> float:
+        """Closing-axis yaw the wrist turns to for a PLACE with ``yaw_change``."""
+        return self.spec.feasible_yaw(self.grasp_yaw + yaw_change, symmetric=False)
 
     def push(self, x: float, y: float, yaw: float, start_height: float) -> PrimitiveOutcome:
         """Closed gripper lowered just behind (x, y), then a straight 10 cm push along ``yaw``.
@@ -176,6 +181,7 @@ class Primitives:
         r1 = m.move_to([x, y, TRAVEL_HEIGHT], grip_yaw)
         r2 = m.move_to([x, y, z], grip_yaw, speed=SLOW_SPEED)
         ok = r1.reached and r2.reached
+        self.grasp_yaw = m.tcp_yaw()
         m.set_gripper(spec.gripper_closed, steps=15)
         m.move_to([x, y, TRAVEL_HEIGHT], grip_yaw, speed=SLOW_SPEED, settle_steps=5)
         grasped = m.finger_gap() > spec.held_opening_min
@@ -185,11 +191,12 @@ class Primitives:
 
     def place(self, x: float, y: float, yaw_change: float, surface_height: float,
               hang: float) -> PrimitiveOutcome:
-        """Carry the held object above (x, y), turn it by ``yaw_change``, lower it until it would
+        """Carry the held object above (x, y), turn it by ``yaw_change`` relative to its orientation
+        when it was grasped (the wrist goes to ``place_yaw(yaw_change)``), lower it until it would
         touch ``surface_height`` (the highest surface under it) or meets resistance, open, retreat.
         ``hang`` is how far the object reaches below the TCP (its TCP height at grasp time)."""
         m, spec = self.motion, self.spec
-        yaw = spec.feasible_yaw(m.tcp_yaw() + yaw_change, symmetric=False)
+        yaw = self.place_yaw(yaw_change)
         z = max(surface_height, 0.0) + hang + PLACE_CLEARANCE
         ok = m.move_to([x, y, TRAVEL_HEIGHT], yaw).reached
         ok &= m.move_to([x, y, z], yaw, speed=SLOW_SPEED, settle_steps=10).reached

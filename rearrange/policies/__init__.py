@@ -1,0 +1,5 @@
+"""Policies that act through the same flat action index as the learned ones."""
+
+from .oracle import OraclePolicy, RandomLegalPolicy
+
+__all__ = ["OraclePolicy", "RandomLegalPolicy"]

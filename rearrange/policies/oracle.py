@@ -1,0 +1,249 @@
+"""A scripted planner with privileged access to object poses: the reference ("oracle") policy.
+
+It reads the simulator's object poses, goals and shapes, but acts only through the flat action
+index the learned policy uses (``encode_action``), so every one of its actions goes through the
+same env, primitives and physics. Its plan:
+
+1. holding an object: PLACE it at its goal, or at a free buffer spot if another object occupies
+   the goal (as a swap needs);
+2. otherwise GRASP a misplaced object whose goal is free (any misplaced object if none is), at its
+   shape's grasp point, with a rotation whose fingers land on free table in the heightmap;
+3. if no misplaced object can be grasped (clutter), PUSH one into free space from a free start.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+
+from rearrange.envs.actions import Primitive, encode_action
+from rearrange.envs.primitives import PUSH_BACKOFF, PUSH_LENGTH
+from rearrange.envs.workspace import world_to_pixel
+
+FINGER_CLEARANCE = 0.006  # gap between the object's side and the finger's inner face (m)
+FINGER_SIZE = (0.014, 0.022)  # finger footprint (along, across the closing axis) checked for room (m)
+AXIS_TOLERANCE = np.deg2rad(12.0)  # a rotation this close to the shape's grasp axis is acceptable
+MAX_GRASP_FAILURES = 2  # after this many failed grasps of one object, push it instead
+
+
+def _rotate(v, angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
+
+
+def _wrap(angle):
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+class OraclePolicy:
+    """Privileged scripted policy for ``RearrangeEnv``: ``td = policy(td)`` writes ``action``."""
+
+    def __init__(self, env, tolerance: float = 0.02):
+        self.env = env
+        self.tolerance = tolerance  # objects closer than this to their goals are left alone
+        self._failures: dict[int, int] = {}  # failed grasps per object this episode
+        self._buffered: set[int] = set()  # objects parked at a buffer spot this episode
+        self._wanted: list[int] = []  # objects the last GRASP search wanted to pick
+        self._failed_pushes: set[tuple[int, int]] = set()  # (object, rotation) pushes that moved nothing
+        self._last_grasp: int | None = None
+        self._last_push: tuple[int, int] | None = None
+        self._episode_seed = None
+
+    # ---------------------------------------------------------------- policy interface
+    def __call__(self, td: TensorDictBase) -> TensorDictBase:
+        td.set("action", torch.tensor(self.act(td), dtype=torch.int64))
+        return td
+
+    def act(self, td: TensorDictBase) -> int:
+        env = self.env
+        if self._episode_seed != env.scenario.seed:  # a new episode: forget failures
+            self._episode_seed, self._failures, self._last_grasp = env.scenario.seed, {}, None
+            self._buffered, self._failed_pushes, self._last_push = set(), set(), None
+        if self._last_grasp is not None and not bool(td["holding"].reshape(-1)[0]):
+            if not bool(td.get("grasp_success", torch.tensor([False])).reshape(-1)[0]):
+                self._failures[self._last_grasp] = self._failures.get(self._last_grasp, 0) + 1
+        self._last_grasp = None
+        if self._last_push is not None:
+            if bool(td.get("push_success", torch.tensor([False])).reshape(-1)[0]):
+                self._failures.pop(self._last_push[0], None)  # a new situation: grasps may work now
+            else:
+                self._failed_pushes.add(self._last_push)
+            self._last_push = None
+        depth = td["depth_heightmap"].reshape(td["depth_heightmap"].shape[-2:]).cpu().numpy()
+        if bool(td["holding"].reshape(-1)[0]):
+            return self._place()
+        action = self._grasp(depth)
+        return action if action is not None else self._push(depth)
+
+    # ---------------------------------------------------------------- privileged state
+    def _state(self):
+        task = self.env.task
+        specs = self.env.scenario.objects
+        return (task.object_positions()[:, :2], task.object_yaws(), task.goal_positions[:, :2],
+                task.goal_yaws, np.array([s.footprint_radius for s in specs]), specs)
+
+    def _goal_occupied(self, i, positions, goals, radii, ignore=()) -> bool:
+        for j in range(len(positions)):
+            if j == i or j in ignore:
+                continue
+            if np.linalg.norm(positions[j] - goals[i]) < radii[i] + radii[j] + 0.003:
+                return True
+        return False
+
+    def _encode(self, primitive, rotation, xy) -> int:
+        ws = self.env.workspace
+        row, col = world_to_pixel(xy[0], xy[1], ws)
+        row, col = int(np.clip(row, 0, ws.pixels - 1)), int(np.clip(col, 0, ws.pixels - 1))
+        _, r, h, w = self.env.action_shape
+        return int(encode_action(int(primitive), int(rotation) % r, row, col, r, h, w))
+
+    # ---------------------------------------------------------------- GRASP
+    def _grasp(self, depth) -> int | None:
+        """GRASP the first graspable object, in order: misplaced objects whose goal is free, then
+        misplaced objects sitting on another object's goal (they must move first; each goes to a
+        buffer spot at most once while its own goal stays occupied). Objects that were wanted but
+        had no free finger placement are remembered for ``_push``."""
+        positions, yaws, goals, _, radii, specs = self._state()
+        distances = np.linalg.norm(positions - goals, axis=1)
+        misplaced = [int(i) for i in np.argsort(-distances) if distances[i] > self.tolerance]
+        free_goal = [i for i in misplaced if not self._goal_occupied(i, positions, goals, radii)]
+        blockers = [i for i in misplaced if i not in free_goal and i not in self._buffered and any(
+            np.linalg.norm(positions[i] - goals[j]) < radii[i] + radii[j] + 0.003 for j in misplaced if j != i)]
+        self._wanted = free_goal + blockers
+        for i in self._wanted:
+            if self._failures.get(i, 0) >= MAX_GRASP_FAILURES:
+                continue
+            action = self._grasp_action(i, positions, yaws, specs, depth)
+            if action is not None:
+                self._last_grasp = i
+                return action
+        return None
+
+    def _grasp_action(self, i, positions, yaws, specs, depth) -> int | None:
+        spec, ws = specs[i], self.env.workspace
+        r = self.env.config.num_rotations
+        point = positions[i] + _rotate(spec.grasp_point, yaws[i])
+        row, col = world_to_pixel(point[0], point[1], ws)
+        if not (0 <= row < ws.pixels and 0 <= col < ws.pixels):
+            return None
+        z_tcp = max(float(depth[row, col]) - self.env.primitives.spec.grasp_depth,
+                    self.env.primitives.spec.min_tcp_height)
+        angles = np.arange(r) * 2 * np.pi / r
+        if spec.grasp_axis is None:
+            candidates = np.argsort([abs(_wrap(a - yaws[i])) for a in angles])[: r // 2]
+        else:
+            axis = yaws[i] + spec.grasp_axis
+            off = np.array([abs(_wrap(2 * (a - axis))) / 2 for a in angles])  # mod pi
+            candidates = [k for k in np.argsort(off) if off[k] <= AXIS_TOLERANCE]
+        for k in candidates:
+            if self._fingers_free(point, angles[k], spec.grasp_width, z_tcp, depth):
+                return self._encode(Primitive.GRASP, k, point)
+        return None
+
+    def _fingers_free(self, point, angle, width, z_tcp, depth) -> bool:
+        ws = self.env.workspace
+        axis, across = np.array([np.cos(angle), np.sin(angle)]), np.array([-np.sin(angle), np.cos(angle)])
+        inner = width / 2 + FINGER_CLEARANCE
+        for side in (-1, 1):
+            for a in np.linspace(inner, inner + FINGER_SIZE[0], 4):
+                for b in np.linspace(-FINGER_SIZE[1] / 2, FINGER_SIZE[1] / 2, 5):
+                    p = point + side * a * axis + b * across
+                    row, col = world_to_pixel(p[0], p[1], ws)
+                    if not (0 <= row < ws.pixels and 0 <= col < ws.pixels):
+                        continue
+                    if depth[row, col] > z_tcp - 0.003:
+                        return False
+        return True
+
+    # ---------------------------------------------------------------- PLACE
+    def _place(self) -> int:
+        env = self.env
+        positions, yaws, goals, goal_yaws, radii, specs = self._state()
+        h = env.held_object
+        if h is None:  # the grasp reported success but we cannot tell which object: drop it in place
+            return self._encode(Primitive.PLACE, 0, env.motion.tcp_position()[:2])
+        target = goals[h]
+        if self._goal_occupied(h, positions, goals, radii, ignore=(h,)):
+            target = self._buffer_spot(h, positions, goals, radii)
+            self._buffered.add(h)
+        else:
+            self._buffered.discard(h)
+        tcp = env.motion.tcp_position()[:2]
+        tcp_yaw = env.motion.tcp_yaw()
+        r = env.config.num_rotations
+        # the wrist goes from its rest yaw to place_yaw: the object turns by the same amount
+        wanted = _wrap(tcp_yaw + goal_yaws[h] - yaws[h] - env.primitives.grasp_yaw)
+        k = int(np.round(wanted / (2 * np.pi / r))) % r
+        turn = env.primitives.place_yaw(k * 2 * np.pi / r) - tcp_yaw
+        pixel_xy = target - _rotate(positions[h] - tcp, turn)
+        return self._encode(Primitive.PLACE, k, pixel_xy)
+
+    def _buffer_spot(self, h, positions, goals, radii) -> np.ndarray:
+        """The free table point farthest from every other object and every other goal."""
+        ws = self.env.workspace
+        margin = radii[h] + 0.03
+        grid = np.linspace(0, 1, 25)
+        lo, hi = ws.bounds[:, 0] + margin, ws.bounds[:, 1] - margin
+        xs, ys = np.meshgrid(lo[0] + grid * (hi[0] - lo[0]), lo[1] + grid * (hi[1] - lo[1]))
+        candidates = np.c_[xs.ravel(), ys.ravel()]
+        others = [j for j in range(len(positions)) if j != h]
+        clearance = np.full(len(candidates), np.inf)
+        for j in others:
+            clearance = np.minimum(clearance, np.linalg.norm(candidates - positions[j], axis=1) - radii[j])
+            clearance = np.minimum(clearance, np.linalg.norm(candidates - goals[j], axis=1) - radii[j])
+        closeness = np.linalg.norm(candidates - goals[h], axis=1)
+        best = np.flatnonzero(clearance >= clearance.max() - 0.01)
+        return candidates[best[np.argmin(closeness[best])]]
+
+    # ---------------------------------------------------------------- PUSH
+    def _push(self, depth) -> int:
+        """Push a misplaced object into the freest direction whose start is on free table."""
+        env, ws = self.env, self.env.workspace
+        positions, _, goals, _, radii, _ = self._state()
+        distances = np.linalg.norm(positions - goals, axis=1)
+        r = env.config.num_rotations
+        angles = np.arange(r) * 2 * np.pi / r
+        best, best_score = None, -np.inf
+        candidates = (self._wanted or [i for i in range(len(positions)) if distances[i] > self.tolerance]
+                      or list(range(len(positions))))
+        for i in candidates:
+            for k, a in enumerate(angles):
+                if (i, k) in self._failed_pushes:
+                    continue
+                d = np.array([np.cos(a), np.sin(a)])
+                start = positions[i] - (radii[i] + 0.012) * d
+                if env.max_height_near(depth[None], start, 0.01) > 0.004:
+                    continue  # the fingers would land on something
+                moved = positions[i] + (PUSH_LENGTH - 0.012) * d  # where its centre ends up
+                if not ws.contains(moved[0], moved[1], margin=radii[i] + 0.02):
+                    continue
+                others = [j for j in range(len(positions)) if j != i]
+                score = min([np.linalg.norm(moved - positions[j]) - radii[j] for j in others] or [1.0])
+                if score > best_score:
+                    best, best_score = (i, k, start + PUSH_BACKOFF * d), score
+        if best is None:  # nowhere sensible: push the farthest object toward the workspace centre
+            i = int(np.argmax(distances))
+            d = np.asarray(ws.center) - positions[i]
+            k = int(np.round(np.arctan2(d[1], d[0]) / (2 * np.pi / r))) % r
+            best = (i, k, positions[i])
+        self._last_push = best[:2]
+        return self._encode(Primitive.PUSH, best[1], best[2])
+
+
+class RandomLegalPolicy:
+    """Uniformly random legal action (a primitive allowed by ``primitive_mask``, any rotation and
+    pixel), seeded: a baseline and a smoke-test policy."""
+
+    def __init__(self, env, seed: int = 0):
+        self.env = env
+        self.rng = np.random.default_rng(seed)
+
+    def __call__(self, td: TensorDictBase) -> TensorDictBase:
+        mask = td["primitive_mask"].reshape(-1).cpu().numpy()
+        p, r, h, w = self.env.action_shape
+        primitive = int(self.rng.choice(np.flatnonzero(mask)))
+        action = encode_action(primitive, int(self.rng.integers(r)), int(self.rng.integers(h)),
+                               int(self.rng.integers(w)), r, h, w)
+        td.set("action", torch.tensor(action, dtype=torch.int64))
+        return td
