@@ -98,8 +98,8 @@ class TabletopRearrangeEnv(BaseEnv):
     @property
     def _default_human_render_camera_configs(self):
         cx, cy = self.workspace.center
-        pose = sapien_utils.look_at(eye=[cx + 0.55, cy + 0.55, 0.6], target=[cx - 0.1, cy, 0.05])
-        return CameraConfig("render_camera", pose, 384, 384, 1.0, 0.01, 10)
+        pose = sapien_utils.look_at(eye=[cx + 0.55, cy + 0.6, 0.62], target=[cx - 0.2, cy, 0.16])
+        return CameraConfig("render_camera", pose, 384, 384, 1.1, 0.01, 10, shader_pack="minimal")
 
     def _load_agent(self, options: dict):
         spec = self.robot_spec
@@ -117,7 +117,10 @@ class TabletopRearrangeEnv(BaseEnv):
         builder.initial_pose = sapien.Pose()
         self.table = builder.build_static(name="table")
         ground = self.scene.create_actor_builder()
-        ground.add_plane_collision(sapien.Pose(p=[0, 0, -0.75], q=[0.7071068, 0, -0.7071068, 0]))
+        floor = sapien.Pose(p=[0, 0, -0.75], q=[0.7071068, 0, -0.7071068, 0])
+        ground.add_plane_collision(floor)
+        ground.add_plane_visual(floor, scale=(10, 10, 10), material=sapien.render.RenderMaterial(
+            base_color=[0.25, 0.27, 0.3, 1.0]))
         ground.initial_pose = sapien.Pose()
         self.ground = ground.build_static(name="ground")
 

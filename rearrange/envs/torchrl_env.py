@@ -90,8 +90,9 @@ class RearrangeEnv(EnvBase):
         self.config = EnvConfig(**kwargs)
         cfg = self.config
         self.workspace = Workspace(size=cfg.workspace_size, pixels=cfg.heightmap_pixels)
+        # render_mode only enables the third-person camera used by demos; it renders on demand
         self._gym = gym.make("TabletopRearrange-v1", robot=cfg.robot, workspace=self.workspace,
-                             camera_pixels=cfg.camera_pixels)
+                             camera_pixels=cfg.camera_pixels, render_mode="rgb_array")
         self.task: _task.TabletopRearrangeEnv = self._gym.unwrapped
         self.motion = RobotMotion(self.task, on_control_step=on_control_step)
         self.primitives = Primitives(self.motion)

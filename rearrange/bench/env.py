@@ -1,0 +1,65 @@
+"""``rearrange bench env``: primitives executed per second (physics + rendering), and peak memory.
+
+Each repeat resets a seeded 5-object ``general`` scenario and executes primitives chosen by the
+oracle (a realistic mix of GRASP, PLACE and PUSH motions) until ``--primitives`` have run; the time
+of every ``env.step`` counts (motion, physics, rendering and heightmaps), resets do not (they are
+reported separately). The median over repeats is reported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import statistics
+import time
+
+
+def add_arguments(parser: argparse.ArgumentParser):
+    parser.add_argument("--robot", default="panda")
+    parser.add_argument("--primitives", type=int, default=20, help="primitives per repeat")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", action="store_true", help="print one JSON object as the last line")
+
+
+def peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux reports KiB
+
+
+def run(args) -> int:
+    from tqdm import tqdm
+
+    from rearrange.envs import RearrangeEnv
+    from rearrange.policies import OraclePolicy
+
+    env = RearrangeEnv(robot=args.robot, scenario="general", num_objects=5, seed=args.seed)
+    policy = OraclePolicy(env)
+    rates, reset_times = [], []
+    with tqdm(total=args.repeats * args.primitives, desc=f"bench env ({args.robot})", unit="prim") as bar:
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            td = env.reset()
+            reset_times.append(time.perf_counter() - t0)
+            stepping = 0.0
+            for _ in range(args.primitives):
+                td = policy(td)
+                t0 = time.perf_counter()
+                td = env.step(td)
+                stepping += time.perf_counter() - t0
+                bar.update(1)
+                td = td["next"]
+                if bool(td["done"]):
+                    t0 = time.perf_counter()
+                    td = env.reset()
+                    reset_times.append(time.perf_counter() - t0)
+            rates.append(args.primitives / stepping)
+    env.close()
+    row = {"robot": args.robot, "primitives_per_s": round(statistics.median(rates), 3),
+           "primitives_per_s_runs": [round(r, 3) for r in rates],
+           "median_reset_s": round(statistics.median(reset_times), 3), "peak_rss_mb": round(peak_rss_mb(), 1)}
+    print(f"robot {row['robot']}: {row['primitives_per_s']:.2f} primitives/s (median of {args.repeats} x "
+          f"{args.primitives}), reset {row['median_reset_s']:.2f} s, peak RSS {row['peak_rss_mb']:.0f} MB")
+    if args.json:
+        print(json.dumps(row))
+    return 0

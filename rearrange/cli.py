@@ -1,0 +1,156 @@
+"""Command line: ``rearrange demo | eval | bench``."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+from pathlib import Path
+
+POLICIES = ("oracle", "random")
+
+
+def _add_env_arguments(p: argparse.ArgumentParser, num_objects: int = 5):
+    from rearrange.envs.objects import SHAPE_SETS
+    from rearrange.envs.robots import ROBOTS
+    from rearrange.envs.scenarios import SCENARIO_KINDS
+
+    p.add_argument("--robot", default="panda", choices=sorted(ROBOTS))
+    p.add_argument("--scenario", default="general", choices=SCENARIO_KINDS)
+    p.add_argument("--num-objects", type=int, default=None,
+                   help=f"objects per scene (default {num_objects}; swap has 3, clutter 5)")
+    p.add_argument("--shapes", default="train", choices=sorted(SHAPE_SETS),
+                   help="shape families: 'train', the novel 'test' families, or 'all'")
+    p.add_argument("--seed", type=int, default=0, help="scenario seed of the first episode")
+    p.add_argument("--max-steps", type=int, default=None, help="primitives before truncation (default 6 per object)")
+
+
+def _env_kwargs(args) -> dict:
+    n = args.num_objects
+    if n is None:
+        n = {"swap": 3, "clutter": 5}.get(args.scenario, 5)
+    return dict(robot=args.robot, scenario=args.scenario, num_objects=n, shapes=args.shapes,
+                seed=args.seed, max_steps=args.max_steps)
+
+
+def _make_policy(name: str, env, seed: int):
+    from rearrange.policies import OraclePolicy, RandomLegalPolicy
+
+    return OraclePolicy(env) if name == "oracle" else RandomLegalPolicy(env, seed=seed)
+
+
+def cmd_demo(args) -> int:
+    from tqdm import tqdm
+
+    from rearrange.envs import RearrangeEnv
+    from rearrange.envs.actions import Primitive, decode_action
+    from rearrange.visualization import DemoFrames, write_video
+
+    frames = None
+    env = RearrangeEnv(on_control_step=lambda: frames.on_control_step(), **_env_kwargs(args))
+    frames = DemoFrames(env)
+    frames.motion_every = 0 if args.no_motion else frames.motion_every
+    if args.no_motion:
+        frames.on_control_step = lambda: None
+    policy = _make_policy(args.policy, env, args.seed)
+    td = env.reset()
+    frames.observe(td)
+    total = env.config.step_limit
+    with tqdm(total=total, desc=f"demo ({args.policy}, {env.config.scenario}, seed {args.seed})", unit="step") as bar:
+        for step in range(total):
+            td = policy(td)
+            action = tuple(int(v) for v in decode_action(int(td["action"]), *env.action_shape[1:]))
+            frames.caption = f"step {step + 1}: {Primitive(action[0]).name} k={action[1]} at ({action[2]}, {action[3]})"
+            td = env.step(td)
+            nxt = td["next"]
+            frames.caption += (f"  reward {float(nxt['reward']):+.3f}  max goal error "
+                               f"{float(nxt['max_goal_error']) * 100:.1f} cm")
+            frames.observe(nxt, action)
+            bar.update(1)
+            td = nxt
+            if bool(td["done"]):
+                break
+    outcome = "completed" if bool(td["completed"]) else ("object out of workspace" if bool(td["out_of_workspace"]) else "step limit")
+    frames.caption = f"episode over after {step + 1} primitives: {outcome}"
+    for _ in range(max(1, args.fps)):  # hold the last frame for a second
+        frames.add_frame()
+    env.close()
+    path = write_video(frames.frames, args.out, fps=args.fps)
+    print(f"{outcome} in {step + 1} primitives; wrote {path} ({len(frames.frames)} frames)")
+    return 0
+
+
+def cmd_eval(args) -> int:
+    from tqdm import tqdm
+
+    from rearrange.envs import RearrangeEnv
+    from rearrange.evaluation import run_episode, summarize
+
+    kwargs = _env_kwargs(args)
+    env = RearrangeEnv(**kwargs)
+    policy = _make_policy(args.policy, env, args.seed)
+    records = []
+    with tqdm(total=args.episodes, desc=f"eval {args.policy} on {kwargs['scenario']}-{kwargs['num_objects']}", unit="ep") as bar:
+        for _ in range(args.episodes):
+            records.append(run_episode(env, policy))
+            done = sum(r.completed for r in records)
+            bar.set_postfix(completed=f"{done}/{len(records)}")
+            bar.update(1)
+    env.close()
+    summary = summarize(records)
+    result = {"policy": args.policy, "config": kwargs, **summary, "records": [r.to_dict() for r in records]}
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(json.dumps(result, indent=2))
+    print(json.dumps(summary, indent=2))
+    if args.out:
+        print(f"wrote {args.out}")
+    return 0
+
+
+BENCHMARKS = {
+    "env": ("rearrange.bench.env", "primitives per second of the simulation (physics + rendering)"),
+    "decide": ("rearrange.bench.decide", "time of one network decision per backbone and rotation mode"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="rearrange", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    demo = sub.add_parser("demo", help="run one episode and write a video of it")
+    _add_env_arguments(demo)
+    demo.add_argument("--policy", default="oracle", choices=POLICIES)
+    demo.add_argument("--out", default="outputs/demo.mp4", help="video path (.mp4 or .gif)")
+    demo.add_argument("--fps", type=int, default=8)
+    demo.add_argument("--no-motion", action="store_true", help="one frame per primitive (no robot motion frames)")
+    demo.set_defaults(func=cmd_demo)
+
+    ev = sub.add_parser("eval", help="evaluate a policy on seeded scenarios and write JSON")
+    _add_env_arguments(ev)
+    ev.add_argument("--policy", default="oracle", choices=POLICIES)
+    ev.add_argument("--episodes", type=int, default=20)
+    ev.add_argument("--out", default=None, help="JSON results path")
+    ev.set_defaults(func=cmd_eval)
+
+    bench = sub.add_parser("bench", help="benchmarks: env (primitives/s), decide (network decision time)")
+    bench_sub = bench.add_subparsers(dest="benchmark", required=True)
+    for name, (module, help_text) in BENCHMARKS.items():
+        b = bench_sub.add_parser(name, help=help_text)
+        importlib.import_module(module).add_arguments(b)
+        b.set_defaults(func=lambda a, m=module: importlib.import_module(m).run(a))
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ValueError as err:  # bad configuration: say what is wrong, no traceback
+        print(f"rearrange: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

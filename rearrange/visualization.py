@@ -1,0 +1,119 @@
+"""Pictures and videos of episodes: what the robot sees, what it should achieve, what it did."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from rearrange.envs.actions import Primitive
+
+PANEL = 256  # side of each panel in a demo frame (pixels)
+PRIMITIVE_COLORS = {Primitive.PUSH: (255, 170, 0), Primitive.GRASP: (0, 220, 90), Primitive.PLACE: (255, 60, 200)}
+
+
+def to_uint8_image(chw_or_hwc: np.ndarray) -> np.ndarray:
+    """[3, H, W] or [H, W, 3] float in [0, 1] (or uint8) -> [H, W, 3] uint8."""
+    img = np.asarray(chw_or_hwc)
+    if img.ndim == 3 and img.shape[0] == 3 and img.shape[-1] != 3:
+        img = img.transpose(1, 2, 0)
+    if img.dtype != np.uint8:
+        img = (np.clip(img, 0, 1) * 255).astype(np.uint8)
+    return np.ascontiguousarray(img)
+
+
+def depth_to_rgb(depth: np.ndarray, max_height: float = 0.08) -> np.ndarray:
+    """Height map [1, H, W] or [H, W] metres -> [H, W, 3] uint8 with a perceptual colour map."""
+    d = np.asarray(depth).reshape(np.asarray(depth).shape[-2:])
+    scaled = (np.clip(d / max_height, 0, 1) * 255).astype(np.uint8)
+    return cv2.cvtColor(cv2.applyColorMap(scaled, cv2.COLORMAP_VIRIDIS), cv2.COLOR_BGR2RGB)
+
+
+def _panel(img: np.ndarray, title: str) -> np.ndarray:
+    out = cv2.resize(img, (PANEL, PANEL), interpolation=cv2.INTER_NEAREST if img.shape[0] <= PANEL else cv2.INTER_AREA)
+    out = np.ascontiguousarray(out)
+    cv2.rectangle(out, (0, 0), (PANEL, 18), (0, 0, 0), -1)
+    cv2.putText(out, title, (4, 13), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (255, 255, 255), 1, cv2.LINE_AA)
+    return out
+
+
+def mark_action(img: np.ndarray, primitive: int, rotation: int, row: int, col: int, num_rotations: int) -> np.ndarray:
+    """Draw the action on a heightmap-frame image: a circle at the pixel and an arrow along angle k
+    (image x = column = world x, image y = row = world y)."""
+    img = np.ascontiguousarray(img.copy())
+    color = PRIMITIVE_COLORS[Primitive(primitive)]
+    scale = img.shape[0] / 224
+    angle = rotation * 2 * np.pi / num_rotations
+    c = (int(col * scale), int(row * scale))
+    tip = (int(c[0] + 18 * scale * np.cos(angle)), int(c[1] + 18 * scale * np.sin(angle)))
+    cv2.circle(img, c, int(6 * scale), color, 2)
+    cv2.arrowedLine(img, c, tip, color, 2, tipLength=0.3)
+    return img
+
+
+class DemoFrames:
+    """Builds demo frames: a third-person view beside the overhead camera, the goal image and the
+    current colour/height maps, with a caption."""
+
+    def __init__(self, env):
+        self.env = env
+        self.frames: list[np.ndarray] = []
+        self.caption = "reset"
+        self._obs_panels = None
+        self.motion_every = 8  # control steps between third-person frames during a primitive
+        self._tick = 0
+
+    def third_person(self) -> np.ndarray:
+        return self.env.task.render_rgb_array()[0].cpu().numpy()
+
+    def observe(self, td, action=None):
+        """Refresh the observation panels from ``td`` (after a reset or a step) and add a frame."""
+        task = self.env.task
+        current = to_uint8_image(td["color_heightmap"].cpu().numpy())
+        if action is not None:
+            current = mark_action(cv2.resize(current, (PANEL, PANEL), interpolation=cv2.INTER_NEAREST),
+                                  *action, self.env.config.num_rotations)
+        self._obs_panels = [
+            _panel(task.capture_rgbd().rgb, "overhead camera"),
+            _panel(task.goal_rgbd.rgb, "goal image"),
+            _panel(current, "colour heightmap"),
+            _panel(depth_to_rgb(td["depth_heightmap"].cpu().numpy()), "height map"),
+            _panel(to_uint8_image(td["goal_color_heightmap"].cpu().numpy()), "goal heightmap"),
+        ]
+        self.add_frame()
+
+    def on_control_step(self):
+        self._tick += 1
+        if self._obs_panels is not None and self._tick % self.motion_every == 0:
+            self.add_frame()
+
+    def add_frame(self):
+        top = np.hstack([_panel(self.third_person(), "robot"), *self._obs_panels[:2]])
+        bottom = np.hstack(self._obs_panels[2:])
+        frame = np.vstack([top, bottom])
+        bar = np.zeros((26, frame.shape[1], 3), np.uint8)
+        cv2.putText(bar, self.caption, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+        self.frames.append(np.vstack([frame, bar]))
+
+
+def write_video(frames: list[np.ndarray], path: str | Path, fps: int = 10) -> Path:
+    """Write frames as MP4 (``.mp4``, via imageio-ffmpeg) or GIF (``.gif``)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if not frames:
+        raise ValueError("no frames to write")
+    if path.suffix.lower() == ".gif":
+        from PIL import Image
+
+        images = [Image.fromarray(f) for f in frames]
+        images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+    elif path.suffix.lower() == ".mp4":
+        import imageio.v2 as imageio
+
+        with imageio.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=2) as writer:
+            for f in frames:
+                writer.append_data(f)
+    else:
+        raise ValueError(f"video path {str(path)!r} must end in .mp4 or .gif")
+    return path

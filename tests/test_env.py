@@ -1,0 +1,194 @@
+"""The TorchRL env over the ManiSkill3 task, with real physics and rendering (CPU)."""
+
+import numpy as np
+import pytest
+import torch
+from torchrl.collectors import Collector  # torchrl 0.15 renamed SyncDataCollector to Collector
+from torchrl.envs.utils import check_env_specs
+
+from rearrange.envs import RearrangeEnv
+from rearrange.envs.actions import Primitive, decode_action, encode_action
+from rearrange.envs.objects import TRAIN_FAMILIES
+from rearrange.envs.workspace import world_to_pixel
+from rearrange.policies import OraclePolicy
+
+KEYS = ("color_heightmap", "depth_heightmap", "goal_color_heightmap", "goal_depth_heightmap",
+        "grasp_color_heightmap", "grasp_depth_heightmap", "grasp_pixel", "holding", "primitive_mask")
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = RearrangeEnv(num_objects=3, seed=11)
+    yield e
+    e.close()
+
+
+def _snapshot(env):
+    return (env.task.object_positions().copy(), env.task.agent.robot.get_qpos().clone(),
+            {k: v.copy() for k, v in env._obs.items()}, env.steps)
+
+
+def _empty_pixel(td):
+    depth = td["depth_heightmap"][0].numpy()
+    free = np.argwhere(depth == 0)
+    # a free pixel far from every object, away from the edges
+    best = max(free[::97], key=lambda rc: min(np.hypot(*(np.argwhere(depth > 0) - rc).T)) if (depth > 0).any() else 0)
+    return int(best[0]), int(best[1])
+
+
+def test_check_env_specs(env):
+    check_env_specs(env, seed=3)
+
+
+def test_reset_renders_goal_and_current_scene_without_robot(env):
+    td = env.reset()
+    for key in KEYS:
+        assert key in td.keys()
+    assert td["color_heightmap"].shape == (3, 224, 224) and td["depth_heightmap"].shape == (1, 224, 224)
+    assert td["primitive_mask"].tolist() == [True, True, False] and not td["holding"].item()
+    goal_depth, depth = td["goal_depth_heightmap"][0].numpy(), td["depth_heightmap"][0].numpy()
+    for goal, pos in zip(env.task.goal_positions, env.task.object_positions()):
+        gr, gc = world_to_pixel(goal[0], goal[1], env.workspace)
+        r, c = world_to_pixel(pos[0], pos[1], env.workspace)
+        assert goal_depth[gr, gc] > 0.01 and depth[r, c] > 0.01
+    # nothing in view is taller than the tallest object: the robot is out of the camera's view
+    assert depth.max() < 0.07 and goal_depth.max() < 0.07
+    assert torch.all(td["grasp_depth_heightmap"] == 0)
+
+
+def test_scenarios_are_reproducible():
+    a, b = RearrangeEnv(num_objects=2, seed=5), RearrangeEnv(num_objects=2, seed=5)
+    ta, tb = a.reset(), b.reset()
+    np.testing.assert_allclose(a.task.goal_positions, b.task.goal_positions, atol=1e-6)
+    assert torch.allclose(ta["depth_heightmap"], tb["depth_heightmap"], atol=1e-6)
+    a.set_seed(5)
+    ta2 = a.reset()
+    assert torch.allclose(ta["goal_depth_heightmap"], ta2["goal_depth_heightmap"], atol=1e-6)
+    a.close(), b.close()
+
+
+def test_initial_arrangement_has_no_interpenetration(env):
+    """Objects laid out by the scenario barely move when physics settles them (interpenetrating
+    bodies would be pushed apart)."""
+    for _ in range(3):
+        env.reset()
+        laid = env.scenario.initial_poses[:, :2]
+        settled = env.task.object_positions()[:, :2]
+        assert np.max(np.linalg.norm(laid - settled, axis=1)) < 0.003
+
+
+@pytest.mark.parametrize("make_action,match", [
+    (lambda env: torch.tensor(3 * 16 * 224 * 224), "out of range"),
+    (lambda env: torch.tensor(-1), "out of range"),
+    (lambda env: torch.tensor(1.0), "dtype torch.float32"),
+    (lambda env: torch.tensor(encode_action(Primitive.PLACE, 0, 100, 100)), "PLACE, which is illegal while nothing is held"),
+])
+def test_bad_actions_raise_and_leave_the_simulation_untouched(env, make_action, match):
+    td = env.reset()
+    before = _snapshot(env)
+    with pytest.raises(ValueError, match=match):
+        env.step(td.set("action", make_action(env)))
+    after = _snapshot(env)
+    np.testing.assert_array_equal(before[0], after[0])
+    assert torch.equal(before[1], after[1])
+    for key in before[2]:
+        np.testing.assert_array_equal(before[2][key], after[2][key])
+    assert before[3] == after[3]
+
+
+def test_grasp_on_empty_table_fails(env):
+    td = env.reset()
+    row, col = _empty_pixel(td)
+    out = env.step(td.set("action", torch.tensor(encode_action(Primitive.GRASP, 3, row, col))))["next"]
+    assert not out["grasp_success"].item() and out["reward"].item() == 0.0
+    assert not out["holding"].item() and out["primitive_mask"].tolist() == [True, True, False]
+
+
+def test_grasp_on_object_succeeds_then_place_reward_and_masks(env):
+    td = env.reset()
+    policy = OraclePolicy(env)
+    td = policy(td)
+    assert decode_action(int(td["action"])).primitive == Primitive.GRASP
+    out = env.step(td)["next"]
+    assert out["grasp_success"].item() and out["reward"].item() == 1.0
+    assert out["holding"].item() and out["primitive_mask"].tolist() == [False, False, True]
+    assert out["grasp_pixel"].tolist() == list(decode_action(int(td["action"])))[1:]
+    assert torch.equal(out["grasp_depth_heightmap"], td["depth_heightmap"])  # the pre-grasp observation
+    # while holding, PUSH and GRASP are illegal
+    with pytest.raises(ValueError, match="GRASP, which is illegal while an object is held"):
+        env.step(out.clone().set("action", torch.tensor(encode_action(Primitive.GRASP, 0, 10, 10))))
+    held = env.held_object
+    before = env.goal_distances()
+    out = env.step(policy(out))["next"]
+    distance = env.goal_distances()
+    assert distance[held] < 0.02 < before[held] or before[held] < 0.02
+    assert out["reward"].item() > 0  # Eq. 1: closer to the goal is positive
+    assert not out["holding"].item() and torch.all(out["grasp_depth_heightmap"] == 0)
+
+
+def test_push_success_signal_both_ways(env):
+    td = env.reset()
+    row, col = _empty_pixel(td)
+    out = env.step(td.set("action", torch.tensor(encode_action(Primitive.PUSH, 0, row, col))))["next"]
+    assert not out["push_success"].item() and out["reward"].item() == 0.0
+    # push object 0 through its centre along +x, starting from free table behind it
+    pos = env.task.object_positions()[0]
+    r, c = world_to_pixel(pos[0], pos[1], env.workspace)
+    before = env.task.object_positions()[0].copy()
+    out = env.step(out.set("action", torch.tensor(encode_action(Primitive.PUSH, 0, int(r), int(c) - 5))))["next"]
+    moved = np.linalg.norm(env.task.object_positions()[0][:2] - before[:2])
+    assert moved > 0.02
+    assert out["push_success"].item() and out["reward"].item() == 0.5
+
+
+def test_object_leaving_the_table_terminates_without_exception(env):
+    td = env.reset()
+    poses = env.scenario.initial_poses.copy()
+    poses[0, :2] = (0.6, 0.0)  # test setup: put object 0 beyond the workspace edge, on the table
+    env.task.set_object_poses(poses)
+    row, col = _empty_pixel(td)
+    out = env.step(td.set("action", torch.tensor(encode_action(Primitive.PUSH, 0, row, col))))["next"]
+    assert out["out_of_workspace"].item() and out["terminated"].item() and out["done"].item()
+    assert not out["completed"].item()
+
+
+def test_step_limit_truncates():
+    e = RearrangeEnv(num_objects=1, seed=2, max_steps=1)
+    td = e.reset()
+    out = e.step(td.set("action", torch.tensor(encode_action(Primitive.PUSH, 0, 0, 0))))["next"]
+    assert out["truncated"].item() and out["done"].item() and not out["terminated"].item()
+    e.close()
+
+
+def test_collector_with_random_legal_policy(env):
+    """The action spec carries the legal-action mask, so TorchRL's random policy acts legally."""
+    collector = Collector(env, policy=None, frames_per_batch=3, total_frames=6)
+    batches = list(collector)
+    collector.shutdown()
+    assert sum(b.numel() for b in batches) == 6
+    for b in batches:
+        for action, mask in zip(b["action"], b["primitive_mask"]):
+            assert mask[decode_action(int(action)).primitive]
+
+
+@pytest.mark.parametrize("family", TRAIN_FAMILIES)
+def test_singulated_grasp_of_each_training_family(family):
+    e = RearrangeEnv(num_objects=1, shapes=family, seed=700)
+    policy = OraclePolicy(e, tolerance=-1.0)  # grasp even an object already at its goal
+    successes = 0
+    for _ in range(10):
+        td = policy(e.reset())
+        successes += bool(e.step(td)["next", "grasp_success"])
+    e.close()
+    assert successes >= 9, f"{family}: {successes}/10"
+
+
+@pytest.mark.parametrize("scenario,n", [("general", 4), ("swap", 3)])
+def test_oracle_completes_an_episode(scenario, n):
+    from rearrange.evaluation import run_episode
+
+    e = RearrangeEnv(scenario=scenario, num_objects=n, seed=31)
+    record = run_episode(e, OraclePolicy(e))
+    e.close()
+    assert record.completed and record.final_max_goal_error < 0.05
+    assert record.steps <= n + 3
