@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # One-shot, idempotent set-up for a fresh Debian 12/13 machine (run as root, or with sudo available):
 #   1. system packages: a lavapipe (Mesa >= 24.3) that SAPIEN can render with on the CPU;
-#   2. a virtual environment in .venv at the repo root with the project and its test extras.
+#   2. a virtual environment in .venv at the repo root with the project and its test extras;
+#   3. optionally the main job or the tests:
+#        bash scripts/setup.sh demo   # then render a demo episode to outputs/demo.mp4
+#        bash scripts/setup.sh test   # then run the test suite
 # Re-running it on a machine that already has everything takes a few seconds.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -38,6 +41,11 @@ SRC
 fi
 
 PY=${PYTHON:-python3}
+if ! "$PY" -c "import venv, ensurepip" >/dev/null 2>&1; then
+  echo "[setup] installing python3-venv"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq python3-venv python3-dev
+fi
 stamp=.venv/.rearrange-setup-stamp
 want=$(cat pyproject.toml scripts/setup.sh | sha256sum | cut -d' ' -f1)
 if [[ -f $stamp && "$(cat $stamp)" == "$want" ]]; then
@@ -57,3 +65,11 @@ else
   echo "$want" > $stamp
 fi
 echo "[setup] done: $(.venv/bin/python -c 'import torch, torchrl, mani_skill, sapien; print("torch", torch.__version__, "torchrl", torchrl.__version__, "mani_skill", mani_skill.__version__, "sapien", sapien.__version__)')"
+
+export WANDB_MODE=${WANDB_MODE:-offline}
+case "${1:-}" in
+  "") ;;
+  demo) shift; exec .venv/bin/rearrange demo --out outputs/demo.mp4 "$@" ;;
+  test) shift; exec .venv/bin/python -m pytest -q -p no:cacheprovider "$@" ;;
+  *) echo "usage: bash scripts/setup.sh [demo|test] [extra arguments]" >&2; exit 2 ;;
+esac

@@ -62,11 +62,13 @@ class TabletopRearrangeEnv(BaseEnv):
     SUPPORTED_OBS_MODES = ("none",)  # observations are rendered on demand by ``capture_rgbd``
 
     def __init__(self, *args, robot: str = "panda", workspace: Workspace | None = None,
-                 camera_pixels: int = 320, settle_steps: int = 10, **kwargs):
+                 camera_pixels: int = 320, settle_steps: int = 10, completion_threshold: float = 0.05,
+                 **kwargs):
         self.robot_spec = get_robot(robot)
         self.workspace = workspace or Workspace()
         self.camera_pixels = camera_pixels
         self.settle_steps = settle_steps
+        self.completion_threshold = completion_threshold
         self.scenario = None  # set by reset(options={"scenario": ...})
         self.objects = []
         self.goal_positions = np.zeros((0, 3))
@@ -151,7 +153,15 @@ class TabletopRearrangeEnv(BaseEnv):
         self.settle()
 
     def evaluate(self) -> dict:
-        return {}
+        """ManiSkill's success/fail info: success when every object is within
+        ``completion_threshold`` of its goal; fail when one left the workspace."""
+        positions = self.object_positions()
+        if len(positions) == 0:
+            return {}
+        errors = np.linalg.norm(positions - self.goal_positions, axis=1)
+        return dict(success=torch.tensor([bool(errors.max() < self.completion_threshold)]),
+                    fail=torch.tensor([bool(self.objects_out_of_workspace().any())]),
+                    max_goal_error=torch.tensor([float(errors.max())]))
 
     # ------------------------------------------------------------------ state access
     def rest_robot(self):
@@ -194,6 +204,16 @@ class TabletopRearrangeEnv(BaseEnv):
         if not self.objects:
             return np.zeros((0, 3))
         return np.stack([a.pose.p[0].cpu().numpy() for a in self.objects]).astype(np.float64)
+
+    def objects_out_of_workspace(self) -> np.ndarray:
+        """[N] bool: the object fell off the table or left the camera's view of the workspace
+        (1 cm of slack). An object 10 cm or more above the table is in the gripper and counts as
+        inside wherever the arm carries it."""
+        p = self.object_positions()
+        if len(p) == 0:
+            return np.zeros(0, bool)
+        outside = ~self.workspace.contains(p[:, 0], p[:, 1], margin=-0.01) & (p[:, 2] < 0.10)
+        return outside | (p[:, 2] < -0.02)
 
     def object_yaws(self) -> np.ndarray:
         if not self.objects:

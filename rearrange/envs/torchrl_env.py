@@ -25,6 +25,7 @@ from . import task as _task  # noqa: F401  (registers TabletopRearrange-v1)
 from .actions import NUM_PRIMITIVES, Primitive, decode_action, num_actions
 from .primitives import Primitives, RobotMotion
 from .rewards import RewardConfig, depth_changed, goal_distances, is_completed, place_reward
+from .objects import FAMILIES, SHAPE_SETS
 from .robots import get_robot
 from .scenarios import SCENARIO_KINDS, Scenario, make_scenario
 from .workspace import Workspace, pixel_to_world, world_to_pixel
@@ -63,6 +64,13 @@ class EnvConfig:
             value = getattr(self, name)
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"{name}={value!r} must be a positive integer")
+        required = {"swap": 3, "clutter": 5}.get(self.scenario)
+        if required is not None and self.num_objects != required:
+            raise ValueError(f"scenario={self.scenario!r} has exactly {required} objects, got num_objects={self.num_objects}")
+        if self.num_objects > 10:
+            raise ValueError(f"num_objects={self.num_objects} must be at most 10")
+        if self.shapes not in SHAPE_SETS and self.shapes not in FAMILIES:
+            raise ValueError(f"shapes={self.shapes!r}; allowed: {', '.join(SHAPE_SETS)} or one family of {', '.join(FAMILIES)}")
         if self.num_rotations % 2:
             raise ValueError(f"num_rotations={self.num_rotations} must be even (GRASP is symmetric)")
         if self.max_steps is not None and (not isinstance(self.max_steps, int) or self.max_steps < 1):
@@ -92,7 +100,8 @@ class RearrangeEnv(EnvBase):
         self.workspace = Workspace(size=cfg.workspace_size, pixels=cfg.heightmap_pixels)
         # render_mode only enables the third-person camera used by demos; it renders on demand
         self._gym = gym.make("TabletopRearrange-v1", robot=cfg.robot, workspace=self.workspace,
-                             camera_pixels=cfg.camera_pixels, render_mode="rgb_array")
+                             camera_pixels=cfg.camera_pixels, render_mode="rgb_array",
+                             completion_threshold=cfg.rewards.completion_threshold)
         self.task: _task.TabletopRearrangeEnv = self._gym.unwrapped
         self.motion = RobotMotion(self.task, on_control_step=on_control_step)
         self.primitives = Primitives(self.motion)
@@ -268,15 +277,8 @@ class RearrangeEnv(EnvBase):
         return goal_distances(self.task.object_positions(), self.task.goal_positions)
 
     def object_out_of_workspace(self) -> bool:
-        """An object left the workspace: fell off the table, or was pushed out of the camera's view.
-        A held object is in the gripper above the table and does not count."""
-        positions = self.task.object_positions()
-        for i, p in enumerate(positions):
-            if i == self.held_object:
-                continue
-            if p[2] < -0.02 or not self.workspace.contains(p[0], p[1], margin=-0.01):
-                return True
-        return False
+        """An object left the workspace: fell off the table, or was pushed out of the camera's view."""
+        return bool(self.task.objects_out_of_workspace().any())
 
     def _lifted_object(self) -> int | None:
         z = self.task.object_positions()[:, 2]

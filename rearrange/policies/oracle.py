@@ -19,12 +19,14 @@ from tensordict import TensorDictBase
 
 from rearrange.envs.actions import Primitive, encode_action
 from rearrange.envs.primitives import PUSH_BACKOFF, PUSH_LENGTH
-from rearrange.envs.workspace import world_to_pixel
+from rearrange.envs.workspace import pixel_to_world, world_to_pixel
 
-FINGER_CLEARANCE = 0.006  # gap between the object's side and the finger's inner face (m)
-FINGER_SIZE = (0.014, 0.022)  # finger footprint (along, across the closing axis) checked for room (m)
+FINGER_SIZE = (0.018, 0.026)  # finger footprint (along, across the closing axis) checked for room (m),
+# a few millimetres larger than the Panda's fingers: cells just beyond an object are often occlusion
+# holes (height 0) in a single-view heightmap
 AXIS_TOLERANCE = np.deg2rad(12.0)  # a rotation this close to the shape's grasp axis is acceptable
 MAX_GRASP_FAILURES = 2  # after this many failed grasps of one object, push it instead
+TILT_LIMIT = np.deg2rad(20.0)  # an object tilted more than this is grasped at its highest point
 
 
 def _rotate(v, angle):
@@ -123,31 +125,51 @@ class OraclePolicy:
     def _grasp_action(self, i, positions, yaws, specs, depth) -> int | None:
         spec, ws = specs[i], self.env.workspace
         r = self.env.config.num_rotations
-        point = positions[i] + _rotate(spec.grasp_point, yaws[i])
+        angles = np.arange(r) * 2 * np.pi / r
+        tilted = self.env.task.object_tilts()[i] > TILT_LIMIT
+        if tilted:  # knocked over: the shape's grasp hint no longer applies; grasp its highest point
+            point = self._highest_point_near(positions[i], spec.footprint_radius, depth)
+        else:
+            point = positions[i] + _rotate(spec.grasp_point, yaws[i])
         row, col = world_to_pixel(point[0], point[1], ws)
         if not (0 <= row < ws.pixels and 0 <= col < ws.pixels):
             return None
         z_tcp = max(float(depth[row, col]) - self.env.primitives.spec.grasp_depth,
                     self.env.primitives.spec.min_tcp_height)
-        angles = np.arange(r) * 2 * np.pi / r
-        if spec.grasp_axis is None:
+        if tilted:
+            candidates = list(range(r // 2))
+        elif spec.grasp_axis is None:
             candidates = np.argsort([abs(_wrap(a - yaws[i])) for a in angles])[: r // 2]
         else:
             axis = yaws[i] + spec.grasp_axis
             off = np.array([abs(_wrap(2 * (a - axis))) / 2 for a in angles])  # mod pi
             candidates = [k for k in np.argsort(off) if off[k] <= AXIS_TOLERANCE]
         for k in candidates:
-            if self._fingers_free(point, angles[k], spec.grasp_width, z_tcp, depth):
+            if self._fingers_free(point, angles[k], z_tcp, depth):
                 return self._encode(Primitive.GRASP, k, point)
         return None
 
-    def _fingers_free(self, point, angle, width, z_tcp, depth) -> bool:
+    def _highest_point_near(self, xy, radius, depth) -> np.ndarray:
+        ws = self.env.workspace
+        row, col = world_to_pixel(xy[0], xy[1], ws)
+        n = int(np.ceil(radius / ws.resolution))
+        r0, c0 = max(row - n, 0), max(col - n, 0)
+        patch = depth[r0:row + n + 1, c0:col + n + 1]
+        if patch.size == 0:
+            return np.asarray(xy)
+        i, j = np.unravel_index(np.argmax(patch), patch.shape)
+        x, y = pixel_to_world(r0 + i, c0 + j, ws)
+        return np.array([float(x), float(y)])
+
+    def _fingers_free(self, point, angle, z_tcp, depth) -> bool:
+        """The open fingers land on nothing taller than their tips (they open fully, whatever the
+        object's width)."""
         ws = self.env.workspace
         axis, across = np.array([np.cos(angle), np.sin(angle)]), np.array([-np.sin(angle), np.cos(angle)])
-        inner = width / 2 + FINGER_CLEARANCE
+        inner = self.env.primitives.spec.max_opening / 2 - 0.002
         for side in (-1, 1):
-            for a in np.linspace(inner, inner + FINGER_SIZE[0], 4):
-                for b in np.linspace(-FINGER_SIZE[1] / 2, FINGER_SIZE[1] / 2, 5):
+            for a in np.linspace(inner, inner + FINGER_SIZE[0], 7):
+                for b in np.linspace(-FINGER_SIZE[1] / 2, FINGER_SIZE[1] / 2, 9):
                     p = point + side * a * axis + b * across
                     row, col = world_to_pixel(p[0], p[1], ws)
                     if not (0 <= row < ws.pixels and 0 <= col < ws.pixels):

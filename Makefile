@@ -1,0 +1,11 @@
+# Shortcuts for the README's commands (scripts/setup.sh is the source of truth).
+.PHONY: setup demo test bench
+setup:
+	bash scripts/setup.sh
+demo:
+	bash scripts/setup.sh demo
+test:
+	bash scripts/setup.sh test
+bench: setup
+	.venv/bin/rearrange bench env --json
+	.venv/bin/rearrange bench decide --json

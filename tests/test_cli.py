@@ -1,0 +1,59 @@
+"""The command line: eval JSON, demo video, env benchmark, and clear errors."""
+
+import json
+
+import imageio.v2 as imageio
+import pytest
+
+from rearrange.cli import main
+
+
+def test_eval_writes_json_with_metrics_and_records(tmp_path, capsys):
+    out = tmp_path / "results.json"
+    assert main(["eval", "--policy", "oracle", "--scenario", "general", "--num-objects", "2",
+                 "--episodes", "2", "--seed", "40", "--out", str(out)]) == 0
+    result = json.loads(out.read_text())
+    for key in ("completion_rate", "mean_steps", "mean_primitives", "grasp_success_rate", "episodes", "records"):
+        assert key in result
+    assert result["episodes"] == 2 and len(result["records"]) == 2
+    assert [r["scenario_seed"] for r in result["records"]] == [40, 41]
+    assert 0.0 <= result["completion_rate"] <= 1.0
+    completed = [r for r in result["records"] if r["completed"]]
+    if completed:
+        assert result["mean_steps"] == pytest.approx(sum(r["steps"] for r in completed) / len(completed))
+    for r in result["records"]:
+        assert r["primitives"] == len(r["actions"]) and r["steps"] <= r["primitives"]
+
+
+def test_eval_is_reproducible(tmp_path):
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    for path in (a, b):
+        main(["eval", "--policy", "random", "--num-objects", "1", "--episodes", "1", "--seed", "3",
+              "--max-steps", "2", "--out", str(path)])
+    ra, rb = json.loads(a.read_text())["records"], json.loads(b.read_text())["records"]
+    assert [r["actions"] for r in ra] == [r["actions"] for r in rb]
+    assert [r["final_max_goal_error"] for r in ra] == pytest.approx([r["final_max_goal_error"] for r in rb], abs=1e-4)
+
+
+@pytest.mark.parametrize("suffix", [".gif", ".mp4"])
+def test_demo_writes_a_video(tmp_path, suffix):
+    out = tmp_path / f"demo{suffix}"
+    assert main(["demo", "--num-objects", "1", "--seed", "2", "--max-steps", "2", "--no-motion",
+                 "--fps", "2", "--out", str(out)]) == 0
+    frames = list(imageio.get_reader(out)) if suffix == ".mp4" else imageio.mimread(out)
+    assert len(frames) >= 3  # reset + at least one step + the held last frame
+    assert frames[0].shape[0] > 400 and frames[0].shape[1] > 700  # camera, goal and heightmaps side by side
+
+
+def test_bench_env_json_last_line(capsys):
+    assert main(["bench", "env", "--primitives", "2", "--repeats", "1", "--json"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    row = json.loads(last)
+    assert row["robot"] == "panda" and row["primitives_per_s"] > 0 and row["peak_rss_mb"] > 0
+
+
+def test_bad_configuration_is_a_clear_error(capsys):
+    assert main(["eval", "--num-objects", "0", "--episodes", "1"]) == 2
+    assert "num_objects=0" in capsys.readouterr().err
+    assert main(["eval", "--scenario", "swap", "--num-objects", "4", "--episodes", "1"]) == 2
+    assert "exactly 3" in capsys.readouterr().err
