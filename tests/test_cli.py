@@ -2,10 +2,20 @@
 
 import json
 
+import cv2
 import imageio.v2 as imageio
 import pytest
 
 from rearrange.cli import main
+
+
+def _read_mp4(path):
+    capture, frames = cv2.VideoCapture(str(path)), []
+    while True:
+        ok, frame = capture.read()
+        if not ok:
+            return frames
+        frames.append(frame)
 
 
 def test_eval_writes_json_with_metrics_and_records(tmp_path, capsys):
@@ -40,7 +50,7 @@ def test_demo_writes_a_video(tmp_path, suffix):
     out = tmp_path / f"demo{suffix}"
     assert main(["demo", "--num-objects", "1", "--seed", "2", "--max-steps", "2", "--no-motion",
                  "--fps", "2", "--out", str(out)]) == 0
-    frames = list(imageio.get_reader(out)) if suffix == ".mp4" else imageio.mimread(out)
+    frames = _read_mp4(out) if suffix == ".mp4" else imageio.mimread(out)
     assert len(frames) >= 3  # reset + at least one step + the held last frame
     assert frames[0].shape[0] > 400 and frames[0].shape[1] > 700  # camera, goal and heightmaps side by side
 
