@@ -109,6 +109,33 @@ def cmd_eval(args) -> int:
     return 0
 
 
+def cmd_train(args) -> int:
+    from rearrange.training import Trainer, load_config
+    from rearrange.training.config import config_from_dict
+
+    if args.resume:
+        run_dir = Path(args.resume)
+        saved = run_dir / "config.json"
+        if not saved.is_file():
+            raise ValueError(f"--resume {str(run_dir)!r} is not a run directory (no config.json in it)")
+        from rearrange.training.config import apply_overrides
+
+        cfg = config_from_dict(apply_overrides(json.loads(saved.read_text()), args.override))
+    else:
+        cfg = load_config(args.config, args.override)
+        run_dir = Path(args.run_dir) if args.run_dir else Path("runs") / cfg.name
+        if (run_dir / "checkpoints").is_dir() and any((run_dir / "checkpoints").iterdir()):
+            raise ValueError(f"run directory {str(run_dir)!r} already has checkpoints: use --resume {run_dir} "
+                             f"to continue it, or --run-dir for a new run")
+    trainer = Trainer(cfg, run_dir, resume=bool(args.resume))
+    try:
+        trainer.run()
+    finally:
+        trainer.close()
+    print(f"trained {trainer.iteration} iterations; run directory {run_dir}")
+    return 0
+
+
 BENCHMARKS = {
     "env": ("rearrange.bench.env", "primitives per second of the simulation (physics + rendering)"),
     "decide": ("rearrange.bench.decide", "time of one network decision per backbone and rotation mode"),
@@ -133,6 +160,13 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--episodes", type=int, default=20)
     ev.add_argument("--out", default=None, help="JSON results path")
     ev.set_defaults(func=cmd_eval)
+
+    train = sub.add_parser("train", help="train the Q network by self-supervised trial and error")
+    train.add_argument("--config", default="experiments/cpu.yaml", help="experiment YAML (see experiments/)")
+    train.add_argument("--run-dir", default=None, help="where checkpoints and logs go (default runs/NAME)")
+    train.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue RUN_DIR from its last checkpoint")
+    train.add_argument("override", nargs="*", help="config overrides, e.g. iterations=200 model.backbone=resnet50")
+    train.set_defaults(func=cmd_train)
 
     bench = sub.add_parser("bench", help="benchmarks: env (primitives/s), decide (network decision time)")
     bench_sub = bench.add_subparsers(dest="benchmark", required=True)

@@ -117,3 +117,28 @@ def write_video(frames: list[np.ndarray], path: str | Path, fps: int = 10) -> Pa
     else:
         raise ValueError(f"video path {str(path)!r} must end in .mp4 or .gif")
     return path
+
+
+def q_map_to_rgb(q: np.ndarray, lo: float | None = None, hi: float | None = None) -> np.ndarray:
+    """[H, W] Q values -> [H, W, 3] uint8 heat map (inferno), scaled to [lo, hi] (default: its range)."""
+    q = np.asarray(q, dtype=np.float32)
+    lo = float(q.min()) if lo is None else lo
+    hi = float(q.max()) if hi is None else hi
+    scaled = ((q - lo) / max(hi - lo, 1e-6) * 255).clip(0, 255).astype(np.uint8)
+    return cv2.cvtColor(cv2.applyColorMap(scaled, cv2.COLORMAP_INFERNO), cv2.COLOR_BGR2RGB)
+
+
+def q_maps_panel(td, action_value) -> np.ndarray:
+    """Current and goal colour heightmaps beside the PUSH / GRASP / PLACE Q maps (max over
+    rotations, each on its own scale, the argmax circled): one image for logs and notebooks."""
+    q = np.asarray(action_value.reshape(action_value.shape[-4:]))  # [3, R, H, W]
+    panels = [_panel(to_uint8_image(td["color_heightmap"].cpu().numpy()), "current"),
+              _panel(to_uint8_image(td["goal_color_heightmap"].cpu().numpy()), "goal")]
+    for p in Primitive:
+        best = q[p].max(axis=0)
+        img = cv2.resize(q_map_to_rgb(best), (PANEL, PANEL), interpolation=cv2.INTER_NEAREST)
+        i, j = np.unravel_index(np.argmax(best), best.shape)
+        scale = PANEL / best.shape[0]
+        cv2.circle(img, (int((j + 0.5) * scale), int((i + 0.5) * scale)), 8, (0, 255, 255), 2)
+        panels.append(_panel(img, f"{p.name} Q (max {best.max():.2f})"))
+    return np.hstack(panels)

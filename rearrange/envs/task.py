@@ -65,6 +65,7 @@ class TabletopRearrangeEnv(BaseEnv):
                  camera_pixels: int = 320, settle_steps: int = 10, completion_threshold: float = 0.05,
                  **kwargs):
         self.robot_spec = get_robot(robot)
+        self.robot_spec.register_agent()  # robots ManiSkill does not ship register on import
         self.workspace = workspace or Workspace()
         self.camera_pixels = camera_pixels
         self.settle_steps = settle_steps
@@ -170,11 +171,15 @@ class TabletopRearrangeEnv(BaseEnv):
         qpos = torch.as_tensor(np.asarray(self.robot_spec.rest_qpos, np.float32))[None]
         self.agent.robot.set_qpos(qpos)
         self.agent.robot.set_qvel(torch.zeros_like(qpos))
+        self.hold_robot_still()
+        self._rest_tcp_position = self.agent.tcp.pose.p[0].cpu().numpy().astype(np.float64)
+
+    def hold_robot_still(self):
+        """Reset the controllers to the current joint positions and drive there. (PhysX keeps its
+        old drive targets until told otherwise.)"""
         self.agent.controller.reset()
-        # PhysX keeps its old drive targets until told otherwise: hold the arm where it now is.
         for controller in self.agent.controller.controllers.values():
             controller.set_drive_targets(controller._target_qpos)
-        self._rest_tcp_position = self.agent.tcp.pose.p[0].cpu().numpy().astype(np.float64)
 
     @property
     def rest_tcp_position(self) -> np.ndarray:

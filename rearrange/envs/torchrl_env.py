@@ -260,6 +260,43 @@ class RearrangeEnv(EnvBase):
         return self._tensordict(outcome, done=terminated or truncated, terminated=terminated,
                                 truncated=truncated, reward=reward)
 
+    # ------------------------------------------------------------------ save / restore
+    def state_dict(self) -> dict:
+        """Everything needed to continue the current episode exactly (for training checkpoints):
+        seeds and counters, the env's bookkeeping, and the physical state of every body."""
+        return dict(base_seed=self._base_seed, episode=self._episode,
+                    scenario_seed=None if self.scenario is None else self.scenario.seed,
+                    steps=getattr(self, "steps", 0), held_object=getattr(self, "held_object", None),
+                    hang=getattr(self, "_hang", 0.0), pre_grasp_distances=getattr(self, "_pre_grasp_distances", None),
+                    grasp_yaw=self.primitives.grasp_yaw, gripper_target=self.motion.gripper_target, obs={k: v.copy() for k, v in self._obs.items()},
+                    sim=self.task.get_state_dict() if self.scenario is not None else None)
+
+    def load_state_dict(self, state: dict) -> TensorDictBase | None:
+        """Restore ``state_dict()``: rebuild that episode's scenario, then put every body back.
+        Returns the observation tensordict to continue from (None if no episode had started)."""
+        self._base_seed, self._episode = state["base_seed"], state["episode"]
+        if state["scenario_seed"] is None:
+            return None
+        cfg = self.config
+        self.scenario = make_scenario(cfg.scenario, cfg.num_objects, state["scenario_seed"], cfg.shapes, self.workspace)
+        self._gym.reset(seed=state["scenario_seed"], options=dict(scenario=self.scenario))
+        self.task.set_state_dict(state["sim"])
+        self.task.hold_robot_still()
+        # keep squeezing what the gripper holds: drive the fingers to the saved target, not to where they are
+        self.motion.gripper_target = state["gripper_target"]
+        self.task.agent.controller.controllers["gripper"].set_action(
+            torch.tensor([[state["gripper_target"]]], dtype=torch.float32))
+        self.steps, self.held_object, self._hang = state["steps"], state["held_object"], state["hang"]
+        self._pre_grasp_distances = state["pre_grasp_distances"]
+        self.primitives.grasp_yaw = state["grasp_yaw"]
+        self._obs = {k: v.copy() for k, v in state["obs"].items()}
+        self._update_action_mask(self._obs["primitive_mask"])
+        distances = self.goal_distances()
+        outcome = dict(grasp_success=False, push_success=False, completed=False, out_of_workspace=False,
+                       max_goal_error=float(distances.max(initial=0.0)),
+                       mean_goal_error=float(distances.mean()) if len(distances) else 0.0)
+        return self._tensordict(outcome, done=False, terminated=False, truncated=False)
+
     # ------------------------------------------------------------------ helpers
     def _tensordict(self, outcome: dict, done: bool, terminated: bool, truncated: bool, reward=None):
         data = {k: torch.as_tensor(v) for k, v in self._obs.items()}

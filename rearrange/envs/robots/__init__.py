@@ -1,11 +1,12 @@
-"""Robot registry: ``get_robot("panda")`` returns the ``RobotSpec`` the primitives use."""
+"""Robot registry: ``get_robot("panda")`` or ``get_robot("ur5")`` returns the ``RobotSpec`` the primitives use."""
 
 from __future__ import annotations
 
 from .base import RobotSpec
 from .panda import PANDA
+from .ur5 import UR5
 
-ROBOTS: dict[str, RobotSpec] = {PANDA.name: PANDA}
+ROBOTS: dict[str, RobotSpec] = {robot.name: robot for robot in (PANDA, UR5)}
 
 
 def get_robot(name: str) -> RobotSpec:

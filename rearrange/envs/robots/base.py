@@ -9,6 +9,7 @@ one new module plus one registry entry.
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +30,14 @@ class RobotSpec:
     grasp_depth: float = 0.02  # how far below the surface height at the pixel the TCP goes for GRASP
     min_tcp_height: float = 0.012  # the TCP never goes lower than this above the table (m)
     held_opening_min: float = 0.004  # finger gap above which "something is between the fingers"
+    # module whose import registers ``agent_uid`` with ManiSkill; None when ManiSkill ships the agent.
+    # Imported only when an env is made, so the registry stays free of ManiSkill imports.
+    agent_module: str | None = None
+
+    def register_agent(self):
+        """Make sure ManiSkill knows ``agent_uid`` (imports ``agent_module`` once)."""
+        if self.agent_module is not None:
+            importlib.import_module(self.agent_module)
 
     def feasible_yaw(self, yaw: float, symmetric: bool) -> float:
         """A closing-axis yaw equivalent to ``yaw`` (mod pi if ``symmetric``, else mod 2 pi) inside

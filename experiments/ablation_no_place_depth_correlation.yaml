@@ -1,0 +1,5 @@
+# Correlation ablation (Fig. 9): PLACE Q is the feature similarity alone, no occupancy term of Eq. 4.
+base: paper.yaml
+name: ablation_no_place_depth_correlation
+model:
+  place_depth_correlation: off

@@ -1,0 +1,5 @@
+# Backbone ablation (Fig. 7): VGG16 trunks instead of DenseNet121.
+base: paper.yaml
+name: ablation_vgg16
+model:
+  backbone: vgg16

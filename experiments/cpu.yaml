@@ -1,0 +1,34 @@
+# A run that trains on a 2-core CPU in about an hour. What is reduced, and why:
+# - backbone resnet18 instead of densenet121: ~7x cheaper per trunk on this CPU (SETUP-NOTES);
+# - fast rotation mode: trunks run once per quarter-turn frame instead of 16 times per decision;
+# - 128 x 128 heightmaps (3.5 mm cells; trunks need a multiple of 32) instead of 224 x 224:
+#   3x fewer pixels for trunks and heads;
+# - 8 rotations instead of 16: half the head work, still 45-degree steps for grasps;
+# - 3-object scenes: shorter episodes, so the ~1500 iterations see more completions;
+# - a smaller replay buffer (1500), which also keeps checkpoints small.
+base: paper.yaml
+name: cpu
+iterations: 1500
+device: cpu
+checkpoint_every: 100
+env:
+  num_objects: 3
+  heightmap_pixels: 128
+model:
+  backbone: resnet18
+  mode: fast
+  num_rotations: 8
+  fast_frames: 4
+optim:
+  name: adam
+  lr: 0.0001
+  weight_decay: 0.00002
+replay:
+  capacity: 1500
+  batch_size: 4
+exploration:
+  eps_init: 0.5
+  eps_end: 0.1
+  anneal_iterations: 1000
+logging:
+  image_every: 250

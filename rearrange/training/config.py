@@ -1,0 +1,233 @@
+"""Typed, validated experiment configuration (YAML files in ``experiments/``).
+
+A config file holds the sections of ``TrainConfig``. ``base: other.yaml`` inherits another file
+(relative path) and overrides only what it names; command-line overrides ``section.key=value``
+(values parsed as YAML) come last. Every unknown or ill-typed key is an error that names it and
+says what is allowed: nothing is silently ignored.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Literal, Union
+
+import yaml
+
+from rearrange.envs.rewards import RewardConfig
+from rearrange.modules.config import QNetConfig
+
+
+@dataclass
+class EnvSection:
+    """The training environment (``RearrangeEnv`` arguments)."""
+
+    robot: str = "panda"
+    scenario: str = "general"
+    num_objects: int = 5
+    shapes: str = "train"
+    heightmap_pixels: int = 224
+    workspace_size: float = 0.448
+    camera_pixels: int = 320
+    max_steps: Union[int, None] = None
+    rewards: RewardConfig = field(default_factory=RewardConfig)
+
+
+@dataclass
+class OptimSection:
+    name: Literal["sgd", "adam"] = "sgd"  # VPG: SGD with momentum
+    lr: float = 1e-4
+    momentum: float = 0.9
+    weight_decay: float = 2e-5
+
+
+@dataclass
+class ReplaySection:
+    capacity: int = 5000  # transitions kept (stored compactly: uint8 colour, float16 depth)
+    batch_size: int = 2  # the newest transition plus (batch_size - 1) prioritized replays, as VPG
+    alpha: float = 0.6  # prioritization exponent (0: uniform)
+    beta: float = 0.4  # importance-sampling correction
+
+
+@dataclass
+class ExplorationSection:
+    eps_init: float = 0.5  # VPG anneals epsilon from 0.5
+    eps_end: float = 0.1
+    anneal_iterations: int = 2000
+
+
+@dataclass
+class LossSection:
+    symmetric_grasp: bool = True
+    gamma: float = 0.0  # 0: labels are the immediate reward (the paper); > 0: TD(0) with a target net
+    target_update: Literal["soft", "hard"] = "soft"
+    tau: float = 0.01  # SoftUpdate rate
+    hard_update_every: int = 100
+
+
+@dataclass
+class LoggingSection:
+    wandb: Literal["offline", "online", "disabled"] = "offline"
+    project: str = "rearrange"
+    window: int = 100  # moving window (iterations) of the success-rate curves
+    log_every: int = 10
+    image_every: int = 200
+
+
+@dataclass
+class TrainConfig:
+    name: str = "run"
+    iterations: int = 3000  # one primitive per iteration
+    seed: int = 0
+    device: str = "auto"  # 'auto': CUDA when present, else CPU
+    checkpoint_every: int = 100
+    keep_checkpoints: int = 3
+    env: EnvSection = field(default_factory=EnvSection)
+    model: QNetConfig = field(default_factory=QNetConfig)
+    optim: OptimSection = field(default_factory=OptimSection)
+    replay: ReplaySection = field(default_factory=ReplaySection)
+    exploration: ExplorationSection = field(default_factory=ExplorationSection)
+    loss: LossSection = field(default_factory=LossSection)
+    logging: LoggingSection = field(default_factory=LoggingSection)
+
+    def __post_init__(self):
+        for name in ("iterations", "checkpoint_every", "keep_checkpoints"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name}={getattr(self, name)!r} must be >= 1")
+        if self.replay.batch_size < 1 or self.replay.capacity < self.replay.batch_size:
+            raise ValueError(f"replay.batch_size={self.replay.batch_size} must be in [1, replay.capacity="
+                             f"{self.replay.capacity}]")
+        if not 0 <= self.loss.gamma < 1:
+            raise ValueError(f"loss.gamma={self.loss.gamma!r} must be in [0, 1)")
+        if self.model.num_rotations % 2 and self.loss.symmetric_grasp:
+            raise ValueError("loss.symmetric_grasp needs an even model.num_rotations")
+
+    def to_dict(self) -> dict:
+        return _to_plain(self)
+
+
+def _to_plain(obj):
+    if dataclasses.is_dataclass(obj):
+        return {f.name: _to_plain(getattr(obj, f.name)) for f in fields(obj)}
+    if isinstance(obj, Path):
+        return str(obj)
+    if hasattr(obj, "type") and obj.__class__.__name__ == "device":
+        return str(obj)
+    return obj
+
+
+def _check_type(path: str, value, annotation):
+    """Raise ValueError unless ``value`` fits the (simple) type ``annotation``."""
+    origin = typing.get_origin(annotation)
+    if annotation is Any:
+        return value
+    if origin is Literal:
+        if value not in typing.get_args(annotation):
+            raise ValueError(f"{path}={value!r} is not allowed: choose one of {list(typing.get_args(annotation))}")
+        return value
+    if origin in (Union, types.UnionType):
+        errors = []
+        for option in typing.get_args(annotation):
+            try:
+                return _check_type(path, value, option)
+            except ValueError as err:
+                errors.append(str(err))
+        raise ValueError(f"{path}={value!r} has the wrong type: expected {annotation}")
+    if annotation is type(None):
+        if value is not None:
+            raise ValueError(f"{path}={value!r}: expected null")
+        return value
+    if annotation is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{path}={value!r} must be a number")
+        return float(value)
+    if annotation is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{path}={value!r} must be an integer")
+        return value
+    if annotation is bool:
+        if not isinstance(value, bool):
+            raise ValueError(f"{path}={value!r} must be true or false")
+        return value
+    if annotation is str:
+        if not isinstance(value, str):
+            raise ValueError(f"{path}={value!r} must be a string")
+        return value
+    if isinstance(annotation, type) and isinstance(value, annotation):
+        return value
+    raise ValueError(f"{path}={value!r} has the wrong type: expected {getattr(annotation, '__name__', annotation)}")
+
+
+def build_section(cls, values: dict | None, path: str = ""):
+    """Build dataclass ``cls`` from a mapping, strictly: unknown keys and bad types raise."""
+    values = values or {}
+    if not isinstance(values, dict):
+        raise ValueError(f"{path or 'config'} must be a mapping, got {values!r}")
+    if cls is QNetConfig:
+        return QNetConfig.from_dict(values)
+    hints = typing.get_type_hints(cls)
+    known = {f.name: f for f in fields(cls)}
+    unknown = sorted(set(values) - set(known))
+    if unknown:
+        where = f" in {path}" if path else ""
+        raise ValueError(f"unknown key(s) {unknown}{where}: allowed {sorted(known)}")
+    kwargs = {}
+    for name, value in values.items():
+        sub = f"{path}.{name}" if path else name
+        annotation = hints[name]
+        if dataclasses.is_dataclass(annotation):
+            kwargs[name] = build_section(annotation, value, sub)
+        else:
+            kwargs[name] = _check_type(sub, value, annotation)
+    return cls(**kwargs)
+
+
+def _deep_merge(base: dict, update: dict) -> dict:
+    out = dict(base)
+    for key, value in update.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def read_yaml_with_bases(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"config file {str(path)!r} does not exist")
+    data = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: a config file must be a mapping of sections")
+    base = data.pop("base", None)
+    if base is not None:
+        data = _deep_merge(read_yaml_with_bases(path.parent / base), data)
+    return data
+
+
+def apply_overrides(data: dict, overrides: list[str]) -> dict:
+    """``["model.backbone=resnet50", "iterations=200"]`` -> merged into ``data``."""
+    for item in overrides:
+        if "=" not in item:
+            raise ValueError(f"override {item!r} must look like section.key=value")
+        dotted, raw = item.split("=", 1)
+        keys = dotted.strip().split(".")
+        value = yaml.safe_load(raw)
+        update = value
+        for key in reversed(keys):
+            update = {key: update}
+        data = _deep_merge(data, update)
+    return data
+
+
+def load_config(path: str | Path | None = None, overrides: list[str] | None = None) -> TrainConfig:
+    data = read_yaml_with_bases(path) if path is not None else {}
+    data = apply_overrides(data, overrides or [])
+    return build_section(TrainConfig, data)
+
+
+def config_from_dict(data: dict) -> TrainConfig:
+    return build_section(TrainConfig, data)

@@ -1,0 +1,260 @@
+"""Self-supervised deep Q-learning from trial and error, one primitive per iteration (paper Sec. III).
+
+Each iteration: the epsilon-greedy actor picks a legal action from the Q maps; the env executes it;
+the transition is learned from at once together with ``replay.batch_size - 1`` transitions drawn by
+TD-error priority (VPG's experience replay); then it joins the replay buffer. Episodes reset when
+completed, truncated or an object falls off. Every ``checkpoint_every`` iterations the whole state
+(network, optimizer, replay buffer, RNG states, env episode, counters, config) is checkpointed, so
+``rearrange train --resume RUN_DIR`` continues from the last checkpoint after any interruption.
+"""
+
+from __future__ import annotations
+
+import json
+import random
+import time
+from collections import deque
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from torchrl.objectives import HardUpdate, SoftUpdate
+from torchrl.objectives.utils import ValueEstimators
+
+from rearrange.envs import RearrangeEnv
+from rearrange.envs.actions import Primitive, decode_action
+from rearrange.modules import QNetConfig, RearrangeActor, RearrangeQNet, add_exploration
+from rearrange.objectives import RearrangementLoss
+
+from .checkpoint import CheckpointManager
+from .config import TrainConfig, config_from_dict
+from .replay import compress, decompress, make_replay_buffer
+from .tracking import RunLogger
+
+SCALARS = ("loss", "loss_push", "loss_grasp", "loss_place", "reward", "epsilon", "grasp_success_rate",
+           "grasp_after_push_success_rate", "push_success_rate", "completion_rate", "episode_steps",
+           "episodes", "iterations_per_s", "replay_size")
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    device = torch.device(name)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device={name!r} was asked for but CUDA is not available: use 'cpu' or 'auto'")
+    return device
+
+
+def make_env(cfg: TrainConfig, seed: int, **overrides) -> RearrangeEnv:
+    e = cfg.env
+    kwargs = dict(robot=e.robot, scenario=e.scenario, num_objects=e.num_objects, shapes=e.shapes, seed=seed,
+                  num_rotations=cfg.model.num_rotations, heightmap_pixels=e.heightmap_pixels,
+                  workspace_size=e.workspace_size, camera_pixels=e.camera_pixels, max_steps=e.max_steps,
+                  rewards=e.rewards)
+    kwargs.update(overrides)
+    return RearrangeEnv(**kwargs)
+
+
+def build_qnet(model: QNetConfig, device: torch.device) -> RearrangeQNet:
+    return RearrangeQNet(replace(model, device=str(device)))
+
+
+class Trainer:
+    """Owns the env, the Q network, the actor, the loss, the optimizer, the replay buffer, the
+    logger and the checkpoints of one run directory."""
+
+    def __init__(self, cfg: TrainConfig, run_dir: str | Path, resume: bool = False):
+        self.cfg, self.run_dir = cfg, Path(run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        (self.run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
+        self.device = resolve_device(cfg.device)
+        random.seed(cfg.seed)
+        np.random.seed(cfg.seed)
+        torch.manual_seed(cfg.seed)
+        # training scenarios come from their own seed range, disjoint from evaluation's default seeds
+        self.env = make_env(cfg, seed=1_000_000 + 10_000 * cfg.seed)
+        self.qnet = build_qnet(cfg.model, self.device)
+        p = cfg.env.heightmap_pixels
+        self.actor = RearrangeActor(self.qnet, (p, p), device=self.device)
+        x = cfg.exploration
+        self.policy = add_exploration(self.actor, x.eps_init, x.eps_end, x.anneal_iterations, device=self.device)
+        self.loss = RearrangementLoss(self.qnet, symmetric_grasp=cfg.loss.symmetric_grasp,
+                                      delay_value=cfg.loss.gamma > 0)
+        self.target_updater = None
+        if cfg.loss.gamma > 0:
+            self.loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.loss.gamma)
+            self.target_updater = (SoftUpdate(self.loss, tau=cfg.loss.tau) if cfg.loss.target_update == "soft"
+                                   else HardUpdate(self.loss, value_network_update_interval=cfg.loss.hard_update_every))
+        params = [q for q in self.qnet.parameters() if q.requires_grad]
+        o = cfg.optim
+        self.optimizer = (torch.optim.SGD(params, lr=o.lr, momentum=o.momentum, weight_decay=o.weight_decay)
+                          if o.name == "sgd" else torch.optim.Adam(params, lr=o.lr, weight_decay=o.weight_decay))
+        self.replay = make_replay_buffer(cfg.replay.capacity, cfg.replay.alpha, cfg.replay.beta)
+        self.checkpoints = CheckpointManager(self.run_dir, keep=cfg.keep_checkpoints)
+
+        self.iteration = 0
+        self.episodes = 0
+        w = cfg.logging.window
+        self.grasps, self.grasps_after_push, self.pushes = deque(maxlen=w), deque(maxlen=w), deque(maxlen=w)
+        self.episode_outcomes: deque = deque(maxlen=20)  # (completed, steps)
+        self.previous_primitive: int | None = None
+        self.td = None
+        resume_from = self._restore() if resume else None
+        if resume and resume_from is None:
+            print(f"no checkpoint in {self.run_dir}: starting from iteration 0")
+        self.logger = RunLogger(self.run_dir, cfg.name, cfg.logging.project, cfg.logging.wandb, cfg.to_dict(),
+                                resume_from=resume_from)
+
+    # ---------------------------------------------------------------- checkpoints
+    def state(self) -> dict:
+        return dict(
+            iteration=self.iteration, episodes=self.episodes, config=self.cfg.to_dict(),
+            qnet=self.qnet.state_dict(), loss=self.loss.state_dict(), policy=self.policy.state_dict(),
+            optimizer=self.optimizer.state_dict(), env=self.env.state_dict(),
+            previous_primitive=self.previous_primitive,
+            windows=dict(grasps=list(self.grasps), grasps_after_push=list(self.grasps_after_push),
+                         pushes=list(self.pushes), episode_outcomes=list(self.episode_outcomes)),
+            rng=dict(torch=torch.get_rng_state(), numpy=np.random.get_state(), python=random.getstate(),
+                     cuda=torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None),
+        )
+
+    def save(self) -> Path:
+        return self.checkpoints.save(self.iteration, self.state(), self.replay)
+
+    def _restore(self) -> int | None:
+        path = self.checkpoints.latest()
+        if path is None:
+            return None
+        state = CheckpointManager.load_state(path, map_location=self.device)
+        saved = config_from_dict(state["config"])
+        if saved.model != self.cfg.model:
+            raise ValueError(f"the model config of {path} differs from this run's: resume with the run's own config")
+        self.qnet.load_state_dict(state["qnet"])
+        self.loss.load_state_dict(state["loss"])
+        self.policy.load_state_dict(state["policy"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.replay.loads(path / "replay")
+        self.iteration, self.episodes = state["iteration"], state["episodes"]
+        self.previous_primitive = state["previous_primitive"]
+        w = state["windows"]
+        self.grasps.extend(w["grasps"]), self.grasps_after_push.extend(w["grasps_after_push"])
+        self.pushes.extend(w["pushes"]), self.episode_outcomes.extend(w["episode_outcomes"])
+        rng = state["rng"]
+        torch.set_rng_state(rng["torch"].cpu())
+        np.random.set_state(rng["numpy"])
+        random.setstate(rng["python"])
+        if rng["cuda"] is not None and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(rng["cuda"])
+        self.td = self.env.load_state_dict(state["env"])
+        self.qnet.reset_goal_cache()
+        print(f"resumed from {path} at iteration {self.iteration}")
+        return self.iteration
+
+    # ---------------------------------------------------------------- one iteration
+    def act(self, td) -> TensorDict:
+        self.qnet.eval()
+        with torch.no_grad():
+            out = self.policy(td.clone().to(self.device))
+        td["action"] = out["action"].cpu()
+        return out
+
+    def learn(self, transition: TensorDict) -> dict:
+        """One gradient step on the new transition plus prioritized replays; then store it."""
+        stored = compress(transition, with_next_observation=self.cfg.loss.gamma > 0)
+        batch_parts = [stored.unsqueeze(0)]
+        sampled = None
+        if len(self.replay) > 0 and self.cfg.replay.batch_size > 1:
+            sampled = self.replay.sample(min(self.cfg.replay.batch_size - 1, len(self.replay)))
+            batch_parts.append(sampled.select(*stored.keys(include_nested=True, leaves_only=True)))
+        batch = torch.cat(batch_parts, 0)
+        batch = decompress(batch).to(self.device)
+        self.qnet.train()
+        losses = self.loss(batch)
+        self.optimizer.zero_grad(set_to_none=True)
+        losses["loss"].backward()
+        self.optimizer.step()
+        if self.target_updater is not None:
+            self.target_updater.step()
+        td_error = batch["td_error"].detach().cpu()
+        stored["td_error"] = td_error[0]
+        self.replay.add(stored)
+        if sampled is not None:
+            sampled["td_error"] = td_error[1:]
+            self.replay.update_tensordict_priority(sampled)
+        return {k: float(v) for k, v in losses.items() if k.startswith("loss")}
+
+    def _record_outcome(self, primitive: int, nxt):
+        if primitive == Primitive.GRASP:
+            ok = bool(nxt["grasp_success"])
+            self.grasps.append(ok)
+            if self.previous_primitive == Primitive.PUSH:
+                self.grasps_after_push.append(ok)
+        elif primitive == Primitive.PUSH:
+            self.pushes.append(bool(nxt["push_success"]))
+        self.previous_primitive = primitive
+
+    def scalars(self, losses: dict, reward: float, rate: float) -> dict:
+        def mean(values):
+            return float(np.mean(values)) if len(values) else None
+        outcomes = list(self.episode_outcomes)
+        return dict(**losses, reward=reward, epsilon=float(self.policy[-1].eps), grasp_success_rate=mean(self.grasps),
+                    grasp_after_push_success_rate=mean(self.grasps_after_push), push_success_rate=mean(self.pushes),
+                    completion_rate=mean([c for c, _ in outcomes]),
+                    episode_steps=mean([s for c, s in outcomes if c]), episodes=self.episodes,
+                    iterations_per_s=rate, replay_size=len(self.replay))
+
+    def q_map_image(self, td) -> np.ndarray:
+        from rearrange.visualization import q_maps_panel
+
+        self.qnet.eval()
+        with torch.no_grad():
+            q = self.qnet(td.clone().to(self.device))["action_value"].cpu()
+        return q_maps_panel(td, q)
+
+    # ---------------------------------------------------------------- the loop
+    def run(self, stop_after: int | None = None) -> Path:
+        from tqdm import tqdm
+
+        cfg = self.cfg
+        target = cfg.iterations if stop_after is None else min(cfg.iterations, stop_after)
+        if self.td is None:
+            self.td = self.env.reset()
+            self.qnet.reset_goal_cache()
+        losses = {k: None for k in ("loss", "loss_push", "loss_grasp", "loss_place")}
+        start, start_iteration = time.perf_counter(), self.iteration
+        with tqdm(total=target, initial=self.iteration, desc=f"train {cfg.name}", unit="it", dynamic_ncols=True) as bar:
+            while self.iteration < target:
+                td = self.td
+                self.act(td)
+                primitive = int(decode_action(int(td["action"]), *self.env.action_shape[1:]).primitive)
+                transition = self.env.step(td)
+                nxt = transition["next"]
+                losses = self.learn(transition)
+                self.policy[-1].step()  # anneal epsilon
+                self._record_outcome(primitive, nxt)
+                self.iteration += 1
+                if bool(nxt["done"]):
+                    self.episodes += 1
+                    self.episode_outcomes.append((bool(nxt["completed"]), int(self.env.steps)))
+                    self.td = self.env.reset()
+                    self.qnet.reset_goal_cache()
+                    self.previous_primitive = None
+                else:
+                    self.td = nxt
+                rate = (self.iteration - start_iteration) / (time.perf_counter() - start)
+                if self.iteration % cfg.logging.log_every == 0 or self.iteration == target:
+                    self.logger.log_scalars(self.iteration, self.scalars(losses, float(nxt["reward"]), rate))
+                if self.iteration % cfg.logging.image_every == 0:
+                    self.logger.log_image(self.iteration, "q_maps", self.q_map_image(self.td))
+                if self.iteration % cfg.checkpoint_every == 0 or self.iteration == cfg.iterations:
+                    self.save()
+                bar.set_postfix(loss=f"{losses['loss']:.3f}", grasp=self.scalars(losses, 0, rate)["grasp_success_rate"],
+                                eps=f"{float(self.policy[-1].eps):.2f}")
+                bar.update(1)
+        self.logger.close()
+        return self.run_dir
+
+    def close(self):
+        self.env.close()
