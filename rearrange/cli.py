@@ -81,17 +81,31 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def _policy_factory(args):
+    """(env overrides, make_policy(env)) for --checkpoint or --policy."""
+    if args.checkpoint:
+        from rearrange.policies import TrainedPolicy
+
+        trained = TrainedPolicy(args.checkpoint, device=args.device)
+        print(f"policy: {trained.checkpoint} (iteration {trained.iteration})")
+        return trained.env_overrides(), (lambda env: trained), f"checkpoint {Path(args.checkpoint).name}"
+    return {}, (lambda env: _make_policy(args.policy, env, args.seed)), args.policy
+
+
 def cmd_eval(args) -> int:
     from tqdm import tqdm
 
     from rearrange.envs import RearrangeEnv
     from rearrange.evaluation import run_episode, summarize
 
-    kwargs = _env_kwargs(args)
+    overrides, make_policy, label = _policy_factory(args)
+    if args.protocol:
+        return _eval_protocol(args, overrides, make_policy, label)
+    kwargs = {**_env_kwargs(args), **overrides}
     env = RearrangeEnv(**kwargs)
-    policy = _make_policy(args.policy, env, args.seed)
+    policy = make_policy(env)
     records = []
-    with tqdm(total=args.episodes, desc=f"eval {args.policy} on {kwargs['scenario']}-{kwargs['num_objects']}", unit="ep") as bar:
+    with tqdm(total=args.episodes, desc=f"eval {label} on {kwargs['scenario']}-{kwargs['num_objects']}", unit="ep") as bar:
         for _ in range(args.episodes):
             records.append(run_episode(env, policy))
             done = sum(r.completed for r in records)
@@ -99,13 +113,36 @@ def cmd_eval(args) -> int:
             bar.update(1)
     env.close()
     summary = summarize(records)
-    result = {"policy": args.policy, "config": kwargs, **summary, "records": [r.to_dict() for r in records]}
+    result = {"policy": label, "config": kwargs, **summary, "records": [r.to_dict() for r in records]}
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(json.dumps(result, indent=2))
     print(json.dumps(summary, indent=2))
     if args.out:
         print(f"wrote {args.out}")
+    return 0
+
+
+def _eval_protocol(args, overrides: dict, make_policy, label: str) -> int:
+    from rearrange.envs import RearrangeEnv
+    from rearrange.evaluation.protocol import PROTOCOLS, run_protocol, write_report
+
+    settings = PROTOCOLS[args.protocol]
+    shapes = args.shapes if args.shapes_given else "test"  # the paper tests on novel shapes
+
+    def make_env(scenario, num_objects, seed, shapes):
+        return RearrangeEnv(**{**dict(robot=args.robot, scenario=scenario, num_objects=num_objects, seed=seed,
+                                      shapes=shapes, max_steps=args.max_steps), **overrides})
+
+    results = run_protocol(make_env, make_policy, settings, args.episodes, args.seed, shapes)
+    reference = None
+    if args.with_oracle and not (not args.checkpoint and args.policy == "oracle"):
+        reference = run_protocol(make_env, lambda env: _make_policy("oracle", env, args.seed), settings,
+                                 args.episodes, args.seed, shapes)
+    out_dir = Path(args.out_dir or (Path(args.checkpoint) / "eval" if args.checkpoint else Path("outputs") / "eval"))
+    paths = write_report(results, out_dir, label, reference)
+    print(paths["markdown"].read_text())
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
     return 0
 
 
@@ -157,8 +194,14 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser("eval", help="evaluate a policy on seeded scenarios and write JSON")
     _add_env_arguments(ev)
     ev.add_argument("--policy", default="oracle", choices=POLICIES)
-    ev.add_argument("--episodes", type=int, default=20)
+    ev.add_argument("--checkpoint", default=None, metavar="RUN_DIR", help="evaluate a training run's newest checkpoint")
+    ev.add_argument("--device", default="auto", help="for --checkpoint: cpu, cuda or auto")
+    ev.add_argument("--episodes", type=int, default=None, help="episodes (per setting with --protocol; default 20, protocol 50)")
     ev.add_argument("--out", default=None, help="JSON results path")
+    ev.add_argument("--protocol", default=None, choices=["paper"],
+                    help="the paper's settings (general 3/4/6/7, swap, clutter) on novel test shapes")
+    ev.add_argument("--out-dir", default=None, help="with --protocol: where protocol.json/.md/.png go")
+    ev.add_argument("--with-oracle", action="store_true", help="with --protocol: add the oracle as a reference row")
     ev.set_defaults(func=cmd_eval)
 
     train = sub.add_parser("train", help="train the Q network by self-supervised trial and error")
@@ -178,7 +221,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
     args = build_parser().parse_args(argv)
+    if args.command == "eval":
+        args.shapes_given = any(a == "--shapes" or a.startswith("--shapes=") for a in argv)
+        if args.episodes is None:
+            args.episodes = 50 if args.protocol else 20
     try:
         return int(args.func(args) or 0)
     except ValueError as err:  # bad configuration: say what is wrong, no traceback

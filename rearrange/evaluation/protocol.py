@@ -1,0 +1,164 @@
+"""The paper's evaluation protocol (Sec. IV) and its report.
+
+Settings: ``general`` with 3, 4, 6 and 7 objects (Table I), ``swap`` with 3 and ``clutter`` with 5
+(Table II), each on ``episodes`` seeded scenarios (50 in the paper) of the *novel test shapes*. Every
+setting uses the same seed base, so a setting's numbers equal ``rearrange eval`` with that scenario,
+object count and ``--seed``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .episodes import run_episode, summarize
+
+
+@dataclass(frozen=True)
+class Setting:
+    scenario: str
+    num_objects: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.scenario}-{self.num_objects}"
+
+
+PAPER_SETTINGS = (Setting("general", 3), Setting("general", 4), Setting("general", 6), Setting("general", 7),
+                  Setting("swap", 3), Setting("clutter", 5))
+PROTOCOLS = {"paper": PAPER_SETTINGS}
+
+# Published numbers (completion %, planning steps), mean +- spread as printed in the paper.
+PAPER_RESULTS = {
+    "general-3": ((97.46, 0.85), (5.37, 0.09)), "general-4": ((95.34, 1.57), (9.02, 1.18)),
+    "general-6": ((92.50, 1.11), (9.30, 0.50)), "general-7": ((93.75, 1.28), (12.57, 2.18)),
+    "swap-3": ((62.50, 1.21), (5.6, 0.34)), "clutter-5": ((86.67, 1.42), (10.46, 1.19)),
+}
+NERP_RESULTS = {  # Table I; NeRP reports no swap or clutter numbers comparable to Table II
+    "general-3": ((98.25, 0.57), (4.58, 0.82)), "general-4": ((97.60, 1.20), (5.70, 1.38)),
+    "general-6": ((98.09, 0.40), (8.69, 2.15)), "general-7": ((90.62, 1.03), (9.47, 2.23)),
+}
+
+
+def run_protocol(make_env, make_policy, settings=PAPER_SETTINGS, episodes: int = 50, seed: int = 0,
+                 shapes: str = "test", progress: bool = True) -> dict:
+    """Evaluate on every setting. ``make_env(scenario, num_objects, seed, shapes)`` builds an env;
+    ``make_policy(env)`` the policy. Returns {setting name: summary with records}."""
+    from tqdm import tqdm
+
+    results = {}
+    bar = tqdm(total=len(settings) * episodes, desc="protocol", unit="ep", disable=not progress)
+    for setting in settings:
+        env = make_env(setting.scenario, setting.num_objects, seed, shapes)
+        policy = make_policy(env)
+        records = []
+        for _ in range(episodes):
+            records.append(run_episode(env, policy))
+            bar.set_postfix(setting=setting.name, completed=f"{sum(r.completed for r in records)}/{len(records)}")
+            bar.update(1)
+        env.close()
+        results[setting.name] = {"scenario": setting.scenario, "num_objects": setting.num_objects, "seed": seed,
+                                 "shapes": shapes, **summarize(records), "records": [r.to_dict() for r in records]}
+    bar.close()
+    return results
+
+
+def _fmt(mean, spread, scale=1.0, digits=2):
+    if mean is None:
+        return "–"
+    return f"{mean * scale:.{digits}f} ± {spread * scale:.{digits}f}" if spread is not None else f"{mean * scale:.{digits}f}"
+
+
+def markdown_report(results: dict, label: str, reference: dict | None = None, reference_label: str = "oracle") -> str:
+    """Tables laid out like the paper's Tables I and II, with the published numbers beside ours."""
+    rows = [f"# Evaluation: {label}", "",
+            "Completion in % (± standard error); planning steps over completed episodes (± std); "
+            "GS = GRASP success %, GaP = GRASP-after-PUSH success %.", "",
+            "## Table I: general rearrangement", ""]
+    head = "| Obj. | NeRP completion | NeRP steps | paper completion | paper steps | ours completion | ours steps | ours GS | ours GaP |"
+    if reference:
+        head += f" {reference_label} completion | {reference_label} steps |"
+    rows += [head, "|" + "---|" * (head.count("|") - 1)]
+
+    def ours(name, res):
+        r = res.get(name)
+        if r is None:
+            return ["–"] * 4
+        gs, gap = r["grasp_success_rate"], r["grasp_after_push_success_rate"]
+        return [_fmt(r["completion_rate"], r["completion_rate_stderr"], 100), _fmt(r["mean_steps"], r["std_steps"]),
+                "–" if gs is None else f"{100 * gs:.1f}", "–" if gap is None else f"{100 * gap:.1f}"]
+
+    for n in (3, 4, 6, 7):
+        name = f"general-{n}"
+        nerp, paper = NERP_RESULTS[name], PAPER_RESULTS[name]
+        cells = [str(n), _fmt(*nerp[0]), _fmt(*nerp[1]), _fmt(*paper[0]), _fmt(*paper[1]), *ours(name, results)]
+        if reference:
+            cells += ours(name, reference)[:2]
+        rows.append("| " + " | ".join(cells) + " |")
+    rows += ["", "## Table II: challenging tasks", ""]
+    head = "| Task | paper success | paper steps | ours success | ours steps | ours GS | ours GaP |"
+    if reference:
+        head += f" {reference_label} success | {reference_label} steps |"
+    rows += [head, "|" + "---|" * (head.count("|") - 1)]
+    for name, title in (("swap-3", "Swap"), ("clutter-5", "Clutter")):
+        paper = PAPER_RESULTS[name]
+        cells = [title, _fmt(*paper[0]), _fmt(*paper[1]), *ours(name, results)]
+        if reference:
+            cells += ours(name, reference)[:2]
+        rows.append("| " + " | ".join(cells) + " |")
+    episodes = {r["episodes"] for r in results.values()}
+    rows += ["", f"Episodes per setting: {', '.join(map(str, sorted(episodes)))} (the paper: 50); "
+             f"shapes: {next(iter(results.values()))['shapes']}; seed base: {next(iter(results.values()))['seed']}."]
+    return "\n".join(rows) + "\n"
+
+
+def plot_report(results: dict, path: Path, label: str, reference: dict | None = None, reference_label: str = "oracle"):
+    """Completion and planning steps per setting: ours, the paper's, NeRP's (and a reference)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [s.name for s in PAPER_SETTINGS]
+    series = [(label, results), ("paper", None), ("NeRP", None)] + ([(reference_label, reference)] if reference else [])
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    width = 0.8 / len(series)
+    for a, (metric, title) in enumerate((("completion", "completion (%)"), ("steps", "planning steps"))):
+        ax = axes[a]
+        for s, (name, res) in enumerate(series):
+            values, errors = [], []
+            for setting in names:
+                if res is not None:
+                    r = res.get(setting, {})
+                    v = (100 * r["completion_rate"] if metric == "completion" else r.get("mean_steps")) if r else None
+                    e = (100 * r["completion_rate_stderr"] if metric == "completion" else r.get("std_steps")) if r else None
+                else:
+                    table = PAPER_RESULTS if name == "paper" else NERP_RESULTS
+                    pair = table.get(setting)
+                    v, e = (pair[0] if metric == "completion" else pair[1]) if pair else (None, None)
+                values.append(np.nan if v is None else v)
+                errors.append(0 if e is None else e)
+            x = np.arange(len(names)) + (s - (len(series) - 1) / 2) * width
+            ax.bar(x, values, width, yerr=errors, label=name, capsize=2)
+        ax.set_xticks(np.arange(len(names)), names, rotation=20)
+        ax.set_title(title)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].set_ylim(0, 105)
+    axes[0].legend(loc="lower left", fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write_report(results: dict, out_dir: Path, label: str, reference: dict | None = None) -> dict[str, Path]:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {"json": out_dir / "protocol.json", "markdown": out_dir / "protocol.md", "plot": out_dir / "protocol.png"}
+    paths["json"].write_text(json.dumps({"label": label, "results": results, "reference": reference}, indent=2))
+    paths["markdown"].write_text(markdown_report(results, label, reference))
+    plot_report(results, paths["plot"], label, reference)
+    return paths

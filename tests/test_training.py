@@ -1,0 +1,110 @@
+"""Training end to end on the CPU: smoke run, checkpoints, exact resume, SIGKILL, corruption."""
+
+import csv
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from rearrange.training import Trainer, load_config
+from rearrange.training.checkpoint import CheckpointManager
+
+ROOT = Path(__file__).resolve().parents[1]
+CPU_YAML = ROOT / "experiments" / "cpu.yaml"
+# the kill/corruption tests need many checkpoints, not a good policy: shrink what costs time
+SMALL = ["env.num_objects=2", "env.heightmap_pixels=64", "model.num_rotations=4", "model.fast_frames=1",
+         "replay.batch_size=2", "logging.wandb=disabled", "logging.log_every=1"]
+
+
+def _storage(trainer):
+    return trainer.replay.storage[: len(trainer.replay)]
+
+
+def test_cpu_yaml_200_iterations_smoke_and_exact_resume(tmp_path):
+    run = tmp_path / "run"
+    cfg = load_config(CPU_YAML, ["iterations=200", "checkpoint_every=100", "logging.image_every=100"])
+    trainer = Trainer(cfg, run)
+    trainer.run()
+    rng_after = torch.get_rng_state().clone()
+    saved_replay = _storage(trainer).clone()
+    trainer.close()
+
+    rows = list(csv.DictReader(open(run / "metrics.csv")))
+    assert int(rows[-1]["iteration"]) == 200
+    for row in rows:
+        for key in ("loss", "loss_push", "loss_grasp", "loss_place"):
+            assert math.isfinite(float(row[key]))
+    assert [p.name for p in CheckpointManager(run).checkpoints()] == ["iter_0000100", "iter_0000200"]
+    assert list((run / "images").glob("q_maps_*.png"))
+    assert any((run / "wandb").iterdir())  # offline wandb run files
+
+    resumed = Trainer(load_config(CPU_YAML, ["iterations=203", "checkpoint_every=100"]), run, resume=True)
+    assert resumed.iteration == 200 and len(resumed.replay) == len(saved_replay)
+    assert (_storage(resumed) == saved_replay).all()
+    assert torch.equal(torch.get_rng_state(), rng_after)
+    resumed.run()
+    assert resumed.iteration == 203
+    resumed.close()
+
+
+def _train_cmd(run, *overrides):
+    return [sys.executable, "-m", "rearrange.cli", "train", "--config", str(CPU_YAML), "--run-dir", str(run),
+            *SMALL, *overrides]
+
+
+def test_sigkill_then_resume_loses_nothing_before_the_checkpoint(tmp_path):
+    run = tmp_path / "run"
+    env = dict(os.environ, WANDB_MODE="offline")
+    proc = subprocess.Popen(_train_cmd(run, "iterations=60", "checkpoint_every=10", "keep_checkpoints=10"),
+                            cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 600
+    target = run / "checkpoints" / "iter_0000020"
+    while not (target / "manifest.json").exists():
+        assert proc.poll() is None, "training exited before its second checkpoint"
+        assert time.time() < deadline
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    killed_at = CheckpointManager(run).latest()
+    before = Trainer(load_config(CPU_YAML, SMALL + ["iterations=60"]), tmp_path / "scratch")
+    before.replay.loads(killed_at / "replay")
+    saved = _storage(before).clone()
+    before.close()
+
+    resume = subprocess.run([sys.executable, "-m", "rearrange.cli", "train", "--resume", str(run)],
+                            cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
+    assert resume.returncode == 0, resume.stderr[-2000:]
+    assert f"resumed from {killed_at}" in resume.stdout
+    final = CheckpointManager(run).latest()
+    assert final.name == "iter_0000060"
+    after = Trainer(load_config(CPU_YAML, SMALL + ["iterations=60"]), tmp_path / "scratch2")
+    after.replay.loads(final / "replay")
+    assert len(after.replay) == 60
+    assert (_storage(after)[: len(saved)] == saved).all()  # every transition before the checkpoint
+    after.close()
+    rows = [int(r["iteration"]) for r in csv.DictReader(open(run / "metrics.csv"))]
+    assert rows == sorted(set(rows)) and rows[-1] == 60  # no duplicated rows from the killed run
+
+
+def test_corrupted_checkpoint_is_detected_and_the_previous_one_used(tmp_path, capsys):
+    run = tmp_path / "run"
+    trainer = Trainer(load_config(CPU_YAML, SMALL + ["iterations=4", "checkpoint_every=2"]), run)
+    trainer.run()
+    trainer.close()
+    manager = CheckpointManager(run)
+    newest = manager.checkpoints()[-1]
+    state = newest / "state.pt"
+    state.write_bytes(state.read_bytes()[: state.stat().st_size // 2])  # truncated, as by a full disk
+    with pytest.raises(Exception, match="corrupted"):
+        CheckpointManager.verify(newest)
+    assert manager.latest().name == "iter_0000002"
+    assert "iter_0000004: state.pt is corrupted" in capsys.readouterr().out
+    resumed = Trainer(load_config(CPU_YAML, SMALL + ["iterations=4", "checkpoint_every=2"]), run, resume=True)
+    assert resumed.iteration == 2
+    resumed.close()
