@@ -173,6 +173,13 @@ def cmd_train(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from rearrange.training.sweep import run_sweep
+
+    run_sweep(args.sweep, args.sweep_dir)
+    return 0
+
+
 BENCHMARKS = {
     "env": ("rearrange.bench.env", "primitives per second of the simulation (physics + rendering)"),
     "decide": ("rearrange.bench.decide", "time of one network decision per backbone and rotation mode"),
@@ -210,6 +217,11 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue RUN_DIR from its last checkpoint")
     train.add_argument("override", nargs="*", help="config overrides, e.g. iterations=200 model.backbone=resnet50")
     train.set_defaults(func=cmd_train)
+
+    sweep = sub.add_parser("sweep", help="train a grid of experiment configs sequentially and collect results")
+    sweep.add_argument("sweep", help="sweep YAML (see experiments/sweep_*.yaml)")
+    sweep.add_argument("--sweep-dir", default=None, help="default runs/sweep_NAME")
+    sweep.set_defaults(func=cmd_sweep)
 
     bench = sub.add_parser("bench", help="benchmarks: env (primitives/s), decide (network decision time)")
     bench_sub = bench.add_subparsers(dest="benchmark", required=True)

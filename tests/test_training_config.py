@@ -52,3 +52,24 @@ def test_bad_keys_and_values_are_errors(override, match):
 def test_missing_file_is_an_error(tmp_path):
     with pytest.raises(ValueError, match="does not exist"):
         load_config(tmp_path / "nope.yaml")
+
+
+@pytest.mark.parametrize("path", sorted((EXPERIMENTS / "sweeps").glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_sweep_expands_to_valid_runs(path):
+    import yaml
+
+    from rearrange.training.sweep import expand
+
+    runs = expand(yaml.safe_load(path.read_text()), path.parent)
+    assert runs and len({name for name, _, _ in runs}) == len(runs)
+
+
+def test_sweep_runs_trains_every_grid_point_and_summarizes(tmp_path):
+    from rearrange.training.sweep import run_sweep
+
+    summary = run_sweep(EXPERIMENTS / "sweeps" / "cpu_smoke.yaml", tmp_path)
+    assert set(summary) == {"cpu_grasp_correlationTrue", "cpu_grasp_correlationFalse"}
+    assert all(s["iteration"] == 4.0 for s in summary.values())
+    assert (tmp_path / "summary.md").read_text().count("| cpu_") == 2
+    again = run_sweep(EXPERIMENTS / "sweeps" / "cpu_smoke.yaml", tmp_path)  # finished runs are skipped
+    assert again == summary

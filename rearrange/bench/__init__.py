@@ -1,0 +1,1 @@
+"""Benchmarks of the learning modules (``rearrange bench ...``)."""

@@ -1,0 +1,193 @@
+"""``rearrange bench decide``: the time and memory of one decision per backbone and mode.
+
+One decision = one call of the Q network on a batch of 1 observation: all three heads, all R
+rotations, at --size x --size (default 224 x 224, R = 16). Random initialisation (timing does not
+depend on the weights). In fast mode the goal stays the same across calls, as within an episode, so
+its features come from the cache after the warm-up call; the current and pre-grasp heightmaps are new
+at every call. Each (backbone, mode) runs in a fresh process, so that ``peak_rss_mb`` (the process's
+``ru_maxrss``, which includes the Python/torch runtime) belongs to that row alone.
+
+Usage: ``python -m rearrange.bench.decide [--backbones densenet121,resnet18] [--modes fast] [--json]``.
+With ``--json`` the last line of stdout is one JSON list of rows such as
+``{"backbone": "densenet121", "mode": "fast", "median_ms": 240.0, "peak_rss_mb": 2100, ...}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import resource
+import statistics
+import sys
+import time
+
+from rearrange.modules.config import BACKBONES, FAST_FRAMES, MODES
+
+
+def _csv(allowed):
+    def parse(text: str) -> list[str]:
+        values = [v.strip() for v in text.split(",") if v.strip()]
+        bad = [v for v in values if v not in allowed]
+        if bad or not values:
+            raise argparse.ArgumentTypeError(f"{text!r}: allowed a comma-separated subset of {list(allowed)}")
+        return values
+    return parse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Options of ``rearrange bench decide`` (the CLI mounts this; ``main`` uses it too)."""
+    parser.add_argument("--backbones", type=_csv(BACKBONES), default=list(BACKBONES),
+                        help=f"comma-separated, from {','.join(BACKBONES)} (default: all)")
+    parser.add_argument("--modes", type=_csv(MODES), default=list(MODES), help="comma-separated: faithful,fast")
+    parser.add_argument("--repeats", type=int, default=3, help="timed decisions per row (median reported)")
+    parser.add_argument("--warmup", type=int, default=1, help="untimed decisions first (fills the goal cache)")
+    parser.add_argument("--size", type=int, default=224, help="heightmap side in pixels (multiple of 32)")
+    parser.add_argument("--rotations", type=int, default=16, help="R")
+    parser.add_argument("--fast-frames", type=int, default=4, choices=FAST_FRAMES, help="F of fast mode")
+    parser.add_argument("--device", default="cpu", help="cpu, cuda, cuda:1, ...")
+    parser.add_argument("--threads", type=int, default=None, help="torch.set_num_threads (default: torch's)")
+    parser.add_argument("--json", action="store_true", help="print the rows as one JSON list on the last line")
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Measure every (backbone, mode), print a table (and JSON). Returns a process exit code."""
+    if args.repeats < 1 or args.warmup < 0:
+        print(f"--repeats={args.repeats} must be >= 1 and --warmup={args.warmup} >= 0", file=sys.stderr)
+        return 2
+    if args.size % 32 or args.size < 32:
+        print(f"--size={args.size} must be a positive multiple of 32", file=sys.stderr)
+        return 2
+    if args.rotations % args.fast_frames and "fast" in args.modes:
+        print(f"--rotations={args.rotations} must be a multiple of --fast-frames={args.fast_frames}", file=sys.stderr)
+        return 2
+    context = mp.get_context("spawn")
+    rows = []
+    for backbone in args.backbones:
+        for mode in args.modes:
+            job = dict(backbone=backbone, mode=mode, size=args.size, rotations=args.rotations,
+                       fast_frames=args.fast_frames, device=args.device, repeats=args.repeats,
+                       warmup=args.warmup, threads=args.threads)
+            rows.append(_in_fresh_process(context, job))
+    _print_table(rows)
+    if args.json:
+        print(json.dumps(rows))
+    return 0
+
+
+def _in_fresh_process(context, job: dict) -> dict:
+    """Run ``_measure(**job)`` in a new interpreter, so that its peak RSS is the row's alone."""
+    receiver, sender = context.Pipe(duplex=False)
+    process = context.Process(target=_measure_into, args=(sender, job))
+    process.start()
+    sender.close()
+    result = receiver.recv()
+    process.join()
+    if isinstance(result, BaseException):
+        raise result
+    return result
+
+
+def _measure_into(sender, job: dict) -> None:
+    try:
+        sender.send(_measure(**job))
+    except BaseException as err:  # hand the error to the parent, which re-raises it
+        sender.send(err)
+    finally:
+        sender.close()
+
+
+def _measure(backbone, mode, size, rotations, fast_frames, device, repeats, warmup, threads) -> dict:
+    import torch
+    from tqdm import tqdm
+
+    from rearrange.modules.config import QNetConfig
+    from rearrange.modules.qnet import RearrangeQNetwork
+
+    if threads:
+        torch.set_num_threads(threads)
+    base_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # runtime, before any model
+    torch.manual_seed(0)
+    config = QNetConfig(backbone=backbone, mode=mode, num_rotations=rotations, fast_frames=fast_frames,
+                        device=device)
+    network = RearrangeQNetwork(config).eval()
+    goal = _scene(size, device)
+    calls = warmup + repeats
+    scenes = [(_scene(size, device), _scene(size, device)) for _ in range(calls)]
+    grasp_pixel = torch.tensor([[0, size // 2, size // 2]], device=device)
+    timings = []
+    with torch.no_grad():
+        for i in tqdm(range(calls), desc=f"{backbone}/{mode}", file=sys.stderr, leave=False):
+            (color, depth), (grasp_color, grasp_depth) = scenes[i]
+            _sync(device)
+            start = time.perf_counter()
+            network(color, depth, goal[0], goal[1], grasp_color, grasp_depth, grasp_pixel)
+            _sync(device)
+            if i >= warmup:
+                timings.append((time.perf_counter() - start) * 1000.0)
+    frames = rotations if mode == "faithful" else fast_frames
+    observations = 3 if mode == "faithful" else 2  # fast: the goal's features come from the cache
+    row = {
+        "backbone": backbone,
+        "mode": mode,
+        "median_ms": round(statistics.median(timings), 1),
+        "min_ms": round(min(timings), 1),
+        "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0),
+        "base_rss_mb": round(base_rss_mb),
+        "trunk_images": observations * frames,  # per trunk (colour and depth each) per decision
+        "rotations": rotations,
+        "size": size,
+        "repeats": repeats,
+        "device": str(device),
+        "threads": torch.get_num_threads(),
+    }
+    if str(device).startswith("cuda"):
+        row["peak_cuda_mb"] = round(torch.cuda.max_memory_allocated() / 2 ** 20)
+    return row
+
+
+def _scene(size: int, device):
+    """A random tabletop: a few coloured boxes 1-6 cm tall on an empty table."""
+    import torch
+
+    color = torch.full((1, 3, size, size), 0.2, device=device)
+    depth = torch.zeros(1, 1, size, size, device=device)
+    for _ in range(5):
+        top, left = torch.randint(0, size - size // 8, (2,)).tolist()
+        side = size // 10
+        color[..., top:top + side, left:left + side] = torch.rand(3, 1, 1, device=device)
+        depth[..., top:top + side, left:left + side] = 0.01 + 0.05 * torch.rand(1, device=device)
+    return color, depth
+
+
+def _sync(device) -> None:
+    import torch
+
+    if str(device).startswith("cuda"):
+        torch.cuda.synchronize()
+
+
+def _print_table(rows: list[dict]) -> None:
+    header = (f"{'backbone':<12} {'mode':<9} {'median ms':>10} {'min ms':>9} {'peak RSS MB':>12} "
+              f"{'of which runtime':>17} {'trunk imgs':>11}")
+    print(header)
+    print("-" * len(header))
+    for row in rows:
+        print(f"{row['backbone']:<12} {row['mode']:<9} {row['median_ms']:>10.1f} {row['min_ms']:>9.1f} "
+              f"{row['peak_rss_mb']:>12} {row['base_rss_mb']:>17} {row['trunk_images']:>11}")
+    by_backbone = {}
+    for row in rows:
+        by_backbone.setdefault(row["backbone"], {})[row["mode"]] = row["median_ms"]
+    for backbone, modes in by_backbone.items():
+        if "faithful" in modes and "fast" in modes:
+            print(f"{backbone}: fast is {modes['faithful'] / modes['fast']:.1f}x faster than faithful")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = add_arguments(argparse.ArgumentParser(prog="rearrange bench decide", description=__doc__.split("\n")[0]))
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,197 @@
+"""Colour and depth trunks: a torchvision backbone's convolutional part behind a fixed normalisation.
+
+The paper (Fig. 2) runs two separate ImageNet-pretrained DenseNet121s, one on the colour heightmap and
+one on the depth heightmap, and concatenates their feature maps. ``FeatureExtractor`` is that pair;
+it is shared by the PUSH, GRASP and PLACE heads and by the current, goal and pre-grasp observations.
+
+* Colour [N, 3, H, W] in [0, 1] is normalised with the ImageNet mean and std.
+* Depth [N, 1, H, W] in metres above the table is normalised as VPG does, (d - 0.01) / 0.03, and
+  replicated to 3 channels so that an ImageNet-pretrained first convolution applies unchanged.
+* Every trunk ends in a ReLU (DenseNet's ``features`` end in a BatchNorm; torchvision applies the
+  ReLU in ``forward``), so features are non-negative, and has stride 32.
+
+Weights (DESIGN.md): ``None`` is random initialisation; ``"imagenet"`` loads torchvision's ImageNet
+weights from the torch hub cache (``$TORCH_HOME/hub/checkpoints/<file>``, never downloading); a path
+loads that state dict of the torchvision classification model. A missing file raises a
+``FileNotFoundError`` that names the file and where to put it.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Union
+
+import torch
+import torchvision
+from torch import nn
+
+from rearrange.modules.config import BACKBONES
+
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+DEPTH_MEAN_M = 0.01
+DEPTH_STD_M = 0.03
+
+
+@dataclass(frozen=True)
+class BackboneSpec:
+    builder: Callable[..., nn.Module]
+    weights: torchvision.models.WeightsEnum
+    channels: int  # of one trunk's feature map
+    cut: Callable[[nn.Module], nn.Module]  # classification model -> its stride-32 convolutional part
+
+
+def _resnet_body(model: nn.Module) -> nn.Module:
+    return nn.Sequential(*list(model.children())[:-2])  # drop avgpool and fc
+
+
+def _densenet_body(model: nn.Module) -> nn.Module:
+    return nn.Sequential(model.features, nn.ReLU(inplace=False))
+
+
+def _vgg_body(model: nn.Module) -> nn.Module:
+    return model.features  # ends in ReLU + max-pool
+
+
+_SPECS = {
+    "densenet121": BackboneSpec(torchvision.models.densenet121, torchvision.models.DenseNet121_Weights.IMAGENET1K_V1,
+                                1024, _densenet_body),
+    "resnet50": BackboneSpec(torchvision.models.resnet50, torchvision.models.ResNet50_Weights.IMAGENET1K_V1,
+                             2048, _resnet_body),
+    "vgg16": BackboneSpec(torchvision.models.vgg16, torchvision.models.VGG16_Weights.IMAGENET1K_V1, 512, _vgg_body),
+    "resnet18": BackboneSpec(torchvision.models.resnet18, torchvision.models.ResNet18_Weights.IMAGENET1K_V1,
+                             512, _resnet_body),
+}
+assert set(_SPECS) == set(BACKBONES)
+
+# torchvision's DenseNet checkpoints use old key names ("norm.1" instead of "norm1"); its own loader
+# rewrites them the same way.
+_DENSENET_OLD_KEY = re.compile(
+    r"^(.*denselayer\d+\.(?:norm|relu|conv))\.((?:[12])\.(?:weight|bias|running_mean|running_var|num_batches_tracked))$"
+)
+
+
+def backbone_channels(name: str) -> int:
+    """Channels of ONE trunk's feature map (the extractor concatenates two)."""
+    return _spec(name).channels
+
+
+def imagenet_weights_file(name: str) -> Path:
+    """Where torchvision's ImageNet checkpoint of ``name`` must lie for ``weights="imagenet"``."""
+    url = _spec(name).weights.url
+    return Path(torch.hub.get_dir()) / "checkpoints" / os.path.basename(url)
+
+
+def _spec(name: str) -> BackboneSpec:
+    if name not in _SPECS:
+        raise ValueError(f"backbone={name!r} is not supported: allowed {list(_SPECS)}")
+    return _SPECS[name]
+
+
+def _load_state_dict(path: Path) -> dict:
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    if isinstance(state, dict) and "state_dict" in state and isinstance(state["state_dict"], dict):
+        state = state["state_dict"]
+    renamed = {}
+    for key, value in state.items():
+        match = _DENSENET_OLD_KEY.match(key)
+        renamed[match.group(1) + match.group(2) if match else key] = value
+    return renamed
+
+
+def build_backbone(name: str, weights: Union[str, Path, None] = None) -> nn.Module:
+    """The stride-32, ReLU-terminated convolutional part of torchvision's ``name``.
+
+    Raises:
+        ValueError: unknown ``name`` or ``weights`` value.
+        FileNotFoundError: weights were asked for and the file is absent (the message names it).
+    """
+    spec = _spec(name)
+    model = spec.builder(weights=None)
+    if weights is None:
+        return spec.cut(model)
+    if isinstance(weights, str) and weights == "imagenet":
+        path = imagenet_weights_file(name)
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"ImageNet weights for backbone={name!r} are not in the torch hub cache and cannot be "
+                f"downloaded here: place {path.name} (from {spec.weights.url}) at {path} "
+                f"(the cache is $TORCH_HOME/hub/checkpoints, now {path.parent}), or pass weights=<path to "
+                f"the .pth file>, or weights=None for random initialisation"
+            )
+    elif isinstance(weights, (str, Path)):
+        path = Path(weights).expanduser()
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"weights file {str(path)!r} for backbone={name!r} does not exist: expected a state dict of "
+                f"torchvision's {name} (e.g. {os.path.basename(spec.weights.url)})"
+            )
+    else:
+        raise ValueError(f"weights={weights!r} must be None, 'imagenet' or a path to a .pth file")
+    model.load_state_dict(_load_state_dict(path))
+    return spec.cut(model)
+
+
+class Trunk(nn.Module):
+    """One backbone behind a fixed input normalisation: colour [N,3,H,W] or depth [N,1,H,W] -> [N,C,H/32,W/32]."""
+
+    def __init__(self, backbone: str, modality: str, weights=None, frozen: bool = False, device=None):
+        super().__init__()
+        if modality not in ("color", "depth"):
+            raise ValueError(f"modality={modality!r} is not supported: allowed ['color', 'depth']")
+        self.modality = modality
+        self.frozen = frozen
+        if modality == "color":
+            mean, std = IMAGENET_MEAN, IMAGENET_STD
+        else:
+            mean, std = (DEPTH_MEAN_M,) * 3, (DEPTH_STD_M,) * 3
+        # buffers, not parameters: the normalisation is fixed, and it follows .to(device)
+        self.register_buffer("mean", torch.tensor(mean).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor(std).view(1, 3, 1, 1), persistent=False)
+        self.body = build_backbone(backbone, weights)
+        self.out_channels = backbone_channels(backbone)
+        if frozen:
+            self.body.requires_grad_(False)
+        self.to(device)
+        self.train(True)
+
+    def train(self, mode: bool = True) -> "Trunk":
+        # a frozen trunk keeps BatchNorm in eval mode: it is a fixed feature extractor
+        super().train(mode and not self.frozen)
+        return self
+
+    def forward(self, image: torch.Tensor) -> torch.Tensor:
+        if self.modality == "depth":
+            image = image.expand(-1, 3, -1, -1)
+        return self.body((image - self.mean) / self.std)
+
+
+class FeatureExtractor(nn.Module):
+    """The paper's two trunks: features(colour, depth) = cat(colour_trunk(colour), depth_trunk(depth)).
+
+    Shapes: colour [N, 3, H, W], depth [N, 1, H, W] -> [N, 2C, H/32, W/32] (C = ``backbone_channels``).
+    """
+
+    stride = 32
+
+    def __init__(self, backbone: str = "densenet121", weights=None, frozen: bool = False, device=None):
+        super().__init__()
+        self.backbone = backbone
+        self.color_trunk = Trunk(backbone, "color", weights, frozen, device)
+        self.depth_trunk = Trunk(backbone, "depth", weights, frozen, device)
+        self.out_channels = 2 * backbone_channels(backbone)
+
+    @property
+    def frozen(self) -> bool:
+        return self.color_trunk.frozen
+
+    def forward(self, color: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+        return torch.cat([self.color_trunk(color), self.depth_trunk(depth)], dim=1)
+
+    def state_key(self) -> tuple:
+        """Identity and version of every weight and buffer: changes whenever the features would."""
+        tensors = list(self.parameters()) + list(self.buffers())
+        return tuple((t.data_ptr(), t._version) for t in tensors) + (self.training,)

@@ -1,0 +1,161 @@
+"""Typed, validated configuration of the Q network (every bad value raises a ValueError that names it).
+
+``QNetConfig`` is the single place where the network's knobs live: the backbone, how the R rotations
+are computed (``mode``), the two ablation switches of the paper (``grasp_correlation``,
+``place_depth_correlation``) and the sizes of the correlation windows. ``dataclasses.replace``
+re-validates, so ``replace(config, backbone="vgg16")`` is the way to derive an ablation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Union
+
+import torch
+
+BACKBONES = ("densenet121", "resnet50", "vgg16", "resnet18")
+"""densenet121 is the paper's; resnet50 and vgg16 are its ablations; resnet18 is the small CPU one."""
+
+MODES = ("faithful", "fast")
+"""faithful: VPG's rotate-the-input-R-times; fast: trunks on F exact quarter-turn frames, the rest by
+rotating feature maps and crops (see ``rearrange.modules.rotations.RotationFrames``)."""
+
+FAST_FRAMES = (1, 2, 4)
+
+Switch = Union[bool, str]
+
+
+def _switch(name: str, value: Switch) -> bool:
+    """Accept True/False or the YAML-friendly 'on'/'off' for an ablation switch."""
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, str) and value.lower() in ("on", "off", "true", "false"):
+        return value.lower() in ("on", "true")
+    raise ValueError(f"{name}={value!r} is not a switch: allowed True/False or 'on'/'off'")
+
+
+def _odd_positive(name: str, value) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1 or value % 2 == 0:
+        raise ValueError(f"{name}={value!r} must be an odd integer >= 1 (1, 3, 5, ...)")
+
+
+def _positive_int(name: str, value) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{name}={value!r} must be an integer >= 1")
+
+
+def _non_negative_number(name: str, value, strictly: bool = False) -> None:
+    bad = isinstance(value, bool) or not isinstance(value, (int, float))
+    if bad or value < 0 or (strictly and value == 0):
+        bound = "> 0" if strictly else ">= 0"
+        raise ValueError(f"{name}={value!r} must be a number {bound}")
+
+
+@dataclass
+class QNetConfig:
+    """Everything that defines a ``RearrangeQNet``.
+
+    Attributes:
+        backbone: one of ``BACKBONES``. Two trunks of it (colour, depth) are shared by all heads.
+        weights: ``None`` (random init), ``"imagenet"`` (torchvision's ImageNet weights, read from the
+            torch hub cache ``$TORCH_HOME/hub/checkpoints``; never downloaded) or a path to a ``.pth``
+            state dict of the torchvision classification model.
+        freeze_trunks: keep the trunks fixed (no gradient, BatchNorm in eval mode).
+        num_rotations: R, the number of orientations; rotation k means angle k * 2*pi / R.
+        mode: ``"faithful"`` or ``"fast"`` (see ``MODES``).
+        fast_frames: F in fast mode, the number of exact quarter-turn frames the trunks run on
+            (1, 2 or 4; must divide R). 4 makes fast mode exactly equivariant to 90-degree rotations;
+            1 runs each trunk once per observation.
+        head_hidden: channels between the two convolutions of the PUSH and GRASP heads (VPG: 64).
+        head_kernel_size: kernel of the heads' first convolution. ``None``: 1 in faithful mode (the
+            paper's 1x1), 3 in fast mode (a 1x1 head commutes with rotating a feature map, so it could
+            not tell the rotations inside a quarter turn apart).
+        grasp_correlation: Eq. 3 on/off (the ablation switch).
+        grasp_similarity_window: odd window, in feature cells, over which Eq. 3 looks for the best
+            goal match of each location (its tolerance to small offsets).
+        place_depth_correlation: the occupancy term of Eq. 4 on/off (the ablation switch).
+        place_crop_cells: odd side, in feature cells, of the template cropped around grasp_pixel.
+        occupancy_height: metres above the table from which a heightmap cell counts as occupied.
+        occupancy_stride: heightmap pixels per cell of the occupancy grid Eq. 4's depth term uses.
+        goal_match_temperature: softmax temperature that locates the held object's own goal (the
+            template's best match) so that its goal footprint is not counted as occupied.
+        goal_match_dilation: occupancy cells by which that located footprint is grown.
+        device: where parameters live (``"cpu"``, ``"cuda"``, ``"cuda:1"``, a ``torch.device``).
+    """
+
+    backbone: str = "densenet121"
+    weights: Union[str, Path, None] = None
+    freeze_trunks: bool = False
+    num_rotations: int = 16
+    mode: str = "faithful"
+    fast_frames: int = 4
+    head_hidden: int = 64
+    head_kernel_size: Union[int, None] = None
+    grasp_correlation: Switch = True
+    grasp_similarity_window: int = 3
+    place_depth_correlation: Switch = True
+    place_crop_cells: int = 3
+    occupancy_height: float = 0.01
+    occupancy_stride: int = 4
+    goal_match_temperature: float = 0.02
+    goal_match_dilation: int = 1
+    device: Union[str, torch.device] = "cpu"
+
+    def __post_init__(self) -> None:
+        if self.backbone not in BACKBONES:
+            raise ValueError(f"backbone={self.backbone!r} is not supported: allowed {list(BACKBONES)}")
+        if self.mode not in MODES:
+            raise ValueError(f"mode={self.mode!r} is not supported: allowed {list(MODES)}")
+        if self.weights is not None and not isinstance(self.weights, (str, Path)):
+            raise ValueError(f"weights={self.weights!r} must be None, 'imagenet' or a path to a .pth file")
+        if not isinstance(self.freeze_trunks, bool):
+            raise ValueError(f"freeze_trunks={self.freeze_trunks!r} must be True or False")
+        _positive_int("num_rotations", self.num_rotations)
+        if self.fast_frames not in FAST_FRAMES:
+            raise ValueError(f"fast_frames={self.fast_frames!r} is not supported: allowed {list(FAST_FRAMES)}")
+        if self.mode == "fast" and self.num_rotations % self.fast_frames:
+            raise ValueError(
+                f"num_rotations={self.num_rotations} must be a multiple of fast_frames={self.fast_frames} "
+                f"in fast mode (allowed fast_frames dividing it: "
+                f"{[f for f in FAST_FRAMES if self.num_rotations % f == 0]})"
+            )
+        _positive_int("head_hidden", self.head_hidden)
+        if self.head_kernel_size is not None:
+            _odd_positive("head_kernel_size", self.head_kernel_size)
+            if self.mode == "fast" and self.head_kernel_size == 1 and self.num_rotations > self.fast_frames:
+                raise ValueError(
+                    "head_kernel_size=1 in fast mode would give identical Q maps for all rotations inside "
+                    "a frame (a 1x1 head commutes with rotating the feature map): allowed 3, 5, ... "
+                    "or None"
+                )
+        self.grasp_correlation = _switch("grasp_correlation", self.grasp_correlation)
+        self.place_depth_correlation = _switch("place_depth_correlation", self.place_depth_correlation)
+        _odd_positive("grasp_similarity_window", self.grasp_similarity_window)
+        _odd_positive("place_crop_cells", self.place_crop_cells)
+        _non_negative_number("occupancy_height", self.occupancy_height)
+        _positive_int("occupancy_stride", self.occupancy_stride)
+        _non_negative_number("goal_match_temperature", self.goal_match_temperature, strictly=True)
+        if isinstance(self.goal_match_dilation, bool) or not isinstance(self.goal_match_dilation, int) \
+                or self.goal_match_dilation < 0:
+            raise ValueError(f"goal_match_dilation={self.goal_match_dilation!r} must be an integer >= 0")
+        try:
+            torch.device(self.device)
+        except (RuntimeError, TypeError) as err:
+            raise ValueError(f"device={self.device!r} is not a torch device (e.g. 'cpu', 'cuda')") from err
+
+    @property
+    def kernel_size(self) -> int:
+        """The heads' first-convolution kernel after resolving ``None`` by mode."""
+        if self.head_kernel_size is not None:
+            return self.head_kernel_size
+        return 1 if self.mode == "faithful" else 3
+
+    @classmethod
+    def from_dict(cls, values: dict) -> "QNetConfig":
+        """Build from a plain mapping (e.g. a YAML section); unknown names raise a ValueError."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown QNetConfig field(s) {unknown}: allowed {sorted(known)}")
+        return cls(**values)

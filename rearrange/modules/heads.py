@@ -1,0 +1,175 @@
+"""The three heads: PUSH and GRASP FCNs (paper Sec. III-B) and the PLACE head of Eq. 4 (Sec. III-C).
+
+PUSH and GRASP are the paper's FCN: BatchNorm -> ReLU -> conv -> BatchNorm -> ReLU -> 1x1 conv, from
+the concatenated trunk features to one Q value per feature cell, then bilinear upsampling to the
+heightmap. Each call scores one orientation: the features are given in a frame where the action's
+direction (push direction, gripper closing axis) is the +x axis; the Q network supplies the rotated
+frames. GRASP first applies Eq. 3 (``grasp_correlation`` switch).
+
+PLACE has no FCN: its Q map is Eq. 4 (template similarity minus depth occupancy) under a learnable
+affine map ``scale * phi_place + bias`` (initialised to 1 and 0) that brings the unit-free Eq. 4 to
+the scale of the PLACE reward; the trunks learn through the similarity when they are not frozen.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from rearrange.modules.correlation import (
+    depth_occupancy_correlation,
+    forbidden_cells,
+    grasp_correlation_subtraction,
+    occupancy_grid,
+    own_goal_footprint,
+    place_value_map,
+    template_similarity,
+)
+from rearrange.modules.rotations import RotationFrames, rotation_angles, sample_patches
+
+
+class _PixelQHead(nn.Module):
+    """BN -> ReLU -> Conv(k x k, C -> hidden) -> BN -> ReLU -> Conv(1x1, hidden -> 1), bias-free as VPG."""
+
+    def __init__(self, in_channels: int, hidden: int = 64, kernel_size: int = 1, device=None):
+        super().__init__()
+        self.fcn = nn.Sequential(
+            nn.BatchNorm2d(in_channels),
+            nn.ReLU(),
+            nn.Conv2d(in_channels, hidden, kernel_size, padding=kernel_size // 2, bias=False),
+            nn.BatchNorm2d(hidden),
+            nn.ReLU(),
+            nn.Conv2d(hidden, 1, 1, bias=False),
+        ).to(device)
+
+    @staticmethod
+    def _upsample(q: torch.Tensor, output_size) -> torch.Tensor:
+        if output_size is None:
+            return q
+        return F.interpolate(q, size=tuple(output_size), mode="bilinear", align_corners=False)
+
+
+class PushHead(_PixelQHead):
+    """PUSH Q: features [N, C, h, w] -> [N, 1, h, w], or [N, 1, *output_size] upsampled bilinearly."""
+
+    def forward(self, features: torch.Tensor, output_size=None) -> torch.Tensor:
+        return self._upsample(self.fcn(features), output_size)
+
+
+class GraspHead(_PixelQHead):
+    """GRASP Q with Eq. 3: (current, goal features [N, C, h, w]) -> [N, 1, h, w] (or upsampled).
+
+    ``grasp_correlation`` (switchable at any time) applies ``grasp_correlation_subtraction`` with a
+    ``similarity_window`` x ``similarity_window`` tolerance before the FCN; off, the goal is ignored.
+    """
+
+    def __init__(self, in_channels: int, hidden: int = 64, kernel_size: int = 1, grasp_correlation: bool = True,
+                 similarity_window: int = 3, device=None):
+        super().__init__(in_channels, hidden, kernel_size, device)
+        self.grasp_correlation = grasp_correlation
+        self.similarity_window = similarity_window
+
+    def forward(self, features: torch.Tensor, goal_features: torch.Tensor, output_size=None) -> torch.Tensor:
+        if self.grasp_correlation:
+            features = grasp_correlation_subtraction(features, goal_features, self.similarity_window)
+        return self._upsample(self.fcn(features), output_size)
+
+
+class PlaceHead(nn.Module):
+    """PLACE Q of Eq. 4 for every yaw change k: -> [N, R, H, W].
+
+    Inputs (F frames, see ``RotationFrames``; one unpadded frame if ``frames`` is None):
+        grasp_features: pre-grasp observation's features [N, F, C, h, w] (or [N, C, h, w]);
+        goal_features: goal features, same shape;
+        grasp_pixel: int64 [N, 3] (rotation, row, col) of the grasp; only (row, col) is used: the
+            template is cut there, and PLACE's k is the yaw change relative to the pre-grasp view;
+        depth, goal_depth, grasp_depth: [N, 1, H, W] metres, for the occupancy term.
+
+    Computation, for k = f * (R/F) + s and every pixel p:
+        similarity_k(p) = mean over frames a of template_similarity(template of frame a turned by
+        theta_s, goal features of frame a + f) brought back to the heightmap frame. With F = R (faithful)
+        no crop is turned: the yaw change comes from pairing frames; with F = 1 it is all crop turning.
+        Q_k(p) = scale * place_value_map(similarity_k(p), depth_occupancy_k(p)) + bias.
+
+    Rotation semantics: rotating every input (and grasp_pixel) by a frame angle rotates each Q_k in
+    the plane and leaves k unchanged (k is a change of yaw, not an absolute angle).
+    """
+
+    def __init__(self, num_rotations: int, crop_cells: int = 3, place_depth_correlation: bool = True,
+                 occupancy_height: float = 0.01, occupancy_stride: int = 4, goal_match_temperature: float = 0.02,
+                 goal_match_dilation: int = 1, device=None):
+        super().__init__()
+        self.num_rotations = num_rotations
+        self.crop_cells = crop_cells
+        self.place_depth_correlation = place_depth_correlation
+        self.occupancy_height = occupancy_height
+        self.occupancy_stride = occupancy_stride
+        self.goal_match_temperature = goal_match_temperature
+        self.goal_match_dilation = goal_match_dilation
+        self.scale = nn.Parameter(torch.ones((), device=device))
+        self.bias = nn.Parameter(torch.zeros((), device=device))
+
+    def forward(self, grasp_features, goal_features, grasp_pixel, depth, goal_depth, grasp_depth,
+                frames: RotationFrames | None = None) -> torch.Tensor:
+        if grasp_features.dim() == 4:
+            grasp_features, goal_features = grasp_features.unsqueeze(1), goal_features.unsqueeze(1)
+        height, width = depth.shape[-2:]
+        if frames is None:
+            frames = RotationFrames.fast(self.num_rotations, 1, height, width)
+        if frames.num_rotations != self.num_rotations or grasp_features.shape[1] != frames.num_frames:
+            raise ValueError(f"frames for R={frames.num_rotations}, F={frames.num_frames} do not match "
+                             f"R={self.num_rotations} and features with F={grasp_features.shape[1]}")
+        similarity = self.similarity(grasp_features, goal_features, grasp_pixel, frames)
+        occupancy = None
+        if self.place_depth_correlation:
+            # the footprint window covers the template's window on the heightmap
+            window_px = self.crop_cells * frames.canvas[0] / grasp_features.shape[-2]
+            occupancy = self.depth_occupancy(similarity, grasp_pixel, depth, goal_depth, grasp_depth, window_px)
+        return self.scale * place_value_map(similarity, occupancy) + self.bias
+
+    def similarity(self, grasp_features, goal_features, grasp_pixel, frames: RotationFrames) -> torch.Tensor:
+        """phi_similarity of Eq. 4: [N, F, C, h, w] x 2, [N, 3] -> [N, R, H, W] in [-1, 1]."""
+        num_frames, cells = grasp_features.shape[1], grasp_features.shape[-2]
+        canvas_h, canvas_w = frames.canvas
+        pixels_per_cell = canvas_h / cells
+        rows, cols = frames.points_in_frames(grasp_pixel[..., 1], grasp_pixel[..., 2])  # [N, F] pixels
+        rows, cols = (rows + 0.5) / pixels_per_cell - 0.5, (cols + 0.5) / pixels_per_cell - 0.5  # cells
+        # templates[:, a * steps + s]: frame a's crop around the grasp cell, content turned by theta_s
+        templates = torch.cat([
+            sample_patches(grasp_features[:, a], rows[:, a], cols[:, a], self.crop_cells, frames.step_angles)
+            for a in range(num_frames)], dim=1)  # [N, R, C, c, c]
+        steps = frames.steps_per_frame
+        k = torch.arange(self.num_rotations, device=templates.device)
+        total = None
+        for b in range(num_frames):
+            # the match of frame a's template in goal frame b is yaw change ((b - a) mod F) * steps + s
+            sim = template_similarity(templates, goal_features[:, b])  # [N, R(a, s), h, w] in frame b
+            sim = F.interpolate(sim, size=(canvas_h, canvas_w), mode="bilinear", align_corners=False)
+            sim = frames.from_frame(sim, b)  # [N, R(a, s), H, W] in the heightmap frame
+            source = ((b - k // steps) % num_frames) * steps + k % steps  # (a, s) index giving yaw change k
+            sim = sim[:, source]
+            total = sim if total is None else total + sim
+        return total / num_frames
+
+    def depth_occupancy(self, similarity, grasp_pixel, depth, goal_depth, grasp_depth,
+                        window_px: float) -> torch.Tensor:
+        """phi_depth of Eq. 4 (module doc of ``correlation``): -> [N, R, H, W] in [0, 1]."""
+        stride = self.occupancy_stride
+        height, width = depth.shape[-2:]
+        current = occupancy_grid(depth, self.occupancy_height, stride)
+        goal = occupancy_grid(goal_depth, self.occupancy_height, stride)
+        held = occupancy_grid(grasp_depth, self.occupancy_height, stride)
+        size = max(1, int(round(window_px / stride)))
+        size += 1 - size % 2  # odd, so that it has a centre cell
+        rows = (grasp_pixel[..., 1].to(torch.float32) + 0.5) / stride - 0.5
+        cols = (grasp_pixel[..., 2].to(torch.float32) + 0.5) / stride - 0.5
+        angles = rotation_angles(self.num_rotations)  # footprint turned by the yaw change theta_k
+        footprints = sample_patches(held, rows, cols, size, angles)[:, :, 0]  # [N, R, m, m]
+        grid_similarity = F.adaptive_avg_pool2d(similarity, current.shape[-2:])
+        # no gradient through where the own goal is: the occupancy term is a fixed function of depth
+        own_goal = own_goal_footprint(grid_similarity.detach(), footprints, self.goal_match_temperature,
+                                      self.goal_match_dilation)
+        forbidden = forbidden_cells(current, goal, own_goal)
+        occupancy = depth_occupancy_correlation(footprints, forbidden)
+        return F.interpolate(occupancy, size=(height, width), mode="bilinear", align_corners=False)

@@ -1,0 +1,69 @@
+"""One backward pass through the real network changes only what the executed outputs reach."""
+
+import torch
+
+from rearrange.envs.actions import Primitive, encode_action
+from rearrange.modules import RearrangeQNet, random_transition
+from rearrange.objectives import RearrangementLoss
+
+torch.set_num_threads(1)  # the CPU is shared: one thread is much faster than two oversubscribed
+
+R, SIZE = 4, 32
+
+
+def transitions(primitives, seed=0):
+    td = random_transition(len(primitives), SIZE, R, generator=torch.Generator().manual_seed(seed))
+    td["action"] = torch.tensor([encode_action(int(p), (n + 1) % R, 7 + n, 20 - n, R, SIZE, SIZE)
+                                for n, p in enumerate(primitives)])
+    return td
+
+
+def one_step(mode, primitives):
+    torch.manual_seed(0)
+    qnet = RearrangeQNet(backbone="resnet18", mode=mode, num_rotations=R).train()
+    q_maps = {}
+
+    def keep_q(module, inputs, output):
+        output.retain_grad()
+        q_maps["q"] = output
+
+    qnet.network.register_forward_hook(keep_q)
+    loss = RearrangementLoss(qnet)
+    td = transitions(primitives)
+    before = {name: p.detach().clone() for name, p in qnet.named_parameters()}
+    loss(td)["loss"].backward()
+    torch.optim.SGD(qnet.parameters(), lr=0.1).step()
+    changed = {name for name, p in qnet.named_parameters() if not torch.equal(p, before[name])}
+    return qnet, td, q_maps["q"].grad, changed
+
+
+def assert_gradient_only_at_executed(q_grad, td):
+    nonzero = q_grad.flatten(1).ne(0)
+    assert nonzero.sum(1).tolist() == [1] * len(td)
+    assert nonzero.nonzero()[:, 1].tolist() == td["action"].tolist()
+
+
+def test_push_and_grasp_samples_leave_the_place_head_untouched():
+    for mode in ("fast", "faithful"):
+        qnet, td, q_grad, changed = one_step(mode, [Primitive.PUSH, Primitive.GRASP, Primitive.PUSH])
+        assert_gradient_only_at_executed(q_grad, td)
+        heads = {name.split(".")[1] for name in changed if not name.startswith("module.features")}
+        assert heads == {"push_head", "grasp_head"}, (mode, heads)
+        assert any(name.startswith("module.features.color_trunk") for name in changed)
+        assert any(name.startswith("module.features.depth_trunk") for name in changed)
+
+
+def test_push_samples_reach_only_the_push_head_and_trunks():
+    qnet, td, q_grad, changed = one_step("fast", [Primitive.PUSH, Primitive.PUSH])
+    assert_gradient_only_at_executed(q_grad, td)
+    assert not any("grasp_head" in name or "place_head" in name for name in changed)
+    push_params = {name for name, _ in qnet.named_parameters() if "push_head" in name}
+    assert push_params <= changed
+
+
+def test_place_samples_reach_only_the_place_head_and_trunks():
+    qnet, td, q_grad, changed = one_step("fast", [Primitive.PLACE, Primitive.PLACE])
+    assert_gradient_only_at_executed(q_grad, td)
+    assert {"module.place_head.scale", "module.place_head.bias"} <= changed
+    assert not any("push_head" in name or "grasp_head" in name for name in changed)
+    assert any(name.startswith("module.features") for name in changed)

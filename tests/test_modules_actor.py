@@ -1,0 +1,77 @@
+"""The actor masks illegal primitives, picks the flat argmax, and explores over legal actions only."""
+
+import pytest
+import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
+from torch import nn
+
+from rearrange.envs.actions import Primitive, decode_action, encode_action
+from rearrange.modules import RearrangeActor, RearrangeQNet, add_exploration, mask_action_values, random_observation
+
+torch.set_num_threads(1)  # the CPU is shared: one thread is much faster than two oversubscribed
+
+R, SIZE = 4, 8
+
+
+class FixedQ(nn.Module):
+    """A stand-in Q network that returns given Q maps (to know the right answer)."""
+
+    def __init__(self, q):
+        super().__init__()
+        self.register_buffer("q", q)
+
+    def forward(self, color):
+        return self.q.expand(*color.shape[:-3], *self.q.shape)
+
+
+def fixed_actor(q):
+    return RearrangeActor(TensorDictModule(FixedQ(q), in_keys=["color_heightmap"], out_keys=["action_value"]),
+                          heightmap_size=(SIZE, SIZE), num_rotations=R)
+
+
+def test_greedy_action_is_the_best_legal_one():
+    q = torch.zeros(3, R, SIZE, SIZE)
+    q[Primitive.PLACE, 2, 5, 6] = 9.0  # the global best, but PLACE is illegal when not holding
+    q[Primitive.GRASP, 1, 3, 4] = 5.0
+    q[Primitive.PUSH, 3, 0, 7] = 2.0
+    td = TensorDict({"color_heightmap": torch.zeros(3, 3, SIZE, SIZE),
+                     "primitive_mask": torch.tensor([[True, True, False], [True, False, False],
+                                                     [False, False, True]])}, [3])
+    out = fixed_actor(q)(td)
+    assert out["action"].dtype == torch.int64 and out["action"].shape == (3,)
+    expected = [encode_action(1, 1, 3, 4, R, SIZE, SIZE), encode_action(0, 3, 0, 7, R, SIZE, SIZE),
+                encode_action(2, 2, 5, 6, R, SIZE, SIZE)]
+    assert out["action"].tolist() == expected
+    assert out["chosen_action_value"].squeeze(-1).tolist() == [5.0, 2.0, 9.0]
+    masked = out["masked_action_value"].view(3, 3, R, SIZE, SIZE)
+    assert torch.isneginf(masked[0, Primitive.PLACE]).all() and torch.isneginf(masked[1, 1:]).all()
+    assert out["action_mask"].shape == (3, 3 * R * SIZE * SIZE)
+
+
+def test_exploration_draws_only_legal_primitives():
+    q = torch.randn(3, R, SIZE, SIZE)
+    policy = add_exploration(fixed_actor(q), eps_init=1.0, eps_end=1.0)  # always random
+    mask = torch.tensor([[True, True, False]] * 300 + [[False, False, True]] * 100)
+    td = TensorDict({"color_heightmap": torch.zeros(400, 3, SIZE, SIZE), "primitive_mask": mask}, [400])
+    primitive = decode_action(policy(td)["action"], R, SIZE, SIZE).primitive
+    assert set(primitive[:300].tolist()) == {0, 1}  # both legal ones are explored...
+    assert (primitive[300:] == Primitive.PLACE).all()  # ...and nothing else
+    greedy = add_exploration(fixed_actor(q), eps_init=0.0, eps_end=0.0)(td.clone())["action"]
+    assert torch.equal(greedy, fixed_actor(q)(td.clone())["action"])
+
+
+def test_actor_runs_the_real_network_on_a_batch():
+    qnet = RearrangeQNet(backbone="resnet18", mode="fast", num_rotations=R).eval()
+    actor = RearrangeActor(qnet, heightmap_size=(32, 32))
+    td = random_observation([2, 3], 32)
+    with torch.no_grad():
+        out = actor(td)
+    action = decode_action(out["action"], R, 32, 32)
+    assert out["action"].shape == (2, 3)
+    assert td["primitive_mask"].gather(-1, action.primitive.unsqueeze(-1)).all()
+
+
+def test_a_sample_with_no_legal_primitive_is_an_error():
+    with pytest.raises(ValueError, match="allows no primitive"):
+        mask_action_values(torch.zeros(2, 3, R, SIZE, SIZE), torch.tensor([[True, False, False], [False] * 3]))

@@ -1,0 +1,64 @@
+"""QNetConfig validates every value and names the bad one with the allowed ones."""
+
+from dataclasses import replace
+
+import pytest
+import torch
+
+from rearrange.modules import QNetConfig, RearrangeQNet
+
+torch.set_num_threads(1)  # the CPU is shared: one thread is much faster than two oversubscribed
+
+
+@pytest.mark.parametrize("field, value, allowed", [
+    ("backbone", "foo", "densenet121"),
+    ("mode", "slow", "faithful"),
+    ("fast_frames", 3, "[1, 2, 4]"),
+    ("grasp_correlation", "maybe", "'on'/'off'"),
+    ("place_depth_correlation", 2, "'on'/'off'"),
+    ("num_rotations", 0, ">= 1"),
+    ("head_kernel_size", 2, "odd"),
+    ("place_crop_cells", 4, "odd"),
+    ("grasp_similarity_window", 0, "odd"),
+    ("occupancy_height", -0.1, ">= 0"),
+    ("goal_match_temperature", 0.0, "> 0"),
+    ("device", "gpu0", "torch device"),
+    ("weights", 3, "'imagenet'"),
+])
+def test_bad_value_raises_naming_value_and_allowed(field, value, allowed):
+    with pytest.raises(ValueError) as err:
+        QNetConfig(**{field: value})
+    assert f"{field}={value!r}" in str(err.value)
+    assert allowed in str(err.value)
+
+
+def test_rotations_must_split_into_fast_frames():
+    with pytest.raises(ValueError, match=r"num_rotations=6 must be a multiple of fast_frames=4.*\[1, 2\]"):
+        QNetConfig(mode="fast", num_rotations=6)
+    assert QNetConfig(mode="faithful", num_rotations=6).num_rotations == 6  # faithful has no such limit
+
+
+def test_fast_mode_rejects_a_1x1_head_that_cannot_tell_rotations_apart():
+    with pytest.raises(ValueError, match="head_kernel_size=1"):
+        QNetConfig(mode="fast", num_rotations=16, head_kernel_size=1)
+    assert QNetConfig(mode="fast", num_rotations=4, head_kernel_size=1).kernel_size == 1  # frames only
+
+
+def test_switches_accept_on_off_and_kernel_defaults_by_mode():
+    config = QNetConfig(grasp_correlation="off", place_depth_correlation="on")
+    assert config.grasp_correlation is False and config.place_depth_correlation is True
+    assert QNetConfig(mode="faithful").kernel_size == 1  # the paper's 1x1 heads
+    assert QNetConfig(mode="fast").kernel_size == 3
+    with pytest.raises(ValueError, match="backbone='bar'"):
+        replace(config, backbone="bar")  # replace re-validates
+
+
+def test_from_dict_rejects_unknown_fields():
+    assert QNetConfig.from_dict({"backbone": "vgg16"}).backbone == "vgg16"
+    with pytest.raises(ValueError, match=r"unknown QNetConfig field\(s\) \['colour'\]"):
+        QNetConfig.from_dict({"colour": 1})
+
+
+def test_network_constructor_validates_overrides():
+    with pytest.raises(ValueError, match=r"backbone='foo' is not supported: allowed \['densenet121'"):
+        RearrangeQNet(backbone="foo")

@@ -1,0 +1,157 @@
+"""Eq. 3 and Eq. 4 on constructed feature maps and depths, at function and at head level."""
+
+import torch
+
+from rearrange.modules import (
+    GraspHead,
+    PlaceHead,
+    depth_occupancy_correlation,
+    goal_similarity,
+    grasp_correlation_subtraction,
+    place_value_map,
+    template_similarity,
+)
+
+torch.set_num_threads(1)  # the CPU is shared: one thread is much faster than two oversubscribed
+
+E = torch.eye(4)
+
+
+def eq3_scene(goal_offset=(0, 0)):
+    """Object A (feature e0) at its goal (2, 2) [+ offset]; object B (e1) at (5, 5), its goal at (1, 6)."""
+    current, goal = torch.zeros(1, 4, 8, 8), torch.zeros(1, 4, 8, 8)
+    current[0, :, 2, 2] = E[0]
+    goal[0, :, 2 + goal_offset[0], 2 + goal_offset[1]] = E[0]
+    current[0, :, 5, 5] = E[1]
+    goal[0, :, 1, 6] = E[1]
+    return current, goal
+
+
+def test_eq3_similarity_is_one_at_an_object_at_its_goal_and_tolerates_small_offsets():
+    current, goal = eq3_scene()
+    s = goal_similarity(current, goal, window=3)
+    assert s.shape == (1, 1, 8, 8)
+    assert abs(s[0, 0, 2, 2].item() - 1.0) < 1e-5
+    assert s[0, 0, 5, 5] == 0.0  # B is not where its goal is
+    assert s.sum() - s[0, 0, 2, 2] == 0.0  # nothing else is similar
+    one_cell_off = eq3_scene(goal_offset=(0, 1))
+    assert goal_similarity(*one_cell_off, window=3)[0, 0, 2, 2] > 0.99  # inside the window
+    assert goal_similarity(*one_cell_off, window=1)[0, 0, 2, 2] == 0.0  # no tolerance
+    assert goal_similarity(*eq3_scene(goal_offset=(0, 2)), window=3)[0, 0, 2, 2] == 0.0
+
+
+def test_eq3_subtraction_removes_only_the_matched_features():
+    current, goal = eq3_scene()
+    shrunk = grasp_correlation_subtraction(current, goal, window=3)
+    assert shrunk[0, :, 2, 2].abs().max() < 1e-5
+    untouched = torch.ones(8, 8, dtype=torch.bool)
+    untouched[2, 2] = False
+    assert torch.equal(shrunk[..., untouched], current[..., untouched])
+
+
+def monotone_grasp_head():
+    """A GRASP head whose Q increases with every (non-negative) feature: BN identity, positive convs."""
+    head = GraspHead(4, hidden=3, kernel_size=1, grasp_correlation=True).eval()
+    with torch.no_grad():
+        for conv in (head.fcn[2], head.fcn[5]):
+            conv.weight.uniform_(0.2, 1.0)
+    return head
+
+
+def test_eq3_lowers_grasp_q_at_the_object_at_its_goal_and_nowhere_else():
+    current, goal = eq3_scene()
+    head = monotone_grasp_head()
+    with torch.no_grad():
+        q_on = head(current, goal, output_size=(64, 64))[0, 0]  # 8 pixels per feature cell
+        head.grasp_correlation = False
+        q_off = head(current, goal, output_size=(64, 64))[0, 0]
+    assert q_on[19, 19] < q_off[19, 19] - 0.1  # the centre of object A, cell (2, 2)
+    assert q_on[43, 43] == q_off[43, 43] > 0  # object B, which is not at its goal
+    # bilinear upsampling spreads cell (2, 2) over pixels 12..27; beyond one cell nothing changes
+    changed = (q_on != q_off).nonzero()
+    assert changed.numel() and changed.min() >= 12 and changed.max() <= 27
+
+
+# ---- Eq. 4 ----------------------------------------------------------------------------------------
+# 80 x 80 heightmap, 16 x 16 feature cells of 5 pixels; cell u is centred at pixel 5u + 2.
+SIZE, CELLS = 80, 16
+
+
+def cell_box(depth, cells, height=0.03):
+    for row, col in cells:
+        depth[..., 5 * row:5 * row + 5, 5 * col:5 * col + 5] = height
+
+
+def eq4_scene(goal_spot_taken: bool):
+    """The held object spans cells (4,4)=e0 and (4,5)=e1 before the grasp (grasped at (4,4)).
+
+    Its goal is at (10,10)=e0, (11,10)=e1: turned by +90 degrees, so PLACE rotation k = 1 of R = 4.
+    Another object belongs at (3,12) (e2) and now stands at (12,3), or on the held object's goal spot.
+    (12,12) shows a partial match (e0 alone, no object there: free).
+    """
+    grasp_features = torch.zeros(1, 4, CELLS, CELLS)
+    grasp_features[0, :, 4, 4], grasp_features[0, :, 4, 5] = E[0], E[1]
+    goal_features = torch.zeros(1, 4, CELLS, CELLS)
+    goal_features[0, :, 10, 10], goal_features[0, :, 11, 10] = E[0], E[1]
+    goal_features[0, :, 3, 12] = E[2]
+    goal_features[0, :, 12, 12] = E[0]
+    grasp_depth, goal_depth, depth = (torch.zeros(1, 1, SIZE, SIZE) for _ in range(3))
+    cell_box(grasp_depth, [(4, 4), (4, 5)])
+    cell_box(goal_depth, [(10, 10), (11, 10), (3, 12)])
+    cell_box(depth, [(10, 10), (11, 10)] if goal_spot_taken else [(12, 3)])
+    grasp_pixel = torch.tensor([[0, 22, 22]])  # centre of cell (4, 4)
+    return grasp_features, goal_features, grasp_pixel, depth, goal_depth, grasp_depth
+
+
+def best_place(head, scene):
+    with torch.no_grad():
+        q = head(*scene)[0]  # [R, H, W]
+    k, row, col = (int(i) for i in torch.unravel_index(q.argmax(), q.shape))
+    return k, row, col, q
+
+
+def test_eq4_template_similarity_finds_the_turned_object():
+    grasp_features, goal_features = eq4_scene(False)[:2]
+    template = grasp_features[:, :, 3:6, 3:6].unsqueeze(1)  # [1, 1, C, 3, 3] around (4, 4)
+    turned = torch.rot90(template, -1, dims=(-2, -1))  # content +90 degrees (rotations.rotate's rule)
+    sim = template_similarity(torch.cat([template, turned], 1), goal_features)
+    assert sim.shape == (1, 2, CELLS, CELLS)
+    assert abs(sim[0, 1, 10, 10].item() - 1.0) < 1e-5 and sim[0, 0, 10, 10] < 0.8
+    assert abs(sim[0, 1, 12, 12].item() - 2 ** -0.5) < 1e-5  # e0 alone: cosine 1/sqrt(2)
+
+
+def test_eq4_depth_term_is_the_overlap_fraction_and_subtracts():
+    footprint = torch.ones(1, 1, 3, 3)
+    forbidden = torch.zeros(1, 1, 5, 5)
+    forbidden[0, 0, 2, 2] = 1.0
+    overlap = depth_occupancy_correlation(footprint, forbidden)
+    assert abs(overlap[0, 0, 2, 3].item() - 1 / 9) < 1e-6 and overlap[0, 0, 0, 0] == 0.0
+    similarity = torch.ones(1, 1, 5, 5)
+    assert place_value_map(similarity, overlap)[0, 0, 2, 2] == 1 - 1 / 9
+    assert torch.equal(place_value_map(similarity, None), similarity)
+
+
+def test_eq4_best_match_wins_when_free_and_its_own_goal_is_not_penalised():
+    head = PlaceHead(num_rotations=4, crop_cells=3, occupancy_stride=1)
+    scene = eq4_scene(goal_spot_taken=False)
+    k, row, col, q_on = best_place(head, scene)
+    assert k == 1 and abs(row - 52) <= 2 and abs(col - 52) <= 2  # cell (10, 10), turned 90 degrees
+    head.place_depth_correlation = False
+    k_off, row_off, col_off, q_off = best_place(head, scene)
+    assert (k_off, abs(row_off - 52) <= 2, abs(col_off - 52) <= 2) == (1, True, True)
+    # the goal depth shows an object at (10, 10), but it is the held one's own goal: barely lowered
+    assert q_off[1, 52, 52] - q_on[1, 52, 52] < 0.05
+    # another object's goal, (3, 12), is forbidden
+    assert q_off[:, 17, 62].max() - q_on[:, 17, 62].max() > 0.3
+
+
+def test_eq4_occupied_best_match_moves_the_argmax_off_it():
+    head = PlaceHead(num_rotations=4, crop_cells=3, occupancy_stride=1)
+    scene = eq4_scene(goal_spot_taken=True)
+    head.place_depth_correlation = False
+    k, row, col, _ = best_place(head, scene)
+    assert k == 1 and abs(row - 52) <= 2 and abs(col - 52) <= 2  # without the depth term: collides
+    head.place_depth_correlation = True
+    k, row, col, q = best_place(head, scene)
+    assert max(abs(row - 52), abs(col - 52)) > 7  # off the occupied spot (the footprint reaches 7 px)
+    assert abs(row - 62) <= 2 and abs(col - 62) <= 2  # to the free partial match at (12, 12)

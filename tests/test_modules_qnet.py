@@ -1,0 +1,173 @@
+"""The Q network as a TorchRL module: shapes, rotation semantics in both modes, goal cache, keys."""
+
+import math
+
+import pytest
+import torch
+
+from rearrange.modules import QNetConfig, RearrangeQNet, random_observation
+from rearrange.modules.rotations import rotate, rotate_points
+
+torch.set_num_threads(1)  # the CPU is shared: one thread is much faster than two oversubscribed
+
+SIZE = 64
+MAPS = ["color_heightmap", "depth_heightmap", "goal_color_heightmap", "goal_depth_heightmap",
+        "grasp_color_heightmap", "grasp_depth_heightmap"]
+
+
+def qnet(**overrides):
+    torch.manual_seed(0)
+    settings = dict(backbone="resnet18", num_rotations=4)
+    settings.update(overrides)
+    return RearrangeQNet(QNetConfig(**settings)).eval()
+
+
+def observation(batch=2, seed=0, grasp_pixel=(40, 21)):
+    td = random_observation(batch, SIZE, holding=True, generator=torch.Generator().manual_seed(seed))
+    td["grasp_pixel"][..., 1], td["grasp_pixel"][..., 2] = grasp_pixel
+    return td
+
+
+def rotated(td, angle):
+    """Every heightmap and grasp_pixel's (row, col) turned by ``angle`` about the workspace centre."""
+    out = td.clone()
+    for key in MAPS:
+        out[key] = rotate(td[key], angle)
+    pixel = td["grasp_pixel"].clone()
+    rows, cols = rotate_points(pixel[..., 1], pixel[..., 2], angle, SIZE, SIZE)
+    pixel[..., 1], pixel[..., 2] = rows.round().long(), cols.round().long()
+    out["grasp_pixel"] = pixel
+    return out
+
+
+def expected_after_rotation(q, steps, angle):
+    """DESIGN.md: PUSH/GRASP Q'[k] = rotated Q[k - m]; PLACE Q'[k] = rotated Q[k] (k is a yaw change)."""
+    expected = torch.empty_like(q)
+    num_rotations = q.shape[-3]
+    for k in range(num_rotations):
+        expected[:, :2, k] = rotate(q[:, :2, (k - steps) % num_rotations], angle)
+        expected[:, 2, k] = rotate(q[:, 2, k], angle)
+    return expected
+
+
+def central_disc(fraction=0.35):
+    coords = torch.arange(SIZE).float() - (SIZE - 1) / 2
+    rows, cols = torch.meshgrid(coords, coords, indexing="ij")
+    return rows ** 2 + cols ** 2 < (fraction * SIZE) ** 2
+
+
+@pytest.mark.parametrize("mode", ["faithful", "fast"])
+def test_output_layout_for_any_batch_shape(mode):
+    net = qnet(mode=mode)
+    for batch in ([2], [], [1, 2]):
+        td = random_observation(batch, SIZE)
+        with torch.no_grad():
+            q = net(td)["action_value"]
+        assert q.shape == (*batch, 3, 4, SIZE, SIZE) and q.dtype == torch.float32 and q.isfinite().all()
+
+
+@pytest.mark.parametrize("mode", ["faithful", "fast"])
+@pytest.mark.parametrize("num_rotations, steps", [(4, 1), (4, 2), (4, 3), (8, 2), (8, 6)])
+def test_rotating_the_inputs_by_quarter_turns_permutes_rotations(mode, num_rotations, steps):
+    net = qnet(mode=mode, num_rotations=num_rotations)
+    angle = steps * 2 * math.pi / num_rotations  # 90, 180, 270 degrees
+    td = observation()
+    with torch.no_grad():
+        q = net(td.clone())["action_value"]
+        q_turned = net(rotated(td, angle))["action_value"]
+    expected = expected_after_rotation(q, steps, angle)
+    for primitive in range(3):
+        scale = q[:, primitive].abs().max()
+        error = (q_turned[:, primitive] - expected[:, primitive]).abs().max()
+        assert error <= 1e-4 * scale, (primitive, error, scale)  # exact up to float rounding
+
+
+def test_faithful_mode_permutes_rotations_at_45_degrees_within_interpolation():
+    net = qnet(mode="faithful", num_rotations=8)
+    angle = 2 * math.pi / 8
+    td = observation(grasp_pixel=(31, 31))  # on the centre, a pixel that stays a pixel
+    with torch.no_grad():
+        q = net(td.clone())["action_value"]
+        q_turned = net(rotated(td, angle))["action_value"]
+    expected = expected_after_rotation(q, 1, angle)
+    disc = central_disc()
+    # random-init trunks on twice-interpolated inputs: agreement to ~10% (exact at 90 degrees, above)
+    for primitive, tolerance in ((0, 0.15), (1, 0.15), (2, 0.2)):
+        scale = q[:, primitive].abs().max()
+        error = (q_turned[:, primitive] - expected[:, primitive])[..., disc].abs().max()
+        assert error <= tolerance * scale, (primitive, error / scale)
+    # and the permutation matters: without it the maps would not agree
+    unpermuted = (q_turned[:, 0] - torch.stack([rotate(q[:, 0, k], angle) for k in range(8)], 1))[..., disc]
+    assert unpermuted.abs().max() > 0.25 * q[:, 0].abs().max()
+
+
+def test_both_modes_score_the_same_directions():
+    # a rotation index means the same angle in both modes: for a map of 4 quarter turns the
+    # fast network (F = 4 frames) is exactly the faithful one minus the canvas padding
+    td = observation()
+    with torch.no_grad():
+        fast = qnet(mode="fast", num_rotations=4, head_kernel_size=1)(td.clone())["action_value"]
+        turned = qnet(mode="fast", num_rotations=4, head_kernel_size=1)(rotated(td, math.pi / 2))["action_value"]
+    torch.testing.assert_close(turned[:, 0, 1], rotate(fast[:, 0, 0], math.pi / 2), atol=1e-5, rtol=1e-4)
+
+
+def test_goal_cache_reuses_features_only_while_valid():
+    net = qnet(mode="fast")
+    network = net.network
+    td = observation()
+    with torch.no_grad():
+        first = net(td.clone())["action_value"]
+        misses = network.goal_cache.misses
+        again = net(td.clone())["action_value"]
+        assert network.goal_cache.misses == misses and network.goal_cache.hits >= 2  # both samples
+        torch.testing.assert_close(again, first)
+        changed = td.clone()
+        changed["goal_depth_heightmap"][1] += 0.01  # a new goal for sample 1 only
+        cached = net(changed.clone())["action_value"]
+        assert network.goal_cache.misses == misses + 1
+        network.reset_goal_cache()
+        fresh = net(changed.clone())["action_value"]
+        torch.testing.assert_close(cached, fresh)
+        assert not torch.allclose(cached[1], first[1])
+        misses = network.goal_cache.misses
+        next(network.features.parameters()).add_(0.01)  # new weights invalidate everything
+        net(changed.clone())
+        assert network.goal_cache.misses == misses + 2
+    net.train()  # BatchNorm in training mode: the cache is bypassed
+    misses = network.goal_cache.misses
+    with torch.no_grad():
+        net(changed.clone())
+    assert network.goal_cache.misses == misses
+
+
+def test_faithful_mode_never_caches():
+    net = qnet(mode="faithful")
+    with torch.no_grad():
+        net(observation())
+        net(observation())
+    assert net.network.goal_cache.hits == 0 and net.network.goal_cache.misses == 0
+
+
+def test_keys_can_be_renamed_and_switches_toggled():
+    net = qnet(mode="fast")
+    td = observation()
+    td.rename_key_("color_heightmap", "rgb")
+    net.set_keys(color="rgb", action_value="q")
+    assert "rgb" in net.in_keys and net.out_keys == ["q"]
+    with torch.no_grad():
+        q_on = net(td.clone())["q"]
+        net.grasp_correlation = "off"
+        net.place_depth_correlation = False
+        q_off = net(td.clone())["q"]
+    assert net.config.grasp_correlation is False and net.network.place_head.place_depth_correlation is False
+    torch.testing.assert_close(q_on[:, 0], q_off[:, 0])  # PUSH does not use either
+    assert not torch.allclose(q_on[:, 1], q_off[:, 1]) and not torch.allclose(q_on[:, 2], q_off[:, 2])
+    with pytest.raises(ValueError, match=r"unknown input role\(s\) \['colour'\]"):
+        net.set_keys(colour="x")
+
+
+def test_device_argument_places_every_parameter():
+    net = RearrangeQNet(backbone="resnet18", num_rotations=4, device=torch.device("cpu"))
+    assert {p.device.type for p in net.parameters()} == {"cpu"}
+    with pytest.raises(ValueError, match="square with a side that is a multiple of 32"):
+        net(random_observation(1, 48))

@@ -1,0 +1,87 @@
+"""The modules compose in a DQN-style loop on random TensorDicts, and docs/reuse.md runs as written."""
+
+import re
+from pathlib import Path
+
+import torch
+from torchrl.data import LazyTensorStorage, TensorDictPrioritizedReplayBuffer
+from torchrl.objectives import SoftUpdate, ValueEstimators
+
+from rearrange.envs.actions import decode_action
+from rearrange.modules import RearrangeActor, RearrangeQNet, add_exploration, random_observation
+from rearrange.objectives import RearrangementLoss
+
+torch.set_num_threads(1)  # the CPU is shared: one thread is much faster than two oversubscribed
+
+R, SIZE = 4, 32
+
+
+def collect(policy, steps, generator):
+    """Act on random observations and pair each with a random next observation and reward."""
+    td = random_observation(steps, SIZE, generator=generator)
+    with torch.no_grad():
+        policy(td)
+    td["next"] = random_observation(steps, SIZE, generator=generator)
+    td["next", "reward"] = torch.rand(steps, 1, generator=generator)
+    td["next", "done"] = torch.zeros(steps, 1, dtype=torch.bool)
+    td["next", "terminated"] = torch.zeros(steps, 1, dtype=torch.bool)
+    return td.exclude("action_value", "masked_action_value", "action_mask", "chosen_action_value")
+
+
+def largest_difference(params, other) -> float:
+    return max((a.float() - b.float()).abs().max().item()
+               for a, b in zip(params.values(True, True), other.values(True, True)))
+
+
+def test_dqn_style_training_with_prioritized_replay_and_soft_updates():
+    torch.manual_seed(0)
+    generator = torch.Generator().manual_seed(0)
+    qnet = RearrangeQNet(backbone="resnet18", mode="fast", num_rotations=R, fast_frames=1)  # small and quick
+    policy = add_exploration(RearrangeActor(qnet, heightmap_size=(SIZE, SIZE)), eps_init=0.5, eps_end=0.1)
+    loss = RearrangementLoss(qnet, delay_value=True, symmetric_grasp=True)
+    loss.make_value_estimator(ValueEstimators.TD0, gamma=0.5)
+    target_update = SoftUpdate(loss, eps=0.9)
+    optimizer = torch.optim.Adam(loss.parameters(), lr=1e-3)
+    buffer = TensorDictPrioritizedReplayBuffer(alpha=0.7, beta=0.5, storage=LazyTensorStorage(64), batch_size=4)
+
+    qnet.eval()
+    data = collect(policy, 8, generator)
+    legal = data["primitive_mask"].gather(-1, decode_action(data["action"], R, SIZE, SIZE).primitive.unsqueeze(-1))
+    assert legal.all()
+    buffer.extend(data)
+    assert torch.unique(buffer.sample(return_info=True)[1]["priority_weight"]).numel() == 1  # all equal at first
+
+    qnet.train()
+    fixed = data[:4].clone()
+    first = loss(fixed.clone())["loss"].item()
+    target_before = loss.target_value_network_params.clone()
+    for _ in range(3):
+        sample = buffer.sample()
+        losses = loss(sample)
+        assert {"loss_push", "loss_grasp", "loss_place"} <= set(losses.keys())
+        optimizer.zero_grad()
+        losses["loss"].backward()
+        optimizer.step()
+        buffer.update_tensordict_priority(sample)
+        target_update.step()
+        policy[-1].step()
+        assert sample["td_error"].shape == (4,) and (sample["td_error"] >= 0).all()
+    for _ in range(10):  # fit the fixed batch itself: its loss must go down
+        losses = loss(fixed.clone())
+        optimizer.zero_grad()
+        losses["loss"].backward()
+        optimizer.step()
+        target_update.step()
+    assert loss(fixed.clone())["loss"].item() < 0.5 * first
+    weights = buffer.sample(return_info=True)[1]["priority_weight"]
+    assert torch.unique(weights).numel() > 1  # the priorities now follow the TD errors
+    assert largest_difference(loss.target_value_network_params, target_before) > 0  # the target follows...
+    assert largest_difference(loss.target_value_network_params, loss.value_network_params.data) > 0  # slowly
+
+
+def test_docs_reuse_page_runs_as_written():
+    page = Path(__file__).resolve().parents[1] / "docs" / "reuse.md"
+    blocks = re.findall(r"```python\n(.*?)```", page.read_text(), flags=re.S)
+    assert len(blocks) >= 4
+    namespace = {}
+    exec(compile("\n".join(blocks), str(page), "exec"), namespace)  # noqa: S102 - our own documentation
