@@ -4,6 +4,7 @@
 #   2. a virtual environment in .venv at the repo root with the project and its test extras;
 #   3. optionally the main job or the tests:
 #        bash scripts/setup.sh demo   # then render a demo episode to outputs/demo.mp4
+#        bash scripts/setup.sh all    # demo, then a short CPU training run and its evaluation
 #        bash scripts/setup.sh test   # then run the test suite
 # Re-running it on a machine that already has everything takes a few seconds.
 set -euo pipefail
@@ -71,5 +72,15 @@ case "${1:-}" in
   "") ;;
   demo) shift; exec .venv/bin/rearrange demo --out outputs/demo.mp4 "$@" ;;
   test) shift; exec .venv/bin/python -m pytest -q -p no:cacheprovider "$@" ;;
-  *) echo "usage: bash scripts/setup.sh [demo|test] [extra arguments]" >&2; exit 2 ;;
+  all)
+    shift
+    .venv/bin/rearrange demo --out outputs/demo.mp4
+    if [[ -f runs/quickstart/config.json ]]; then
+      .venv/bin/rearrange train --resume runs/quickstart
+    else
+      .venv/bin/rearrange train --config experiments/cpu.yaml --run-dir runs/quickstart iterations=100 "$@"
+    fi
+    exec .venv/bin/rearrange eval --checkpoint runs/quickstart --protocol paper --episodes 1 --with-oracle \
+      --out-dir outputs/quickstart_eval ;;
+  *) echo "usage: bash scripts/setup.sh [demo|all|test] [extra arguments]" >&2; exit 2 ;;
 esac
