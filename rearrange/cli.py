@@ -47,12 +47,9 @@ def cmd_demo(args) -> int:
     from rearrange.envs.actions import Primitive, decode_action
     from rearrange.visualization import DemoFrames, write_video
 
-    frames = None
-    env = RearrangeEnv(on_control_step=lambda: frames.on_control_step(), **_env_kwargs(args))
-    frames = DemoFrames(env)
-    frames.motion_every = 0 if args.no_motion else frames.motion_every
-    if args.no_motion:
-        frames.on_control_step = lambda: None
+    env = RearrangeEnv(**_env_kwargs(args))
+    frames = DemoFrames(env, motion_every=None if args.no_motion else 8)
+    env.motion.on_control_step = frames.on_control_step  # third-person frames while the robot moves
     policy = _make_policy(args.policy, env, args.seed)
     td = env.reset()
     frames.observe(td)

@@ -56,12 +56,12 @@ class DemoFrames:
     """Builds demo frames: a third-person view beside the overhead camera, the goal image and the
     current colour/height maps, with a caption."""
 
-    def __init__(self, env):
+    def __init__(self, env, motion_every: int | None = 8):
         self.env = env
         self.frames: list[np.ndarray] = []
         self.caption = "reset"
         self._obs_panels = None
-        self.motion_every = 8  # control steps between third-person frames during a primitive
+        self.motion_every = motion_every  # control steps between frames during a primitive (None: none)
         self._tick = 0
 
     def third_person(self) -> np.ndarray:
@@ -85,7 +85,7 @@ class DemoFrames:
 
     def on_control_step(self):
         self._tick += 1
-        if self._obs_panels is not None and self._tick % self.motion_every == 0:
+        if self.motion_every and self._obs_panels is not None and self._tick % self.motion_every == 0:
             self.add_frame()
 
     def add_frame(self):
