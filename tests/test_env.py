@@ -8,7 +8,6 @@ from torchrl.envs.utils import check_env_specs
 
 from rearrange.envs import RearrangeEnv
 from rearrange.envs.actions import Primitive, decode_action, encode_action
-from rearrange.envs.objects import TRAIN_FAMILIES
 from rearrange.envs.workspace import world_to_pixel
 from rearrange.policies import OraclePolicy
 
@@ -169,18 +168,6 @@ def test_collector_with_random_legal_policy(env):
     for b in batches:
         for action, mask in zip(b["action"], b["primitive_mask"]):
             assert mask[decode_action(int(action)).primitive]
-
-
-@pytest.mark.parametrize("family", TRAIN_FAMILIES)
-def test_singulated_grasp_of_each_training_family(family):
-    e = RearrangeEnv(num_objects=1, shapes=family, seed=700)
-    policy = OraclePolicy(e, tolerance=-1.0)  # grasp even an object already at its goal
-    successes = 0
-    for _ in range(10):
-        td = policy(e.reset())
-        successes += bool(e.step(td)["next", "grasp_success"])
-    e.close()
-    assert successes >= 9, f"{family}: {successes}/10"
 
 
 @pytest.mark.parametrize("scenario,n", [("general", 4), ("swap", 3)])

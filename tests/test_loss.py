@@ -13,7 +13,6 @@ from rearrange.envs.actions import encode_action
 from rearrange.modules import QNetConfig, RearrangeQNet
 from rearrange.objectives import RearrangementLoss, huber_loss
 
-torch.set_num_threads(1)  # the CPU is shared: one thread is much faster than two oversubscribed
 
 R, SIZE = 4, 4
 

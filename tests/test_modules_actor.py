@@ -9,7 +9,6 @@ from torch import nn
 from rearrange.envs.actions import Primitive, decode_action, encode_action
 from rearrange.modules import RearrangeActor, RearrangeQNet, add_exploration, mask_action_values, random_observation
 
-torch.set_num_threads(1)  # the CPU is shared: one thread is much faster than two oversubscribed
 
 R, SIZE = 4, 8
 

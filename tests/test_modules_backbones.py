@@ -6,8 +6,6 @@ import torchvision
 
 from rearrange.modules import FeatureExtractor, backbone_channels, build_backbone, imagenet_weights_file
 
-torch.set_num_threads(1)  # the CPU is shared: one thread is much faster than two oversubscribed
-
 
 @pytest.mark.parametrize("name, channels", [("densenet121", 1024), ("resnet50", 2048), ("vgg16", 512),
                                             ("resnet18", 512)])

@@ -4,11 +4,8 @@ import argparse
 import json
 
 import pytest
-import torch
 
 from rearrange.bench import decide
-
-torch.set_num_threads(1)  # the CPU is shared: one thread is much faster than two oversubscribed
 
 
 def test_decide_prints_a_table_and_a_json_last_line(capsys):
@@ -30,3 +27,26 @@ def test_decide_rejects_unknown_backbones_and_bad_sizes():
     with pytest.raises(SystemExit):
         parser.parse_args(["--backbones", "resnet18,foo"])
     assert decide.run(parser.parse_args(["--size", "48"])) == 2
+
+
+def test_decide_train_step_times_the_full_and_the_executed_only_loss(capsys):
+    parser = decide.add_arguments(argparse.ArgumentParser())
+    args = parser.parse_args(["--backbones", "resnet18", "--modes", "fast", "--size", "64", "--rotations", "4",
+                              "--repeats", "1", "--warmup", "0", "--threads", "1", "--train-step", "--batch", "3",
+                              "--json"])
+    assert decide.run(args) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    (row,) = json.loads(lines[-1])
+    assert (row["backbone"], row["mode"], row["batch"]) == ("resnet18", "fast", 3)
+    assert row["primitives"] == ["GRASP", "PUSH", "PLACE"] and row["symmetric_grasp"] is True
+    assert row["full_train_ms"] > 0 and row["executed_train_ms"] > 0 and row["speedup"] > 0
+    # full: 3 observations x 4 frames x 3 samples; executed: current 2 + 1, goal 2 + 4, pre-grasp 4
+    assert row["trunk_images_full"] == 36 and row["trunk_images_executed"] == 13
+    assert any("executed ms" in line for line in lines)
+
+
+def test_decide_accepts_space_or_comma_separated_lists():
+    parser = decide.add_arguments(argparse.ArgumentParser())
+    assert parser.parse_args(["--modes", "fast", "faithful"]).modes == ["fast", "faithful"]
+    assert parser.parse_args(["--modes", "fast,faithful"]).modes == ["fast", "faithful"]
+    assert decide.run(parser.parse_args(["--train-step", "--batch", "0"])) == 2

@@ -3,11 +3,8 @@
 from dataclasses import replace
 
 import pytest
-import torch
 
 from rearrange.modules import QNetConfig, RearrangeQNet
-
-torch.set_num_threads(1)  # the CPU is shared: one thread is much faster than two oversubscribed
 
 
 @pytest.mark.parametrize("field, value, allowed", [

@@ -12,7 +12,6 @@ from rearrange.modules import (
     template_similarity,
 )
 
-torch.set_num_threads(1)  # the CPU is shared: one thread is much faster than two oversubscribed
 
 E = torch.eye(4)
 

@@ -8,7 +8,6 @@ import torch
 from rearrange.modules import QNetConfig, RearrangeQNet, random_observation
 from rearrange.modules.rotations import rotate, rotate_points
 
-torch.set_num_threads(1)  # the CPU is shared: one thread is much faster than two oversubscribed
 
 SIZE = 64
 MAPS = ["color_heightmap", "depth_heightmap", "goal_color_heightmap", "goal_depth_heightmap",

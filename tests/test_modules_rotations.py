@@ -2,6 +2,7 @@
 
 import math
 
+import pytest
 import torch
 
 from rearrange.modules.rotations import (
@@ -11,8 +12,6 @@ from rearrange.modules.rotations import (
     rotate_points,
     sample_patches,
 )
-
-torch.set_num_threads(1)  # the CPU is shared: one thread is much faster than two oversubscribed
 
 
 def hot(size, row, col):
@@ -84,3 +83,20 @@ def test_a_spatial_head_sees_the_rotation():
     out = evaluate_rotated(reads_plus_x, [features], [0.0, math.pi / 2], (7, 7))
     # at angle 0 the centre sees the +x cell (1), at 90 degrees its +x is the world's +y cell (0)
     assert out[0, 0, 3, 3] > 0.9 and out[0, 1, 3, 3] < 0.1
+
+
+def test_evaluate_rotated_on_one_angle_of_a_set_keeps_the_set_canvas():
+    torch.manual_seed(0)
+    features = torch.rand(2, 3, 4, 4)
+    head = torch.nn.Conv2d(3, 1, 3, padding=1)
+    angles = [0.0, math.pi / 4]
+    with torch.no_grad():
+        both = evaluate_rotated(head, [features], angles, (32, 32))
+        zero_alone = evaluate_rotated(head, [features], [0.0], (32, 32))  # no canvas: a different border
+        zero_padded = evaluate_rotated(head, [features], [0.0], (32, 32), padded=True)
+        turned = evaluate_rotated(head, [features], [math.pi / 4], (32, 32), padded=True)
+    torch.testing.assert_close(zero_padded[:, 0], both[:, 0])
+    torch.testing.assert_close(turned[:, 0], both[:, 1])
+    assert not torch.allclose(zero_alone[:, 0], both[:, 0])
+    with pytest.raises(ValueError, match="padded=False"):
+        evaluate_rotated(head, [features], angles, (32, 32), padded=False)

@@ -3,6 +3,7 @@
 import re
 from pathlib import Path
 
+import numpy as np
 import torch
 from torchrl.data import LazyTensorStorage, TensorDictPrioritizedReplayBuffer
 from torchrl.objectives import SoftUpdate, ValueEstimators
@@ -11,9 +12,8 @@ from rearrange.envs.actions import decode_action
 from rearrange.modules import RearrangeActor, RearrangeQNet, add_exploration, random_observation
 from rearrange.objectives import RearrangementLoss
 
-torch.set_num_threads(1)  # the CPU is shared: one thread is much faster than two oversubscribed
 
-R, SIZE = 4, 32
+R, SIZE = 4, 64  # not 32: the train-mode loss needs > 1 value per BatchNorm channel (1 x 1 maps at 32)
 
 
 def collect(policy, steps, generator):
@@ -35,6 +35,7 @@ def largest_difference(params, other) -> float:
 
 def test_dqn_style_training_with_prioritized_replay_and_soft_updates():
     torch.manual_seed(0)
+    np.random.seed(0)  # TorchRL's prioritized sampler draws with np.random: seeded, the test is deterministic
     generator = torch.Generator().manual_seed(0)
     qnet = RearrangeQNet(backbone="resnet18", mode="fast", num_rotations=R, fast_frames=1)  # small and quick
     policy = add_exploration(RearrangeActor(qnet, heightmap_size=(SIZE, SIZE)), eps_init=0.5, eps_end=0.1)
@@ -72,7 +73,8 @@ def test_dqn_style_training_with_prioritized_replay_and_soft_updates():
         losses["loss"].backward()
         optimizer.step()
         target_update.step()
-    assert loss(fixed.clone())["loss"].item() < 0.5 * first
+    final = loss(fixed.clone())["loss"].item()
+    assert final < 0.5 * first, (first, final)  # 0.71 -> 0.26 here
     weights = buffer.sample(return_info=True)[1]["priority_weight"]
     assert torch.unique(weights).numel() > 1  # the priorities now follow the TD errors
     assert largest_difference(loss.target_value_network_params, target_before) > 0  # the target follows...

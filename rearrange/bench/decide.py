@@ -10,6 +10,13 @@ at every call. Each (backbone, mode) runs in a fresh process, so that ``peak_rss
 Usage: ``python -m rearrange.bench.decide [--backbones densenet121,resnet18] [--modes fast] [--json]``.
 With ``--json`` the last line of stdout is one JSON list of rows such as
 ``{"backbone": "densenet121", "mode": "fast", "median_ms": 240.0, "peak_rss_mb": 2100, ...}``.
+
+``--train-step`` times one training step instead: ``RearrangementLoss`` forward + backward on a batch
+of ``--batch`` transitions (default 4; the executed primitives cycle GRASP, PUSH, PLACE), network in
+train mode, GRASP mirror on (``symmetric_grasp``, as the trainer's default) when R is even, label =
+the immediate reward. Each repeat times the full-maps loss (``executed_only=False``) and the
+executed-only loss (the default) back to back on the same network and batch, so that a contended
+CPU slows both alike; rows report both medians, the speedup and the trunk images per trunk per step.
 """
 
 from __future__ import annotations
@@ -35,11 +42,19 @@ def _csv(allowed):
     return parse
 
 
+class _Flatten(argparse.Action):
+    """``--modes fast faithful`` and ``--modes fast,faithful`` both give ['fast', 'faithful']."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, [v for group in values for v in group])
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Options of ``rearrange bench decide`` (the CLI mounts this; ``main`` uses it too)."""
-    parser.add_argument("--backbones", type=_csv(BACKBONES), default=list(BACKBONES),
-                        help=f"comma-separated, from {','.join(BACKBONES)} (default: all)")
-    parser.add_argument("--modes", type=_csv(MODES), default=list(MODES), help="comma-separated: faithful,fast")
+    parser.add_argument("--backbones", type=_csv(BACKBONES), nargs="+", action=_Flatten, default=list(BACKBONES),
+                        help=f"comma- or space-separated, from {','.join(BACKBONES)} (default: all)")
+    parser.add_argument("--modes", type=_csv(MODES), nargs="+", action=_Flatten, default=list(MODES),
+                        help="comma- or space-separated: faithful,fast")
     parser.add_argument("--repeats", type=int, default=3, help="timed decisions per row (median reported)")
     parser.add_argument("--warmup", type=int, default=1, help="untimed decisions first (fills the goal cache)")
     parser.add_argument("--size", type=int, default=224, help="heightmap side in pixels (multiple of 32)")
@@ -48,6 +63,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--device", default="cpu", help="cpu, cuda, cuda:1, ...")
     parser.add_argument("--threads", type=int, default=None, help="torch.set_num_threads (default: torch's)")
     parser.add_argument("--json", action="store_true", help="print the rows as one JSON list on the last line")
+    parser.add_argument("--train-step", action="store_true",
+                        help="time one loss forward+backward, full maps vs executed-only, instead of a decision")
+    parser.add_argument("--batch", type=int, default=4, help="transitions per training step (--train-step)")
     return parser
 
 
@@ -62,6 +80,11 @@ def run(args: argparse.Namespace) -> int:
     if args.rotations % args.fast_frames and "fast" in args.modes:
         print(f"--rotations={args.rotations} must be a multiple of --fast-frames={args.fast_frames}", file=sys.stderr)
         return 2
+    train_step = getattr(args, "train_step", False)
+    batch = getattr(args, "batch", 4)
+    if train_step and batch < 1:
+        print(f"--batch={batch} must be >= 1", file=sys.stderr)
+        return 2
     context = mp.get_context("spawn")
     rows = []
     for backbone in args.backbones:
@@ -69,8 +92,10 @@ def run(args: argparse.Namespace) -> int:
             job = dict(backbone=backbone, mode=mode, size=args.size, rotations=args.rotations,
                        fast_frames=args.fast_frames, device=args.device, repeats=args.repeats,
                        warmup=args.warmup, threads=args.threads)
+            if train_step:
+                job.update(train_step=True, batch=batch)
             rows.append(_in_fresh_process(context, job))
-    _print_table(rows)
+    (_print_train_table if train_step else _print_table)(rows)
     if args.json:
         print(json.dumps(rows))
     return 0
@@ -91,7 +116,9 @@ def _in_fresh_process(context, job: dict) -> dict:
 
 def _measure_into(sender, job: dict) -> None:
     try:
-        sender.send(_measure(**job))
+        job = dict(job)
+        measure = _measure_train_step if job.pop("train_step", False) else _measure
+        sender.send(measure(**job))
     except BaseException as err:  # hand the error to the parent, which re-raises it
         sender.send(err)
     finally:
@@ -147,6 +174,81 @@ def _measure(backbone, mode, size, rotations, fast_frames, device, repeats, warm
     return row
 
 
+def _measure_train_step(backbone, mode, size, rotations, fast_frames, device, repeats, warmup, threads,
+                        batch) -> dict:
+    """Median ms of one loss forward + backward, full maps vs executed-only, on the same network and batch."""
+    import torch
+
+    from rearrange.envs.actions import Primitive, encode_action
+    from rearrange.modules.config import QNetConfig
+    from rearrange.modules.fake_data import random_transition
+    from rearrange.modules.qnet import RearrangeQNet
+    from rearrange.objectives.loss import RearrangementLoss
+
+    if threads:
+        torch.set_num_threads(threads)
+    base_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    torch.manual_seed(0)
+    config = QNetConfig(backbone=backbone, mode=mode, num_rotations=rotations, fast_frames=fast_frames,
+                        device=device)
+    qnet = RearrangeQNet(config).train()
+    generator = torch.Generator().manual_seed(0)
+    td = random_transition(batch, size, rotations, generator=generator)
+    cycle = (Primitive.GRASP, Primitive.PUSH, Primitive.PLACE)
+    primitives = torch.tensor([int(cycle[n % 3]) for n in range(batch)])
+    held = primitives == Primitive.PLACE
+    td["primitive_mask"] = torch.stack([~held, ~held, held], dim=1)
+    rotation = torch.randint(0, rotations, (batch,), generator=generator)
+    row, col = (torch.randint(size // 8, size - size // 8, (batch,), generator=generator) for _ in range(2))
+    td["action"] = encode_action(primitives, rotation, row, col, rotations, size, size)
+    td = td.to(device)
+    symmetric = rotations % 2 == 0
+    losses = {name: RearrangementLoss(qnet, symmetric_grasp=symmetric, executed_only=name == "executed")
+              for name in ("full", "executed")}
+    images = {"count": 0}
+    qnet.network.features.register_forward_pre_hook(lambda _, args: images.__setitem__("count", images["count"]
+                                                                                        + args[0].shape[0]))
+    timings = {name: [] for name in losses}
+    trunk_images = {}
+    for i in range(warmup + repeats):
+        for name, loss in losses.items():  # back to back: contention slows both alike
+            qnet.zero_grad(set_to_none=True)
+            images["count"] = 0
+            _sync(device)
+            start = time.perf_counter()
+            loss(td.clone())["loss"].backward()
+            _sync(device)
+            if i >= warmup:
+                timings[name].append((time.perf_counter() - start) * 1000.0)
+            trunk_images[name] = images["count"]
+    full, executed = statistics.median(timings["full"]), statistics.median(timings["executed"])
+    row = {
+        "backbone": backbone,
+        "mode": mode,
+        "batch": batch,
+        "primitives": [Primitive(int(p)).name for p in primitives],
+        "symmetric_grasp": symmetric,
+        "full_train_ms": round(full, 1),
+        "executed_train_ms": round(executed, 1),
+        "speedup": round(full / executed, 2),
+        "full_min_ms": round(min(timings["full"]), 1),
+        "executed_min_ms": round(min(timings["executed"]), 1),
+        "trunk_images_full": trunk_images["full"],  # per trunk (colour and depth each) per step
+        "trunk_images_executed": trunk_images["executed"],
+        "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0),
+        "base_rss_mb": round(base_rss_mb),
+        "rotations": rotations,
+        "fast_frames": fast_frames if mode == "fast" else None,
+        "size": size,
+        "repeats": repeats,
+        "device": str(device),
+        "threads": torch.get_num_threads(),
+    }
+    if str(device).startswith("cuda"):
+        row["peak_cuda_mb"] = round(torch.cuda.max_memory_allocated() / 2 ** 20)
+    return row
+
+
 def _scene(size: int, device):
     """A random tabletop: a few coloured boxes 1-6 cm tall on an empty table."""
     import torch
@@ -182,6 +284,19 @@ def _print_table(rows: list[dict]) -> None:
     for backbone, modes in by_backbone.items():
         if "faithful" in modes and "fast" in modes:
             print(f"{backbone}: fast is {modes['faithful'] / modes['fast']:.1f}x faster than faithful")
+
+
+def _print_train_table(rows: list[dict]) -> None:
+    header = (f"{'backbone':<12} {'mode':<9} {'batch':>5} {'full ms':>10} {'executed ms':>12} {'speedup':>8} "
+              f"{'trunk imgs full':>16} {'executed':>9}")
+    print(header)
+    print("-" * len(header))
+    for row in rows:
+        print(f"{row['backbone']:<12} {row['mode']:<9} {row['batch']:>5} {row['full_train_ms']:>10.1f} "
+              f"{row['executed_train_ms']:>12.1f} {row['speedup']:>7.2f}x {row['trunk_images_full']:>16} "
+              f"{row['trunk_images_executed']:>9}")
+    if rows:
+        print(f"one loss forward+backward per step; batch primitives {', '.join(rows[0]['primitives'])}")
 
 
 def main(argv: list[str] | None = None) -> int:

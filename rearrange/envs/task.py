@@ -26,7 +26,7 @@ from mani_skill.utils.structs.types import SimConfig
 
 from .heightmaps import rgbd_to_heightmaps
 from .objects import build_object
-from .robots import get_robot
+from .robots import ROBOTS, get_robot
 from .workspace import Workspace
 
 TABLE_HALF_SIZE = (0.45, 0.45, 0.02)  # the table top is larger than the workspace, centred on it
@@ -58,7 +58,7 @@ class RGBD:
 class TabletopRearrangeEnv(BaseEnv):
     """Tabletop rearrangement scene; see the module docstring. CPU simulation, one env."""
 
-    SUPPORTED_ROBOTS = ["panda", "ur5"]
+    SUPPORTED_ROBOTS = [spec.agent_uid for spec in ROBOTS.values()]  # every registered robot
     SUPPORTED_OBS_MODES = ("none",)  # observations are rendered on demand by ``capture_rgbd``
 
     def __init__(self, *args, robot: str = "panda", workspace: Workspace | None = None,

@@ -27,6 +27,11 @@ mode needs F = 4 for that; F = 2 gives half turns, F = 1 none). For the other mu
 holds approximately: in faithful mode within interpolation error (the tests see about 10% of the Q
 range with random-init trunks on 64 x 64 maps at 45 degrees), in fast mode only as far as the
 backbone's features are themselves rotation-equivariant.
+
+Executed-only evaluation (``RearrangeQNetwork.executed_values``, what the loss trains with): Q at given
+flat actions only, equal to ``forward(...)`` at those elements (values and gradients) but computing, per
+sample, only what its primitive and rotation need. See that method for the work saved and for how
+BatchNorm in train mode is handled.
 """
 
 from __future__ import annotations
@@ -39,11 +44,13 @@ from tensordict.nn import TensorDictModule
 from tensordict.utils import NestedKey
 from torch import nn
 
+from rearrange.envs.actions import Primitive, decode_action
 from rearrange.modules.backbones import FeatureExtractor
 from rearrange.modules.config import QNetConfig
 from rearrange.modules.feature_cache import FeatureCache
 from rearrange.modules.heads import GraspHead, PlaceHead, PushHead
-from rearrange.modules.rotations import TRUNK_STRIDE, RotationFrames, evaluate_rotated
+from rearrange.modules.rotations import (TRUNK_STRIDE, RotationFrames, evaluate_rotated, pad_center,
+                                        quarter_turns, rotate)
 
 DEFAULT_IN_KEYS: dict[str, NestedKey] = {
     "color": "color_heightmap",
@@ -144,6 +151,165 @@ class RearrangeQNetwork(nn.Module):
         q = torch.stack([push, grasp, place], dim=1)  # [N, 3, R, H, W]
         return q.reshape(*batch_shape, *q.shape[1:])
 
+    def executed_values(self, color, depth, goal_color, goal_depth, grasp_color, grasp_depth, grasp_pixel,
+                        action) -> torch.Tensor:
+        """Q at the given flat actions only: ``forward(...)`` at those elements, at a fraction of the cost.
+
+        Args:
+            color ... grasp_pixel: as ``forward`` (batch shape [*B]).
+            action: int64 [*B] (one action per sample) or [*B, K] (K per sample, e.g. the executed
+                action and its GRASP mirror k + R/2), flat indices in ``rearrange.envs.actions``'s
+                layout over (primitive, rotation, row, col).
+
+        Returns:
+            float [*B] or [*B, K]: ``out[..., a] == forward(...)[..., p, k, i, j]`` for
+            ``(p, k, i, j) = decode_action(action[..., a])``, up to float rounding (1e-5), and with the
+            same gradient with respect to every parameter (see BatchNorm below for train mode).
+
+        What is computed, per sample (F frames, R/F steps per frame, k = f * (R/F) + s; see the
+        module doc): a PUSH or GRASP action needs the current observation's trunk features of frame
+        f only (faithful mode: the input rotated by -theta_k, one trunk run instead of R), and its
+        head at step s only; GRASP with Eq. 3 also needs the goal's features of frame f. PLACE needs
+        no current features and no PUSH/GRASP head, but its Eq. 4 pairs every pre-grasp frame with
+        every goal frame (and the occupancy term's own-goal softmax runs over all k), so a PLACE
+        sample needs the goal and pre-grasp features of all F frames and the whole PLACE head, which
+        is cheap. Nothing is computed twice: actions of one sample that share a frame (e.g. GRASP
+        k and k + R/2 with F = 1) share its trunk run, and actions that share (primitive, rotation)
+        share the head's map. No feature cache is used (this path is for training, with gradient).
+
+        Batching, and BatchNorm in train mode: the trunks run once per observation (current, goal,
+        pre-grasp, in that order, as ``forward``) on all samples' needed views together, and each
+        PUSH/GRASP head once per step s on all actions at that step, as ``forward`` does. With
+        BatchNorm in eval mode (running statistics; also frozen trunks) the values and gradients
+        are therefore those of ``forward``. In train mode BatchNorm normalises with the statistics
+        of the batch it is given, so each call here normalises over the *executed subset* of the
+        batch the same call of ``forward`` would see (which is every sample's every frame, or every
+        frame at one step): the values equal ``forward``'s exactly when that subset is the whole
+        batch (e.g. a single PUSH sample with F = 1, or a batch of PLACE samples only) and
+        otherwise differ from them through the batch statistics alone. That is the defensible
+        choice, and VPG's (it trains in train mode with only the executed rotation through the
+        network, batch size 1): the statistics come from the views the loss is computed on, the
+        gradient is the exact gradient of the values the loss reports, and the running statistics
+        that acting uses keep being updated, from executed views, a sample of the same rotated
+        observations. (Putting BatchNorm in eval mode here instead would make both paths agree but
+        leave the running statistics at their initial values for the whole training; feeding it
+        the full path's batches would cost the full path.) One consequence: BatchNorm in train
+        mode needs more than one value per channel, and on 32 x 32 heightmaps a trunk's last
+        feature map is 1 x 1, so a call with a single view (a batch of one PUSH sample) fails where
+        ``forward`` would have had F or R views; train on 64 x 64 maps or larger.
+        """
+        batch_shape = color.shape[:-3]
+        height, width = color.shape[-2:]
+        color, depth, goal_color, goal_depth, grasp_color, grasp_depth = (
+            self._flat_maps(name, x, channels) for name, x, channels in (
+                ("color", color, 3), ("depth", depth, 1), ("goal_color", goal_color, 3),
+                ("goal_depth", goal_depth, 1), ("grasp_color", grasp_color, 3), ("grasp_depth", grasp_depth, 1)))
+        grasp_pixel = grasp_pixel.to(self.device_).reshape(-1, 3)
+        frames = self.frames(height, width)
+        num_rotations, steps, num_frames = frames.num_rotations, frames.steps_per_frame, frames.num_frames
+        n = color.shape[0]
+        action = torch.as_tensor(action, device=self.device_)
+        extra = action.dim() - len(batch_shape)
+        if tuple(action.shape[:len(batch_shape)]) != tuple(batch_shape) or extra not in (0, 1):
+            raise ValueError(f"action must be int64 [*B] or [*B, K] with B={tuple(batch_shape)}, "
+                             f"got {tuple(action.shape)}")
+        flat = action.reshape(n, -1)
+        per_sample = flat.shape[1]
+        primitive, rotation, row, col = (t.tolist() for t in decode_action(flat, num_rotations, height, width))
+
+        # what is needed: (sample, rotation) maps of PUSH and GRASP, whole PLACE maps of some samples
+        wanted = {Primitive.PUSH: {}, Primitive.GRASP: {}}  # (n, k) -> [(position, i, j)]
+        place = {}  # n -> [(position, k, i, j)]
+        for s in range(n):
+            for a in range(per_sample):
+                p, k, i, j = primitive[s][a], rotation[s][a], row[s][a], col[s][a]
+                position = s * per_sample + a
+                if p == Primitive.PLACE:
+                    place.setdefault(s, []).append((position, k, i, j))
+                else:
+                    wanted[p].setdefault((s, k), []).append((position, i, j))
+        correlate = self.grasp_head.grasp_correlation
+        current_views = {(s, k // steps) for p in wanted for s, k in wanted[p]}
+        goal_views = {(s, a) for s in place for a in range(num_frames)}
+        if correlate:
+            goal_views |= {(s, k // steps) for s, k in wanted[Primitive.GRASP]}
+        grasp_views = {(s, a) for s in place for a in range(num_frames)}
+
+        # trunks: one call per observation, as forward's, on the needed (sample, frame) views only
+        current, current_row = self._view_features(color, depth, current_views, frames)
+        goal, goal_row = self._view_features(goal_color, goal_depth, goal_views, frames)
+        pre_grasp, grasp_row = self._view_features(grasp_color, grasp_depth, grasp_views, frames)
+
+        positions, values = [], []
+        # PUSH and GRASP: one head call per step s (as forward's), on the actions at that step only
+        # the canvas forward's evaluate_rotated picks for all steps together (it changes the border)
+        padded = not all(quarter_turns(a) == 0 for a in frames.step_angles)
+        for p, head in ((Primitive.PUSH, self.push_head), (Primitive.GRASP, self.grasp_head)):
+            by_step = {}
+            for s, k in sorted(wanted[p]):
+                by_step.setdefault(k % steps, []).append((s, k))
+            for step, keys in sorted(by_step.items()):
+                views = [(s, k // steps) for s, k in keys]
+                inputs = [current[self._rows(current_row, views)]]
+                if p == Primitive.PUSH:
+                    fn = head
+                elif correlate:
+                    fn = head
+                    inputs.append(goal[self._rows(goal_row, views)])
+                else:
+                    def fn(features, head=head):  # Eq. 3 off: the goal is not looked at
+                        return head(features, None)
+                maps = evaluate_rotated(fn, inputs, [frames.step_angles[step]], frames.canvas, padded=padded)
+                for frame in sorted({f for _, f in views}):
+                    local = [m for m, (_, f) in enumerate(views) if f == frame]
+                    q = frames.from_frame(maps[local], frame)  # [m, 1, H, W] in the heightmap frame
+                    picks = [(position, m_local, i, j) for m_local, m in enumerate(local)
+                             for position, i, j in wanted[p][keys[m]]]
+                    where, index, rows, cols = zip(*picks)
+                    positions.extend(where)
+                    values.append(q[list(index), 0, list(rows), list(cols)])
+        # PLACE: the whole head (all F x F frame pairs, all k) for the PLACE samples only
+        if place:
+            samples = sorted(place)
+            goal_frames = goal[self._rows(goal_row, [(s, a) for s in samples for a in range(num_frames)])]
+            grasp_frames = pre_grasp[self._rows(grasp_row, [(s, a) for s in samples for a in range(num_frames)])]
+            shape = (len(samples), num_frames, *goal_frames.shape[1:])
+            chosen = torch.tensor(samples, device=self.device_)
+            q = self.place_head(grasp_frames.view(shape), goal_frames.view(shape), grasp_pixel[chosen], depth[chosen],
+                                goal_depth[chosen], grasp_depth[chosen], frames)  # [m, R, H, W]
+            picks = [(position, m, k, i, j) for m, s in enumerate(samples) for position, k, i, j in place[s]]
+            where, index, ks, rows, cols = zip(*picks)
+            positions.extend(where)
+            values.append(q[list(index), list(ks), list(rows), list(cols)])
+
+        if not values:
+            out = color.new_zeros(0)
+        else:
+            order = torch.tensor(positions, device=self.device_).argsort()
+            out = torch.cat(values)[order]
+        return out.reshape(*batch_shape, *action.shape[len(batch_shape):])
+
+    def _view_features(self, color, depth, views, frames: RotationFrames):
+        """Trunk features of the (sample, frame) ``views`` in one call: -> ([M, C, h, w], {view: row})."""
+        if not views:
+            return None, {}
+        by_frame = {}
+        for s, f in sorted(views):
+            by_frame.setdefault(f, []).append(s)
+        maps = torch.cat([color, depth], dim=1)
+        parts, rows = [], {}
+        for f, samples in by_frame.items():
+            index = torch.tensor(samples, device=maps.device)
+            # as RotationFrames.to_frames, for these samples and this frame only
+            parts.append(rotate(pad_center(maps[index], *frames.canvas), -frames.frame_angles[f]))
+            first = len(rows)
+            rows.update({(s, f): first + m for m, s in enumerate(samples)})
+        images = torch.cat(parts)
+        return self.features(images[:, :3], images[:, 3:]), rows
+
+    def _rows(self, rows: dict, views) -> torch.Tensor:
+        return torch.tensor([rows[v] for v in views], device=self.device_, dtype=torch.long)
+
     def _flat_maps(self, name: str, x: torch.Tensor, channels: int) -> torch.Tensor:
         if not torch.is_tensor(x) or not x.is_floating_point() or x.dim() < 3 or x.shape[-3] != channels:
             shape = tuple(x.shape) if torch.is_tensor(x) else type(x).__name__
@@ -202,6 +368,21 @@ class RearrangeQNet(TensorDictModule):
     @property
     def network(self) -> RearrangeQNetwork:
         return self.module
+
+    def action_value_shape(self, tensordict) -> torch.Size:
+        """(3, R, H, W): the shape of one sample's ``action_value``, without computing it."""
+        height, width = tensordict.get(self.in_keys[0]).shape[-2:]
+        return torch.Size((3, self.config.num_rotations, height, width))
+
+    def executed_values(self, tensordict, action: torch.Tensor) -> torch.Tensor:
+        """Q at the flat ``action`` [*B] or [*B, K] only, from the tensordict's inputs: [*B] or [*B, K].
+
+        Equal to ``self(tensordict)["action_value"]`` at those elements (values and gradients; see
+        ``RearrangeQNetwork.executed_values`` for what is saved and for BatchNorm in train mode).
+        Writes nothing into ``tensordict``. ``RearrangementLoss`` trains with this when it is present.
+        """
+        inputs = {role: tensordict.get(key) for role, key in zip(self._kwargs, self.in_keys)}
+        return self.module.executed_values(**inputs, action=action)
 
     @property
     def config(self) -> QNetConfig:

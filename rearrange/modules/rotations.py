@@ -131,6 +131,7 @@ def evaluate_rotated(
     inputs: Sequence[torch.Tensor],
     angles: Sequence[float],
     output_size: tuple[int, int],
+    padded: bool | None = None,
 ) -> torch.Tensor:
     """Evaluate a dense head on feature maps rotated by -angle and bring its output back, per angle.
 
@@ -138,10 +139,19 @@ def evaluate_rotated(
     zero-padded feature canvas so that nothing is cut off, then cropped to ``output_size`` (the
     bilinear upsampling of the H x W feature grid to ``output_size``). ``fn`` maps [M, C, h, w]
     tensors to [M, 1, h', w']. Returns [M, len(angles), *output_size].
+
+    ``padded``: whether to use the padded canvas. None (default) decides from ``angles``: no canvas
+    when every angle is 0, the canvas otherwise. A caller that evaluates a subset of a set of angles
+    (the executed rotation only) passes the decision the whole set would have taken, so that the
+    values are the same as in the full evaluation (the canvas changes the border of the maps).
     """
     h, w = inputs[0].shape[-2:]
     out_h, out_w = output_size
-    if all(quarter_turns(a) == 0 for a in angles):
+    if padded is None:
+        padded = not all(quarter_turns(a) == 0 for a in angles)
+    if not padded:
+        if not all(quarter_turns(a) == 0 for a in angles):
+            raise ValueError("padded=False is only possible when every angle is 0")
         y = F.interpolate(fn(*inputs), size=output_size, mode="bilinear", align_corners=False)
         return y.repeat(1, len(angles), 1, 1)
     # every angle, 0 included, goes through the same padded canvas, so that all rotations see the

@@ -2,7 +2,9 @@
 
 ``RearrangementLoss`` is a TorchRL ``LossModule``. For every sample it reads the executed flat
 ``action`` (``rearrange.envs.actions`` layout), runs the value network to get ``action_value``
-[*B, 3, R, H, W], takes the one predicted value Q at that action and compares it with a label y:
+[*B, 3, R, H, W] (or, by default with a ``RearrangeQNet``, only the element(s) it needs: see
+"Executed-only evaluation" below), takes the one predicted value Q at that action and compares it
+with a label y:
 
 * by default y = the immediate reward ``("next", "reward")`` (gamma = 0, as the paper);
 * after ``make_value_estimator(ValueEstimators.TD0, gamma=...)``, y = r + gamma * (1 - terminated) *
@@ -21,6 +23,17 @@ output other than the executed element(s) gets exactly zero gradient.
 same label (a parallel-jaw grasp is symmetric); the GRASP term of a sample is then the mean of the two
 Huber values. ``td_error`` = |Q - y| at the executed action is written back into the input
 tensordict (shape [*B]) for ``TensorDictPrioritizedReplayBuffer.update_tensordict_priority``.
+
+Executed-only evaluation (``executed_only=True``, the default): the loss needs Q at the executed
+element(s) only, so when the value network offers ``executed_values(tensordict, action)`` and
+``action_value_shape(tensordict)`` (``RearrangeQNet`` does) it asks for just those values: per sample
+one rotation (two with the GRASP mirror) of one primitive's head, and only the trunk runs that needs,
+instead of all 3 heads at all R rotations. The values and gradients are those of the full maps at
+the same elements (with BatchNorm in train mode, each BatchNorm batch is the executed subset of the
+full path's: see ``RearrangeQNetwork.executed_values``). Any other ``TensorDictModule`` (or
+``executed_only=False``) goes through the full ``action_value`` maps, so the loss stays usable with
+other Q networks. The TD(0) label's max over the next state's legal actions always uses the target
+network's full maps (without gradient).
 """
 
 from __future__ import annotations
@@ -65,6 +78,8 @@ class RearrangementLoss(LossModule):
         delay_value: keep a separate copy of the parameters as the target network of the TD(0) label,
             updated by ``SoftUpdate``/``HardUpdate``. Default False: the immediate-reward label needs
             none (with TD(0) and no copy, the online parameters, detached, give the target).
+        executed_only: evaluate the online network at the executed element(s) only when it provides
+            ``executed_values`` (module doc); False always computes the full ``action_value`` maps.
 
     Output keys: ``loss`` (= sum of the next three), ``loss_push``, ``loss_grasp``, ``loss_place``,
     and ``count_push``, ``count_grasp``, ``count_place`` (samples of each primitive, not losses).
@@ -107,11 +122,15 @@ class RearrangementLoss(LossModule):
 
     def __init__(self, value_network: TensorDictModule | QNetConfig, *, grasp_correlation: bool | str | None = None,
                  place_depth_correlation: bool | str | None = None, backbone: str | None = None,
-                 symmetric_grasp: bool = False, delta: float = 1.0, delay_value: bool = False):
+                 symmetric_grasp: bool = False, delta: float = 1.0, delay_value: bool = False,
+                 executed_only: bool = True):
         super().__init__()
         value_network = _with_switches(value_network, grasp_correlation, place_depth_correlation, backbone)
         if isinstance(delta, bool) or not isinstance(delta, (int, float)) or delta <= 0:
             raise ValueError(f"delta={delta!r} must be a number > 0")
+        if not isinstance(executed_only, bool):
+            raise ValueError(f"executed_only={executed_only!r} must be True or False")
+        self.executed_only = executed_only
         self.symmetric_grasp = bool(symmetric_grasp)
         self.delta = float(delta)
         self.delay_value = delay_value
@@ -182,27 +201,54 @@ class RearrangementLoss(LossModule):
         return target.reshape(tensordict.shape).detach()
 
     # ---- loss --------------------------------------------------------------------------------------
+    @property
+    def uses_executed_path(self) -> bool:
+        """Whether ``forward`` evaluates the network at the executed element(s) only (module doc)."""
+        network = self.value_network
+        return (self.executed_only and callable(getattr(network, "executed_values", None))
+                and callable(getattr(network, "action_value_shape", None)))
+
+    def _predicted(self, tensordict: TensorDictBase, td: TensorDictBase):
+        """Q at the executed action [*B], Q at its GRASP mirror [*B] (None without it), the primitive [*B]."""
+        keys = self.tensor_keys
+        network = self.value_network
+        executed = self.uses_executed_path
+        with self.value_network_params.to_module(network):
+            if executed:
+                num_rotations, height, width = network.action_value_shape(td)[-3:]
+            else:
+                network(td)
+                q = td.get(keys.action_value)  # [*B, 3, R, H, W]
+                num_rotations, height, width = q.shape[-3:]
+            action = tensordict.get(keys.action).reshape(tensordict.shape)
+            if not executed:
+                action = action.to(q.device)
+            primitive, rotation, row, col = decode_action(action, num_rotations, height, width)
+            wanted = [action]
+            if self.symmetric_grasp:
+                if num_rotations % 2:
+                    raise ValueError(f"symmetric_grasp needs an even number of rotations, got R={num_rotations}")
+                mirrored = encode_action(primitive, (rotation + num_rotations // 2) % num_rotations, row, col,
+                                         num_rotations, height, width)
+                # only GRASP uses its mirror: the others ask for their own action again (computed once)
+                wanted.append(torch.where(primitive == Primitive.GRASP, mirrored, action))
+            wanted = torch.stack(wanted, dim=-1)  # [*B, 1 or 2]
+            if executed:
+                values = network.executed_values(td, wanted)
+            else:
+                values = q.flatten(-4).gather(-1, wanted)
+        primitive = primitive.to(values.device)
+        return values[..., 0], (values[..., 1] if self.symmetric_grasp else None), primitive
+
     @dispatch
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         keys = self.tensor_keys
         td = tensordict.clone(False)
-        with self.value_network_params.to_module(self.value_network):
-            self.value_network(td)
-        q = td.get(keys.action_value)  # [*B, 3, R, H, W]
-        num_rotations, height, width = q.shape[-3:]
-        action = tensordict.get(keys.action).to(q.device).reshape(tensordict.shape)
-        primitive, rotation, row, col = decode_action(action, num_rotations, height, width)
-        flat_q = q.flatten(-4)
-        predicted = flat_q.gather(-1, action.unsqueeze(-1)).squeeze(-1)  # [*B]
+        predicted, mirrored_q, primitive = self._predicted(tensordict, td)  # [*B]
         label = self._labels(td).to(predicted)  # same device and dtype
 
         per_sample = huber_loss(predicted, label, self.delta)
-        if self.symmetric_grasp:
-            if num_rotations % 2:
-                raise ValueError(f"symmetric_grasp needs an even number of rotations, got R={num_rotations}")
-            mirrored = encode_action(primitive, (rotation + num_rotations // 2) % num_rotations, row, col,
-                                     num_rotations, height, width)
-            mirrored_q = flat_q.gather(-1, mirrored.unsqueeze(-1)).squeeze(-1)
+        if mirrored_q is not None:
             both = 0.5 * (per_sample + huber_loss(mirrored_q, label, self.delta))
             per_sample = torch.where(primitive == Primitive.GRASP, both, per_sample)
         weight = self._maybe_get_priority_weight(tensordict)

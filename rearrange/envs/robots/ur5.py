@@ -8,6 +8,7 @@ UR5 number and stays light (no ManiSkill import): the registry imports it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from .base import RobotSpec
@@ -45,17 +46,19 @@ UR5 = RobotSpec(
     name="ur5",
     agent_uid="ur5",
     agent_module="rearrange.envs.robots.ur5_agent",
-    # 0.40 m behind the workspace centre: the far corners are then 0.65 m from the shoulder axis
-    # (the arm is ~85% stretched at travel height there) and the near ones 0.26 m (not folded up).
+    # 0.40 m behind the workspace centre: the far corners are then 0.66 m from the base axis (the
+    # arm ~90% stretched at travel height there) and the near edge 0.18 m (not folded up).
     base_offset=(-0.40, 0.0, 0.0),
     base_yaw=0.0,
-    # Elbow up, wrist down, TCP at (-0.34, 0, 0.47) relative to the workspace centre: the forearm
-    # folded back over the base, behind the near edge and above the camera frustum there.
+    # Elbow up, wrist down, TCP at (-0.25, 0.11, 0.45) relative to the workspace centre: behind the
+    # near edge and above the camera frustum there. The TCP stays 0.15 m in front of the base axis
+    # so that no straight path from rest into the workspace passes over the shoulder, where the
+    # UR's shoulder singularity (TCP 0.11 m from that axis) would fling the wrist around.
     rest_qpos=(0.0, -2.288, 1.74, -1.023, -1.5708, 0.0, GRIPPER.finger_travel, GRIPPER.finger_travel),
     gripper_open=1.0,  # the gripper controller takes normalised targets in [-1, 1]
     gripper_closed=-1.0,
     max_opening=2 * GRIPPER.finger_travel,
     finger_length=2 * GRIPPER.finger_half_size[2],
     # wrist 3 turns +-2 pi: every closing-axis yaw is reachable top-down
-    wrist_yaw_range=(-3.1416, 3.1416),
+    wrist_yaw_range=(-math.pi, math.pi),
 )

@@ -31,6 +31,7 @@ DISTRIBUTION = "example-robot-data"
 DESCRIPTION_DIR = "cmeel.prefix/share/example-robot-data/robots/ur_description"
 PACKAGE_URI = "package://example-robot-data/robots/ur_description/"
 DROPPED_LINKS = {"world", "base", "ee_link", "tool0"}  # ROS frames; zero mass upsets PhysX
+FLANGE_JOINT = "wrist_3_link-tool0_fixed_joint"  # where the package puts tool0; the palm goes there
 TCP_LINK = "gripper_tcp"
 FINGER_JOINTS = ("left_finger_joint", "right_finger_joint")
 FINGER_LINKS = ("left_finger", "right_finger")
@@ -40,15 +41,24 @@ FINGER_LINKS = ("left_finger", "right_finger")
 ARM_STIFFNESS = 4e3
 ARM_DAMPING = 4e2
 ARM_FORCE_LIMIT = (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)
-GRIPPER_STIFFNESS = 1e3
-GRIPPER_DAMPING = 1e2
-GRIPPER_FORCE_LIMIT = 100.0
+# A gentle squeeze, 2-5 N per finger (25 times what friction needs to hold a 60 g object): rigid
+# box pads squeezing harder sink into the object, and PhysX's penetration correction then spun it
+# by up to 14 degrees when the fingers let go. Proportional, not force-limited, so that the two
+# fingers push equally and centre the object between them.
+GRIPPER_STIFFNESS = 100.0
+GRIPPER_DAMPING = 6.0  # overdamped: closes in ~0.15 s without bouncing
+GRIPPER_FORCE_LIMIT = 10.0
 GRIPPER_SQUEEZE = -0.01  # closed target 1 cm past the joint limit, so thin objects are squeezed too
 
 
 def description_dir() -> Path:
     """The installed example-robot-data UR description (urdf/, meshes/)."""
-    return Path(importlib.metadata.distribution(DISTRIBUTION).locate_file(DESCRIPTION_DIR))
+    try:
+        distribution = importlib.metadata.distribution(DISTRIBUTION)
+    except importlib.metadata.PackageNotFoundError as error:
+        raise ModuleNotFoundError(f"robot='ur5' needs the {DISTRIBUTION} package (the UR5's URDF and "
+                                  f"meshes): pip install {DISTRIBUTION}==6.0.0") from error
+    return Path(distribution.locate_file(DESCRIPTION_DIR))
 
 
 def _box_inertia(mass: float, half: tuple[float, float, float]) -> dict[str, str]:
@@ -83,14 +93,15 @@ def _joint(robot: ET.Element, name: str, kind: str, parent: str, child: str, xyz
     return joint
 
 
-def _add_gripper(robot: ET.Element):
+def _add_gripper(robot: ET.Element, flange: ET.Element):
     """Palm on the flange, two fingers sliding along the flange's y axis, a TCP link between them.
-    The palm hangs off wrist 3 directly (same frame as the package's ``tool0``: z out of the flange),
-    so the two touching bodies are parent and child and never collide with each other."""
+    ``flange`` is the package's ``tool0`` joint origin (z out of the flange); the palm hangs off
+    wrist 3 there directly, so the two touching bodies are parent and child and never collide."""
     g = GRIPPER
     _box_link(robot, "gripper_palm", (0, 0, g.palm_half_size[2]), g.palm_half_size, g.palm_mass,
               "0.15 0.15 0.15 1")
-    _joint(robot, "palm_joint", "fixed", "wrist_3_link", "gripper_palm", (0, 0.0823, 0), rpy="-1.5707963 0 0")
+    palm = _joint(robot, "palm_joint", "fixed", "wrist_3_link", "gripper_palm", (0, 0, 0))
+    palm.find("origin").attrib.update(flange.attrib)
     fh = g.finger_half_size
     for link, joint, side in zip(FINGER_LINKS, FINGER_JOINTS, (1, -1)):
         # joint value = the finger's inner face distance from the centre line (0 closed, travel open)
@@ -106,6 +117,7 @@ def ur5_urdf_text() -> str:
     """The merged UR5 + gripper URDF, mesh paths absolute."""
     root = description_dir()
     robot = ET.parse(root / "urdf" / "ur5_robot.urdf").getroot()
+    flange = robot.find(f"joint[@name='{FLANGE_JOINT}']/origin")
     for element in list(robot):
         dropped_link = element.tag == "link" and element.get("name") in DROPPED_LINKS
         dropped_joint = element.tag == "joint" and DROPPED_LINKS & {
@@ -114,7 +126,7 @@ def ur5_urdf_text() -> str:
             robot.remove(element)
     for mesh in robot.iter("mesh"):
         mesh.set("filename", str(root / mesh.get("filename").removeprefix(PACKAGE_URI)))
-    _add_gripper(robot)
+    _add_gripper(robot, flange)
     ET.indent(robot)
     return ET.tostring(robot, encoding="unicode")
 
@@ -140,12 +152,10 @@ def ur5_urdf_path() -> str:
 @register_agent()
 class UR5Gripper(BaseAgent):
     uid = UR5.agent_uid
-    # fingers: high friction, and a wide contact patch so PhysX's torsional friction holds the
-    # object against spinning between the pads (as ManiSkill's Panda does)
-    urdf_config = dict(
+    urdf_config = dict(  # high-friction fingers
         _materials=dict(gripper=dict(static_friction=GRIPPER.pad_friction,
                                      dynamic_friction=GRIPPER.pad_friction, restitution=0.0)),
-        link={name: dict(material="gripper", patch_radius=0.1, min_patch_radius=0.1) for name in FINGER_LINKS},
+        link={name: dict(material="gripper") for name in FINGER_LINKS},
     )
     # The arm moves top-down above the table and never folds into itself; its stock collision meshes
     # overlap at the joints, so self-collision would only add spurious contacts.
