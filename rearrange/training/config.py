@@ -83,6 +83,7 @@ class TrainConfig:
     iterations: int = 3000  # one primitive per iteration
     seed: int = 0
     device: str = "auto"  # 'auto': CUDA when present, else CPU
+    num_threads: Union[int, None] = None  # torch CPU threads (None: torch's default); 1 beside other jobs
     checkpoint_every: int = 100
     keep_checkpoints: int = 3
     env: EnvSection = field(default_factory=EnvSection)

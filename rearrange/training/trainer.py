@@ -70,6 +70,8 @@ class Trainer:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         (self.run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
         self.device = resolve_device(cfg.device)
+        if cfg.num_threads is not None:  # oversubscribed CPU threads are many times slower
+            torch.set_num_threads(cfg.num_threads)
         random.seed(cfg.seed)
         np.random.seed(cfg.seed)
         torch.manual_seed(cfg.seed)
