@@ -23,7 +23,7 @@ from torchrl.envs import EnvBase
 
 from . import task as _task  # noqa: F401  (registers TabletopRearrange-v1)
 from .actions import NUM_PRIMITIVES, Primitive, decode_action, num_actions
-from .primitives import Primitives, RobotMotion
+from .primitives import PUSH_BACKOFF, Primitives, RobotMotion
 from .rewards import RewardConfig, depth_changed, goal_distances, is_completed, place_reward
 from .objects import FAMILIES, SHAPE_SETS
 from .robots import get_robot
@@ -208,7 +208,6 @@ class RearrangeEnv(EnvBase):
 
         if primitive == Primitive.PUSH:
             direction = np.array([np.cos(yaw), np.sin(yaw)])
-            from .primitives import PUSH_BACKOFF
             start = np.array([x, y]) - PUSH_BACKOFF * direction
             self.primitives.push(x, y, yaw, self.max_height_near(before["depth_heightmap"], start, PUSH_SUPPORT_RADIUS))
         elif primitive == Primitive.GRASP:
