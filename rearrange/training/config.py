@@ -130,12 +130,11 @@ def _check_type(path: str, value, annotation):
             raise ValueError(f"{path}={value!r} is not allowed: choose one of {list(typing.get_args(annotation))}")
         return value
     if origin in (Union, types.UnionType):
-        errors = []
         for option in typing.get_args(annotation):
             try:
                 return _check_type(path, value, option)
-            except ValueError as err:
-                errors.append(str(err))
+            except ValueError:
+                pass
         raise ValueError(f"{path}={value!r} has the wrong type: expected {annotation}")
     if annotation is type(None):
         if value is not None:

@@ -25,7 +25,6 @@ class RobotSpec:
     gripper_open: float  # gripper action (controller target) for fully open
     gripper_closed: float  # gripper action for closed (slightly past contact so it squeezes)
     max_opening: float  # distance between the fingers when open (m)
-    finger_length: float  # how far the fingers reach below the TCP (m), for clearance checks
     wrist_yaw_range: tuple[float, float]  # closing-axis yaws (rad, world) the wrist can reach top-down
     grasp_depth: float = 0.02  # how far below the surface height at the pixel the TCP goes for GRASP
     min_tcp_height: float = 0.012  # the TCP never goes lower than this above the table (m)

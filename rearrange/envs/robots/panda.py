@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 
 from .base import RobotSpec
 
@@ -17,6 +16,5 @@ PANDA = RobotSpec(
     gripper_open=1.0,  # the gripper controller takes normalised targets in [-1, 1]
     gripper_closed=-1.0,
     max_opening=0.08,
-    finger_length=0.05,
     wrist_yaw_range=(-1.6, 1.6),  # joint 7 limits; wider targets fail near the workspace edges
 )

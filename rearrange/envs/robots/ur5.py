@@ -58,7 +58,6 @@ UR5 = RobotSpec(
     gripper_open=1.0,  # the gripper controller takes normalised targets in [-1, 1]
     gripper_closed=-1.0,
     max_opening=2 * GRIPPER.finger_travel,
-    finger_length=2 * GRIPPER.finger_half_size[2],
     # wrist 3 turns +-2 pi: every closing-axis yaw is reachable top-down
     wrist_yaw_range=(-math.pi, math.pi),
 )
