@@ -4,6 +4,10 @@
 # - 128 x 128 heightmaps (3.5 mm cells; trunks need a multiple of 32) instead of 224 x 224:
 #   3x fewer pixels for trunks and heads;
 # - 8 rotations instead of 16: half the head work, still 45-degree steps for grasps;
+# - feature_stride 8 instead of 32: the trunks stop after resnet18's second stage, so a feature cell
+#   is 8 px = 2.8 cm instead of 11 cm (a 128 px map has 16 x 16 cells, not 4 x 4). At stride 32 the
+#   Eq. 4 template (3 x 3 cells) spans most of the workspace and no PLACE lands within 5 cm; at
+#   stride 8 the untrained network's PLACE argmax does 62% of the time (and the trunks are cheaper);
 # - 3-object scenes: shorter episodes, so the ~1500 iterations see more completions;
 # - a smaller replay buffer (1500), which also keeps checkpoints small.
 base: paper.yaml
@@ -16,6 +20,7 @@ env:
   heightmap_pixels: 128
 model:
   backbone: resnet18
+  feature_stride: 8
   mode: fast
   num_rotations: 8
   fast_frames: 4

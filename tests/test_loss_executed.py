@@ -16,8 +16,9 @@ from rearrange.modules import RearrangeQNet, random_transition
 from rearrange.objectives import RearrangementLoss
 
 PUSH, GRASP, PLACE = Primitive.PUSH, Primitive.GRASP, Primitive.PLACE
-MODES = [dict(mode="faithful"), dict(mode="fast", fast_frames=4), dict(mode="fast", fast_frames=1)]
-MODE_IDS = ["faithful", "fast-F4", "fast-F1"]
+MODES = [dict(mode="faithful"), dict(mode="fast", fast_frames=4), dict(mode="fast", fast_frames=1),
+         dict(mode="fast", fast_frames=4, feature_stride=8)]
+MODE_IDS = ["faithful", "fast-F4", "fast-F1", "fast-F4-stride8"]
 
 
 def qnet(size_rotations=8, **overrides):

@@ -18,6 +18,28 @@ def test_each_backbone_gives_non_negative_stride_32_features(name, channels):
     assert features.min() >= 0  # every trunk ends in a ReLU
 
 
+@pytest.mark.parametrize("name, stride, channels", [
+    ("densenet121", 8, 128), ("densenet121", 16, 256), ("resnet50", 8, 512), ("vgg16", 16, 512),
+    ("resnet18", 8, 128), ("resnet18", 16, 256)])
+def test_a_smaller_feature_stride_cuts_the_backbone_earlier(name, stride, channels):
+    extractor = FeatureExtractor(name, stride=stride).eval()
+    with torch.no_grad():
+        features = extractor(torch.rand(1, 3, 64, 64), torch.rand(1, 1, 64, 64) * 0.05)
+    assert backbone_channels(name, stride) == channels
+    assert features.shape == (1, 2 * channels, 64 // stride, 64 // stride)
+    assert features.min() >= 0
+    with pytest.raises(ValueError, match=r"feature_stride=4 .*allowed \[8, 16, 32\]"):
+        build_backbone(name, stride=4)
+
+
+def test_imagenet_weights_load_into_a_cut_backbone(tmp_path):
+    model = torchvision.models.resnet18(weights=None)
+    path = tmp_path / "resnet18.pth"
+    torch.save(model.state_dict(), path)
+    body = build_backbone("resnet18", path, stride=8)
+    assert torch.equal(body[0].weight, model.conv1.weight)
+
+
 def test_imagenet_weights_absent_from_cache_raise_naming_the_file(tmp_path, monkeypatch):
     monkeypatch.setenv("TORCH_HOME", str(tmp_path))
     with pytest.raises(FileNotFoundError) as err:

@@ -21,6 +21,8 @@ from rearrange.modules import QNetConfig, RearrangeQNet
     ("goal_match_temperature", 0.0, "> 0"),
     ("device", "gpu0", "torch device"),
     ("weights", 3, "'imagenet'"),
+    ("feature_stride", 4, "[8, 16, 32]"),
+    ("centre_correlations", "yes", "True or False"),
 ])
 def test_bad_value_raises_naming_value_and_allowed(field, value, allowed):
     with pytest.raises(ValueError) as err:

@@ -28,24 +28,38 @@ def eq3_scene(goal_offset=(0, 0)):
 
 def test_eq3_similarity_is_one_at_an_object_at_its_goal_and_tolerates_small_offsets():
     current, goal = eq3_scene()
-    s = goal_similarity(current, goal, window=3)
+    s = goal_similarity(current, goal, window=3, centred=False)  # exact zeros: the raw cosine
     assert s.shape == (1, 1, 8, 8)
     assert abs(s[0, 0, 2, 2].item() - 1.0) < 1e-5
     assert s[0, 0, 5, 5] == 0.0  # B is not where its goal is
     assert s.sum() - s[0, 0, 2, 2] == 0.0  # nothing else is similar
     one_cell_off = eq3_scene(goal_offset=(0, 1))
-    assert goal_similarity(*one_cell_off, window=3)[0, 0, 2, 2] > 0.99  # inside the window
-    assert goal_similarity(*one_cell_off, window=1)[0, 0, 2, 2] == 0.0  # no tolerance
-    assert goal_similarity(*eq3_scene(goal_offset=(0, 2)), window=3)[0, 0, 2, 2] == 0.0
+    assert goal_similarity(*one_cell_off, window=3, centred=False)[0, 0, 2, 2] > 0.99  # inside the window
+    assert goal_similarity(*one_cell_off, window=1, centred=False)[0, 0, 2, 2] == 0.0  # no tolerance
+    assert goal_similarity(*eq3_scene(goal_offset=(0, 2)), window=3, centred=False)[0, 0, 2, 2] == 0.0
 
 
 def test_eq3_subtraction_removes_only_the_matched_features():
     current, goal = eq3_scene()
-    shrunk = grasp_correlation_subtraction(current, goal, window=3)
+    shrunk = grasp_correlation_subtraction(current, goal, window=3, centred=False)
     assert shrunk[0, :, 2, 2].abs().max() < 1e-5
     untouched = torch.ones(8, 8, dtype=torch.bool)
     untouched[2, 2] = False
     assert torch.equal(shrunk[..., untouched], current[..., untouched])
+
+
+def test_eq3_centring_ignores_the_shared_table_response():
+    """Post-ReLU features share a positive table response; raw cosines then see every object in the table."""
+    table = torch.tensor([0.0, 0.0, 1.0, 1.0])
+    a, b = torch.tensor([1.0, 0.0, 0.5, 0.5]), torch.tensor([0.0, 1.0, 0.5, 0.5])
+    current, goal = table.view(1, 4, 1, 1).repeat(1, 1, 8, 8), table.view(1, 4, 1, 1).repeat(1, 1, 8, 8)
+    current[0, :, 2, 2], goal[0, :, 2, 2] = a, a  # A at its goal
+    current[0, :, 5, 5], goal[0, :, 1, 6] = b, b  # B away from its goal: the goal shows table at (5, 5)
+    raw = goal_similarity(current, goal, window=3, centred=False)[0, 0]
+    centred = goal_similarity(current, goal, window=3)[0, 0]
+    assert raw[5, 5] > 0.5  # B looks "in place" to the raw cosine
+    assert centred[5, 5] < 0.05
+    assert centred[2, 2] > 0.99
 
 
 def monotone_grasp_head():

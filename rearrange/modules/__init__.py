@@ -11,7 +11,7 @@ from rearrange.modules.backbones import (
     build_backbone,
     imagenet_weights_file,
 )
-from rearrange.modules.config import BACKBONES, MODES, QNetConfig
+from rearrange.modules.config import BACKBONES, FEATURE_STRIDES, MODES, QNetConfig
 from rearrange.modules.correlation import (
     depth_occupancy_correlation,
     goal_similarity,
@@ -26,7 +26,7 @@ from rearrange.modules.qnet import DEFAULT_IN_KEYS, RearrangeQNet, RearrangeQNet
 from rearrange.modules.rotations import RotationFrames, rotate, rotation_angles
 
 __all__ = [
-    "BACKBONES", "MODES", "QNetConfig",
+    "BACKBONES", "FEATURE_STRIDES", "MODES", "QNetConfig",
     "FeatureExtractor", "Trunk", "backbone_channels", "build_backbone", "imagenet_weights_file",
     "RotationFrames", "rotate", "rotation_angles",
     "goal_similarity", "grasp_correlation_subtraction", "template_similarity", "depth_occupancy_correlation",

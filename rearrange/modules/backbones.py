@@ -28,7 +28,7 @@ import torch
 import torchvision
 from torch import nn
 
-from rearrange.modules.config import BACKBONES
+from rearrange.modules.config import BACKBONES, FEATURE_STRIDES
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -40,30 +40,38 @@ DEPTH_STD_M = 0.03
 class BackboneSpec:
     builder: Callable[..., nn.Module]
     weights: torchvision.models.WeightsEnum
-    channels: int  # of one trunk's feature map
-    cut: Callable[[nn.Module], nn.Module]  # classification model -> its stride-32 convolutional part
+    channels: dict[int, int]  # feature stride -> channels of one trunk's feature map
+    cut: Callable[[nn.Module, int], nn.Module]  # (classification model, stride) -> its convolutional part
 
 
-def _resnet_body(model: nn.Module) -> nn.Module:
-    return nn.Sequential(*list(model.children())[:-2])  # drop avgpool and fc
+def _resnet_body(model: nn.Module, stride: int) -> nn.Module:
+    # children: conv1 bn1 relu maxpool (stride 4) layer1 (4) layer2 (8) layer3 (16) layer4 (32) avgpool fc
+    end = {8: 6, 16: 7, 32: 8}[stride]
+    return nn.Sequential(*list(model.children())[:end])
 
 
-def _densenet_body(model: nn.Module) -> nn.Module:
-    return nn.Sequential(model.features, nn.ReLU(inplace=False))
+def _densenet_body(model: nn.Module, stride: int) -> nn.Module:
+    # features: conv0 norm0 relu0 pool0 (4) block1 transition1 (8) block2 transition2 (16) ... norm5 (32);
+    # a transition ends in a pooled convolution, so a ReLU keeps every cut's features non-negative
+    end = {8: 6, 16: 8, 32: len(model.features)}[stride]
+    return nn.Sequential(model.features[:end], nn.ReLU(inplace=False))  # slicing keeps the layer names
 
 
-def _vgg_body(model: nn.Module) -> nn.Module:
-    return model.features  # ends in ReLU + max-pool
+def _vgg_body(model: nn.Module, stride: int) -> nn.Module:
+    # max-pools at indices 4, 9, 16, 23, 30 (strides 2 ... 32); every cut ends in ReLU + max-pool
+    end = {8: 17, 16: 24, 32: len(model.features)}[stride]
+    return model.features[:end]
 
 
 _SPECS = {
     "densenet121": BackboneSpec(torchvision.models.densenet121, torchvision.models.DenseNet121_Weights.IMAGENET1K_V1,
-                                1024, _densenet_body),
+                                {8: 128, 16: 256, 32: 1024}, _densenet_body),
     "resnet50": BackboneSpec(torchvision.models.resnet50, torchvision.models.ResNet50_Weights.IMAGENET1K_V1,
-                             2048, _resnet_body),
-    "vgg16": BackboneSpec(torchvision.models.vgg16, torchvision.models.VGG16_Weights.IMAGENET1K_V1, 512, _vgg_body),
+                             {8: 512, 16: 1024, 32: 2048}, _resnet_body),
+    "vgg16": BackboneSpec(torchvision.models.vgg16, torchvision.models.VGG16_Weights.IMAGENET1K_V1,
+                          {8: 256, 16: 512, 32: 512}, _vgg_body),
     "resnet18": BackboneSpec(torchvision.models.resnet18, torchvision.models.ResNet18_Weights.IMAGENET1K_V1,
-                             512, _resnet_body),
+                             {8: 128, 16: 256, 32: 512}, _resnet_body),
 }
 assert set(_SPECS) == set(BACKBONES)
 
@@ -74,9 +82,15 @@ _DENSENET_OLD_KEY = re.compile(
 )
 
 
-def backbone_channels(name: str) -> int:
-    """Channels of ONE trunk's feature map (the extractor concatenates two)."""
-    return _spec(name).channels
+def _check_stride(stride) -> None:
+    if stride not in FEATURE_STRIDES:
+        raise ValueError(f"feature_stride={stride!r} is not supported: allowed {list(FEATURE_STRIDES)}")
+
+
+def backbone_channels(name: str, stride: int = 32) -> int:
+    """Channels of ONE trunk's feature map at ``stride`` (the extractor concatenates two)."""
+    _check_stride(stride)
+    return _spec(name).channels[stride]
 
 
 def imagenet_weights_file(name: str) -> Path:
@@ -102,17 +116,21 @@ def _load_state_dict(path: Path) -> dict:
     return renamed
 
 
-def build_backbone(name: str, weights: Union[str, Path, None] = None) -> nn.Module:
-    """The stride-32, ReLU-terminated convolutional part of torchvision's ``name``.
+def build_backbone(name: str, weights: Union[str, Path, None] = None, stride: int = 32) -> nn.Module:
+    """The ReLU-terminated convolutional part of torchvision's ``name``, cut at output ``stride``.
+
+    ``stride`` 32 is the whole convolutional body (the paper's); 16 and 8 stop one or two stages
+    earlier (finer, cheaper, less abstract features; ImageNet weights load into them unchanged).
 
     Raises:
         ValueError: unknown ``name`` or ``weights`` value.
         FileNotFoundError: weights were asked for and the file is absent (the message names it).
     """
     spec = _spec(name)
+    _check_stride(stride)
     model = spec.builder(weights=None)
     if weights is None:
-        return spec.cut(model)
+        return spec.cut(model, stride)
     if isinstance(weights, str) and weights == "imagenet":
         path = imagenet_weights_file(name)
         if not path.is_file():
@@ -132,13 +150,14 @@ def build_backbone(name: str, weights: Union[str, Path, None] = None) -> nn.Modu
     else:
         raise ValueError(f"weights={weights!r} must be None, 'imagenet' or a path to a .pth file")
     model.load_state_dict(_load_state_dict(path))
-    return spec.cut(model)
+    return spec.cut(model, stride)
 
 
 class Trunk(nn.Module):
-    """One backbone behind a fixed input normalisation: colour [N,3,H,W] or depth [N,1,H,W] -> [N,C,H/32,W/32]."""
+    """One backbone behind a fixed input normalisation: colour [N,3,H,W] or depth [N,1,H,W] -> [N,C,H/s,W/s]."""
 
-    def __init__(self, backbone: str, modality: str, weights=None, frozen: bool = False, device=None):
+    def __init__(self, backbone: str, modality: str, weights=None, frozen: bool = False, device=None,
+                 stride: int = 32):
         super().__init__()
         if modality not in ("color", "depth"):
             raise ValueError(f"modality={modality!r} is not supported: allowed ['color', 'depth']")
@@ -151,8 +170,9 @@ class Trunk(nn.Module):
         # buffers, not parameters: the normalisation is fixed, and it follows .to(device)
         self.register_buffer("mean", torch.tensor(mean).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(std).view(1, 3, 1, 1), persistent=False)
-        self.body = build_backbone(backbone, weights)
-        self.out_channels = backbone_channels(backbone)
+        self.body = build_backbone(backbone, weights, stride)
+        self.stride = stride
+        self.out_channels = backbone_channels(backbone, stride)
         if frozen:
             self.body.requires_grad_(False)
         self.to(device)
@@ -172,17 +192,18 @@ class Trunk(nn.Module):
 class FeatureExtractor(nn.Module):
     """The paper's two trunks: features(colour, depth) = cat(colour_trunk(colour), depth_trunk(depth)).
 
-    Shapes: colour [N, 3, H, W], depth [N, 1, H, W] -> [N, 2C, H/32, W/32] (C = ``backbone_channels``).
+    Shapes: colour [N, 3, H, W], depth [N, 1, H, W] -> [N, 2C, H/s, W/s] (s = ``stride``, 32 by
+    default; C = ``backbone_channels(backbone, stride)``).
     """
 
-    stride = 32
-
-    def __init__(self, backbone: str = "densenet121", weights=None, frozen: bool = False, device=None):
+    def __init__(self, backbone: str = "densenet121", weights=None, frozen: bool = False, device=None,
+                 stride: int = 32):
         super().__init__()
         self.backbone = backbone
-        self.color_trunk = Trunk(backbone, "color", weights, frozen, device)
-        self.depth_trunk = Trunk(backbone, "depth", weights, frozen, device)
-        self.out_channels = 2 * backbone_channels(backbone)
+        self.stride = stride
+        self.color_trunk = Trunk(backbone, "color", weights, frozen, device, stride)
+        self.depth_trunk = Trunk(backbone, "depth", weights, frozen, device, stride)
+        self.out_channels = 2 * backbone_channels(backbone, stride)
 
     @property
     def frozen(self) -> bool:

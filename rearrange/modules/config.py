@@ -23,6 +23,9 @@ rotating feature maps and crops (see ``rearrange.modules.rotations.RotationFrame
 
 FAST_FRAMES = (1, 2, 4)
 
+FEATURE_STRIDES = (8, 16, 32)
+"""Heightmap pixels per trunk feature cell: 32 is the paper's (whole backbone); 16 and 8 cut it earlier."""
+
 Switch = Union[bool, str]
 
 
@@ -62,6 +65,10 @@ class QNetConfig:
             torch hub cache ``$TORCH_HOME/hub/checkpoints``; never downloaded) or a path to a ``.pth``
             state dict of the torchvision classification model.
         freeze_trunks: keep the trunks fixed (no gradient, BatchNorm in eval mode).
+        feature_stride: one of ``FEATURE_STRIDES``, heightmap pixels per feature cell. 32 (the
+            paper's) runs the whole backbone; 8 stops after its second stage, so cells are 4x finer
+            (what the Eq. 3 window and the Eq. 4 template crop measure in) and the trunks cheaper.
+            The heightmap side must be a multiple of it.
         num_rotations: R, the number of orientations; rotation k means angle k * 2*pi / R.
         mode: ``"faithful"`` or ``"fast"`` (see ``MODES``).
         fast_frames: F in fast mode, the number of exact quarter-turn frames the trunks run on
@@ -75,6 +82,9 @@ class QNetConfig:
         grasp_similarity_window: odd window, in feature cells, over which Eq. 3 looks for the best
             goal match of each location (its tolerance to small offsets).
         place_depth_correlation: the occupancy term of Eq. 4 on/off (the ablation switch).
+        centre_correlations: compare centred features (each map minus its per-channel spatial mean) in
+            Eq. 3's similarity and Eq. 4's template match, as zero-mean normalised cross-correlation;
+            False compares the raw post-ReLU features (see ``rearrange.modules.correlation``).
         place_crop_cells: odd side, in feature cells, of the template cropped around grasp_pixel.
         occupancy_height: metres above the table from which a heightmap cell counts as occupied.
         occupancy_stride: heightmap pixels per cell of the occupancy grid Eq. 4's depth term uses.
@@ -87,6 +97,7 @@ class QNetConfig:
     backbone: str = "densenet121"
     weights: Union[str, Path, None] = None
     freeze_trunks: bool = False
+    feature_stride: int = 32
     num_rotations: int = 16
     mode: str = "faithful"
     fast_frames: int = 4
@@ -95,6 +106,7 @@ class QNetConfig:
     grasp_correlation: Switch = True
     grasp_similarity_window: int = 3
     place_depth_correlation: Switch = True
+    centre_correlations: bool = True
     place_crop_cells: int = 3
     occupancy_height: float = 0.01
     occupancy_stride: int = 4
@@ -111,6 +123,9 @@ class QNetConfig:
             raise ValueError(f"weights={self.weights!r} must be None, 'imagenet' or a path to a .pth file")
         if not isinstance(self.freeze_trunks, bool):
             raise ValueError(f"freeze_trunks={self.freeze_trunks!r} must be True or False")
+        if isinstance(self.feature_stride, bool) or self.feature_stride not in FEATURE_STRIDES:
+            raise ValueError(f"feature_stride={self.feature_stride!r} is not supported: "
+                             f"allowed {list(FEATURE_STRIDES)}")
         _positive_int("num_rotations", self.num_rotations)
         if self.fast_frames not in FAST_FRAMES:
             raise ValueError(f"fast_frames={self.fast_frames!r} is not supported: allowed {list(FAST_FRAMES)}")
@@ -132,6 +147,8 @@ class QNetConfig:
         self.grasp_correlation = _switch("grasp_correlation", self.grasp_correlation)
         self.place_depth_correlation = _switch("place_depth_correlation", self.place_depth_correlation)
         _odd_positive("grasp_similarity_window", self.grasp_similarity_window)
+        if not isinstance(self.centre_correlations, bool):
+            raise ValueError(f"centre_correlations={self.centre_correlations!r} must be True or False")
         _odd_positive("place_crop_cells", self.place_crop_cells)
         _non_negative_number("occupancy_height", self.occupancy_height)
         _positive_int("occupancy_stride", self.occupancy_stride)

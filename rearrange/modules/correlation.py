@@ -2,9 +2,17 @@
 
 The paper writes both as "cross-correlations" without fixing their shapes. What is computed here:
 
+Both similarities are cosines of *centred* features by default (``centre``: each map minus its
+per-channel spatial mean, as template matching's zero-mean normalised cross-correlation). Trunk
+features are post-ReLU, hence non-negative, and the raw cosine between any two cells is high (about
+0.8 between the table and an object with random-init trunks); the table covers most of the map, so
+removing the mean removes its response and leaves what differs from the background. Measured with an
+untrained resnet18 (stride 8, 128 px): the PLACE argmax lands within 5 cm of the held object's goal
+55% of the time centred, 0% raw.
+
 Eq. 3, ``grasp_correlation_subtraction``: phi_grasp is the current features scaled by a per-location
 similarity to the goal, s(p) = max over a window W x W of offsets u of relu(cos(phi_t(p), phi_g(p+u)))
-in [0, 1]. The camera is fixed, so an object at its goal gives matching features at the same cell;
+in [0, 1] (cosine of the centred features). The camera is fixed, so an object at its goal gives matching features at the same cell;
 the window max tolerates offsets up to W // 2 cells (one 32-pixel cell is 6.4 cm at 2 mm/pixel, about
 the 5 cm completion radius). phi' = phi_t - s * phi_t = (1 - s) phi_t: where the scene already looks
 like the goal, the GRASP head sees weakened features and, for a head that is increasing in its
@@ -38,14 +46,21 @@ def _unit(features: torch.Tensor) -> torch.Tensor:
     return features / features.pow(2).sum(dim=1, keepdim=True).add(_EPS ** 2).sqrt()
 
 
-def goal_similarity(current: torch.Tensor, goal: torch.Tensor, window: int = 3) -> torch.Tensor:
+def centre(features: torch.Tensor) -> torch.Tensor:
+    """Each channel minus its spatial mean: [..., C, h, w] -> [..., C, h, w] (module doc: why)."""
+    return features - features.mean(dim=(-2, -1), keepdim=True)
+
+
+def goal_similarity(current: torch.Tensor, goal: torch.Tensor, window: int = 3, centred: bool = True) -> torch.Tensor:
     """s(p) = max_{|u|_inf <= window // 2} relu(cos(current[:, :, p], goal[:, :, p + u])).
 
     Shapes: current, goal [N, C, h, w] -> [N, 1, h, w] in [0, 1]. Outside the map counts as zero
-    features (similarity 0).
+    features (similarity 0). ``centred``: the cosine is of ``centre``-d maps.
     """
     if current.shape != goal.shape:
         raise ValueError(f"current {tuple(current.shape)} and goal {tuple(goal.shape)} features differ in shape")
+    if centred:
+        current, goal = centre(current), centre(goal)
     radius = window // 2
     cur, tgt = _unit(current), F.pad(_unit(goal), (radius,) * 4)
     height, width = current.shape[-2:]
@@ -58,14 +73,15 @@ def goal_similarity(current: torch.Tensor, goal: torch.Tensor, window: int = 3) 
     return best.clamp_min(0.0)
 
 
-def grasp_correlation_subtraction(current: torch.Tensor, goal: torch.Tensor, window: int = 3) -> torch.Tensor:
+def grasp_correlation_subtraction(current: torch.Tensor, goal: torch.Tensor, window: int = 3,
+                                  centred: bool = True) -> torch.Tensor:
     """Eq. 3: phi'(o_t) = phi(o_t) - phi_grasp with phi_grasp = s * phi(o_t), s = ``goal_similarity``.
 
     Shapes: current phi(o_t), goal phi(o_g) [N, C, h, w] -> phi'(o_t) [N, C, h, w]. Where current and
     goal agree within ``window`` cells (an object at its goal) the features shrink towards 0; where
     the goal shows something else they are unchanged (s = 0 for orthogonal or opposite features).
     """
-    return current - goal_similarity(current, goal, window) * current
+    return current - goal_similarity(current, goal, window, centred) * current
 
 
 def template_similarity(templates: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:

@@ -18,6 +18,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from rearrange.modules.correlation import (
+    centre,
     depth_occupancy_correlation,
     forbidden_cells,
     grasp_correlation_subtraction,
@@ -62,17 +63,19 @@ class GraspHead(_PixelQHead):
 
     ``grasp_correlation`` (switchable at any time) applies ``grasp_correlation_subtraction`` with a
     ``similarity_window`` x ``similarity_window`` tolerance before the FCN; off, the goal is ignored.
+    ``centred``: its similarity compares centred features (``rearrange.modules.correlation.centre``).
     """
 
     def __init__(self, in_channels: int, hidden: int = 64, kernel_size: int = 1, grasp_correlation: bool = True,
-                 similarity_window: int = 3, device=None):
+                 similarity_window: int = 3, device=None, centred: bool = True):
         super().__init__(in_channels, hidden, kernel_size, device)
         self.grasp_correlation = grasp_correlation
         self.similarity_window = similarity_window
+        self.centred = centred
 
     def forward(self, features: torch.Tensor, goal_features: torch.Tensor, output_size=None) -> torch.Tensor:
         if self.grasp_correlation:
-            features = grasp_correlation_subtraction(features, goal_features, self.similarity_window)
+            features = grasp_correlation_subtraction(features, goal_features, self.similarity_window, self.centred)
         return self._upsample(self.fcn(features), output_size)
 
 
@@ -91,6 +94,7 @@ class PlaceHead(nn.Module):
         theta_s, goal features of frame a + f) brought back to the heightmap frame. With F = R (faithful)
         no crop is turned: the yaw change comes from pairing frames; with F = 1 it is all crop turning.
         Q_k(p) = scale * place_value_map(similarity_k(p), depth_occupancy_k(p)) + bias.
+        ``centred``: templates and goal windows are cut from ``centre``-d feature maps.
 
     Rotation semantics: rotating every input (and grasp_pixel) by a frame angle rotates each Q_k in
     the plane and leaves k unchanged (k is a change of yaw, not an absolute angle).
@@ -98,9 +102,10 @@ class PlaceHead(nn.Module):
 
     def __init__(self, num_rotations: int, crop_cells: int = 3, place_depth_correlation: bool = True,
                  occupancy_height: float = 0.01, occupancy_stride: int = 4, goal_match_temperature: float = 0.02,
-                 goal_match_dilation: int = 1, device=None):
+                 goal_match_dilation: int = 1, device=None, centred: bool = True):
         super().__init__()
         self.num_rotations = num_rotations
+        self.centred = centred
         self.crop_cells = crop_cells
         self.place_depth_correlation = place_depth_correlation
         self.occupancy_height = occupancy_height
@@ -131,6 +136,8 @@ class PlaceHead(nn.Module):
     def similarity(self, grasp_features, goal_features, grasp_pixel, frames: RotationFrames) -> torch.Tensor:
         """phi_similarity of Eq. 4: [N, F, C, h, w] x 2, [N, 3] -> [N, R, H, W] in [-1, 1]."""
         num_frames, cells = grasp_features.shape[1], grasp_features.shape[-2]
+        if self.centred:
+            grasp_features, goal_features = centre(grasp_features), centre(goal_features)
         canvas_h, canvas_w = frames.canvas
         pixels_per_cell = canvas_h / cells
         rows, cols = frames.points_in_frames(grasp_pixel[..., 1], grasp_pixel[..., 2])  # [N, F] pixels

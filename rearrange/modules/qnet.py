@@ -49,7 +49,7 @@ from rearrange.modules.backbones import FeatureExtractor
 from rearrange.modules.config import QNetConfig
 from rearrange.modules.feature_cache import FeatureCache
 from rearrange.modules.heads import GraspHead, PlaceHead, PushHead
-from rearrange.modules.rotations import (TRUNK_STRIDE, RotationFrames, evaluate_rotated, pad_center,
+from rearrange.modules.rotations import (RotationFrames, evaluate_rotated, pad_center,
                                         quarter_turns, rotate)
 
 DEFAULT_IN_KEYS: dict[str, NestedKey] = {
@@ -77,14 +77,15 @@ class RearrangeQNetwork(nn.Module):
         config = replace(config or QNetConfig(), **overrides)
         self.config = config
         self.device_ = torch.device(config.device)
-        self.features = FeatureExtractor(config.backbone, config.weights, config.freeze_trunks, self.device_)
+        self.features = FeatureExtractor(config.backbone, config.weights, config.freeze_trunks, self.device_,
+                                         config.feature_stride)
         channels = self.features.out_channels
         self.push_head = PushHead(channels, config.head_hidden, config.kernel_size, self.device_)
         self.grasp_head = GraspHead(channels, config.head_hidden, config.kernel_size, config.grasp_correlation,
-                                    config.grasp_similarity_window, self.device_)
+                                    config.grasp_similarity_window, self.device_, config.centre_correlations)
         self.place_head = PlaceHead(config.num_rotations, config.place_crop_cells, config.place_depth_correlation,
                                     config.occupancy_height, config.occupancy_stride, config.goal_match_temperature,
-                                    config.goal_match_dilation, self.device_)
+                                    config.goal_match_dilation, self.device_, config.centre_correlations)
         self.goal_cache = FeatureCache()
         self.grasp_cache = FeatureCache()
 
@@ -118,8 +119,9 @@ class RearrangeQNetwork(nn.Module):
 
     def frames(self, height: int, width: int) -> RotationFrames:
         config = self.config
-        if height != width or height % TRUNK_STRIDE:
-            raise ValueError(f"heightmaps must be square with a side that is a multiple of {TRUNK_STRIDE}, "
+        stride = config.feature_stride
+        if height != width or height % stride:
+            raise ValueError(f"heightmaps must be square with a side that is a multiple of {stride} (feature_stride), "
                              f"got {height} x {width}")
         if config.mode == "faithful":
             return RotationFrames.faithful(config.num_rotations, height, width)
