@@ -143,7 +143,9 @@ class OraclePolicy:
         else:
             axis = yaws[i] + spec.grasp_axis
             off = np.array([abs(_wrap(2 * (a - axis))) / 2 for a in angles])  # mod pi
-            candidates = [k for k in np.argsort(off) if off[k] <= AXIS_TOLERANCE]
+            # with few rotations the nearest one can be up to pi / R off the axis
+            tolerance = max(AXIS_TOLERANCE, np.pi / r + 1e-9)
+            candidates = [k for k in np.argsort(off) if off[k] <= tolerance]
         for k in candidates:
             if self._fingers_free(point, angles[k], z_tcp, depth):
                 return self._encode(Primitive.GRASP, k, point)
