@@ -38,12 +38,14 @@ def _panel(img: np.ndarray, title: str) -> np.ndarray:
     return out
 
 
-def mark_action(img: np.ndarray, primitive: int, rotation: int, row: int, col: int, num_rotations: int) -> np.ndarray:
+def mark_action(img: np.ndarray, primitive: int, rotation: int, row: int, col: int, num_rotations: int,
+                heightmap_pixels: int = 224) -> np.ndarray:
     """Draw the action on a heightmap-frame image: a circle at the pixel and an arrow along angle k
-    (image x = column = world x, image y = row = world y)."""
+    (image x = column = world x, image y = row = world y). ``img`` may be the heightmap resized;
+    (row, col) are pixels of the ``heightmap_pixels``-sized heightmap."""
     img = np.ascontiguousarray(img.copy())
     color = PRIMITIVE_COLORS[Primitive(primitive)]
-    scale = img.shape[0] / 224
+    scale = img.shape[0] / heightmap_pixels
     angle = rotation * 2 * np.pi / num_rotations
     c = (int(col * scale), int(row * scale))
     tip = (int(c[0] + 18 * scale * np.cos(angle)), int(c[1] + 18 * scale * np.sin(angle)))
@@ -73,7 +75,7 @@ class DemoFrames:
         current = to_uint8_image(td["color_heightmap"].cpu().numpy())
         if action is not None:
             current = mark_action(cv2.resize(current, (PANEL, PANEL), interpolation=cv2.INTER_NEAREST),
-                                  *action, self.env.config.num_rotations)
+                                  *action, self.env.config.num_rotations, self.env.config.heightmap_pixels)
         self._obs_panels = [
             _panel(task.capture_rgbd().rgb, "overhead camera"),
             _panel(task.goal_rgbd.rgb, "goal image"),
