@@ -117,14 +117,13 @@ def markdown_report(results: dict, label: str, reference: dict | None = None, re
 
 def plot_report(results: dict, path: Path, label: str, reference: dict | None = None, reference_label: str = "oracle"):
     """Completion and planning steps per setting: ours, the paper's, NeRP's (and a reference)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # a bare Figure (no pyplot) leaves the caller's plotting backend alone, e.g. a notebook's
+    from matplotlib.figure import Figure
 
     names = [s.name for s in PAPER_SETTINGS]
     series = [(label, results), ("paper", None), ("NeRP", None)] + ([(reference_label, reference)] if reference else [])
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    fig = Figure(figsize=(12, 4))
+    axes = fig.subplots(1, 2)
     width = 0.8 / len(series)
     for a, (metric, title) in enumerate((("completion", "completion (%)"), ("steps", "planning steps"))):
         ax = axes[a]
@@ -151,7 +150,6 @@ def plot_report(results: dict, path: Path, label: str, reference: dict | None = 
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def write_report(results: dict, out_dir: Path, label: str, reference: dict | None = None) -> dict[str, Path]:
