@@ -51,9 +51,10 @@ class RunLogger:
     def log_scalars(self, iteration: int, scalars: dict):
         row = {"iteration": iteration, **{k: (None if v is None else float(v)) for k, v in scalars.items()}}
         if self.wandb is not None:
-            for key, value in row.items():
-                if key != "iteration" and value is not None:
-                    self.wandb.log_scalar(key, value, step=iteration)
+            # one call per iteration: TorchRL's log_scalar advances wandb's step once per key, after
+            # which an image logged at the iteration's step would be dropped as "in the past"
+            self.wandb.log_metrics({k: v for k, v in row.items() if k != "iteration" and v is not None},
+                                   step=iteration)
         new = not self.csv_path.exists()
         with open(self.csv_path, "a", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=list(row))  # the trainer logs a fixed set of keys
@@ -69,7 +70,7 @@ class RunLogger:
         if self.wandb is not None:
             import wandb
 
-            self.wandb.experiment.log({name: wandb.Image(image)}, step=iteration)
+            self.wandb.log_metrics({name: wandb.Image(image)}, step=iteration)
 
     def close(self):
         if self.wandb is not None:

@@ -185,7 +185,7 @@ class Trainer:
         if sampled is not None:
             sampled["td_error"] = td_error[1:]
             self.replay.update_tensordict_priority(sampled)
-        return {k: float(v) for k, v in losses.items() if k.startswith("loss")}
+        return {k: float(v.detach()) for k, v in losses.items() if k.startswith("loss")}
 
     def _record_outcome(self, primitive: int, nxt):
         if primitive == Primitive.GRASP:
