@@ -27,7 +27,8 @@ import torch
 import torch.nn.functional as F
 
 TRUNK_STRIDE = 32
-"""Every supported backbone's feature map is 1/32 of its input; canvases are multiples of it."""
+"""The largest feature stride (``QNetConfig.feature_stride`` is 8, 16 or 32): faithful-mode canvases are
+multiples of it, hence of every stride."""
 
 
 def rotation_angles(num_rotations: int) -> list[float]:
@@ -173,7 +174,7 @@ class RotationFrames:
     Args:
         num_rotations: R.
         num_frames: F, dividing R. Without padding only exact quarter turns are allowed (F in 1, 2, 4).
-        height, width: the heightmap size (square, a multiple of ``TRUNK_STRIDE``).
+        height, width: the heightmap size (square; the Q network needs a multiple of its feature_stride).
         padded: run the trunks on a zero-padded canvas (faithful mode) rather than on the map itself.
     """
 

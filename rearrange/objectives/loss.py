@@ -72,6 +72,8 @@ class RearrangementLoss(LossModule):
 
     Keyword Args:
         grasp_correlation, place_depth_correlation: ablation switches set on the network (None: keep).
+            They are set on the ``value_network`` passed in, so they also change what every other user
+            of that network (an actor, a target copy made before) computes.
         backbone: with a config, replaces its backbone; with a built network it must match it.
         symmetric_grasp: also train GRASP at rotation k + R/2 (R must be even).
         delta: the Huber threshold (Eq. 2 has 1).
