@@ -1,5 +1,5 @@
 # Shortcuts for the README's commands (scripts/setup.sh is the source of truth).
-.PHONY: setup demo test bench
+.PHONY: setup demo test bench docs
 setup:
 	bash scripts/setup.sh
 demo:
@@ -9,3 +9,5 @@ test:
 bench: setup
 	.venv/bin/rearrange bench env --json
 	.venv/bin/rearrange bench decide --json
+docs: setup
+	.venv/bin/python -m mkdocs build --strict --site-dir site
