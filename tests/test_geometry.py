@@ -129,6 +129,13 @@ def test_push_success_rule_and_completion():
     tiny = before.copy()
     tiny[0, :20, :20] = 0.005  # 5 mm: below the 1 cm change threshold
     assert not depth_changed(before, tiny, cfg)
+    # the rule asks for an area (300 pixels of 2 mm = 12 cm^2): at 3.5 mm pixels 100 pixels are 12.25 cm^2
+    coarse_before = np.zeros((1, 128, 128), np.float32)
+    coarse_after = coarse_before.copy()
+    coarse_after[0, :10, :10] = 0.04
+    assert depth_changed(coarse_before, coarse_after, cfg, resolution=0.0035)
+    coarse_after[0, 9, :] = 0.0  # 90 pixels: 11.0 cm^2
+    assert not depth_changed(coarse_before, coarse_after, cfg, resolution=0.0035)
     assert is_completed(np.array([0.01, 0.049]), 0.05)
     assert not is_completed(np.array([0.01, 0.051]), 0.05)
     with pytest.raises(ValueError, match="completion_threshold"):

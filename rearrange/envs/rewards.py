@@ -12,7 +12,7 @@ import numpy as np
 class RewardConfig:
     grasp_success: float = 1.0  # GRASP reward when an object is held after the lift
     push_success: float = 0.5  # PUSH reward when the depth heightmap changed
-    push_min_pixels: int = 300  # VPG's rule: at least this many pixels changed ...
+    push_min_pixels: int = 300  # VPG's rule: at least this many 2 mm pixels (12 cm^2) changed ...
     push_min_change: float = 0.01  # ... by more than 1 cm ...
     push_max_change: float = 0.30  # ... and less than 30 cm
     completion_threshold: float = 0.05  # every object within 5 cm of its goal
@@ -47,12 +47,16 @@ def place_reward(prev_distances: np.ndarray, distances: np.ndarray) -> float:
     return float((prev_distances.sum() - distances.sum()) / len(distances))
 
 
-def depth_changed(before: np.ndarray, after: np.ndarray, config: RewardConfig = RewardConfig()) -> bool:
+def depth_changed(before: np.ndarray, after: np.ndarray, config: RewardConfig = RewardConfig(),
+                  resolution: float = 0.002) -> bool:
     """VPG's PUSH success rule: more than ``push_min_pixels`` heightmap pixels whose height changed
-    by between ``push_min_change`` and ``push_max_change`` metres."""
+    by between ``push_min_change`` and ``push_max_change`` metres.
+
+    ``push_min_pixels`` counts VPG's 2 mm pixels; at another ``resolution`` (metres per pixel) the
+    count is scaled so that the rule asks for the same changed area (12 cm^2 by default)."""
     diff = np.abs(np.asarray(after) - np.asarray(before))
     changed = (diff > config.push_min_change) & (diff < config.push_max_change)
-    return int(changed.sum()) > config.push_min_pixels
+    return int(changed.sum()) > config.push_min_pixels * (0.002 / resolution) ** 2
 
 
 def is_completed(distances: np.ndarray, threshold: float) -> bool:

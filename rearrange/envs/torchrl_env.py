@@ -227,7 +227,7 @@ class RearrangeEnv(EnvBase):
         distances = self.goal_distances()
         holding = bool(self._obs["holding"][0])
         if primitive == Primitive.PUSH:
-            push_success = depth_changed(before["depth_heightmap"], depth, cfg.rewards)
+            push_success = depth_changed(before["depth_heightmap"], depth, cfg.rewards, self.workspace.resolution)
             reward = cfg.rewards.push_success if push_success else 0.0
         elif primitive == Primitive.GRASP:
             reward = cfg.rewards.grasp_success if grasp_success else 0.0
