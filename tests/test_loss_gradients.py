@@ -13,7 +13,9 @@ from rearrange.objectives import RearrangementLoss
 
 
 R = 4
-SIZES = {False: 32, True: 64}  # executed-only in train mode: BatchNorm needs > 1 value (see executed_values)
+# 2 x 2 feature cells at least: executed-only in train mode needs > 1 value per BatchNorm channel (see
+# executed_values), and a 1 x 1 map centred for Eq. 3/4 (correlation.centre) is all zeros
+SIZES = {False: 64, True: 64}
 
 
 def transitions(primitives, size, seed=0):

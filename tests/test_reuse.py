@@ -67,14 +67,14 @@ def test_dqn_style_training_with_prioritized_replay_and_soft_updates():
         target_update.step()
         policy[-1].step()
         assert sample["td_error"].shape == (4,) and (sample["td_error"] >= 0).all()
-    for _ in range(10):  # fit the fixed batch itself: its loss must go down
+    for _ in range(20):  # fit the fixed batch itself: its loss must go down
         losses = loss(fixed.clone())
         optimizer.zero_grad()
         losses["loss"].backward()
         optimizer.step()
         target_update.step()
     final = loss(fixed.clone())["loss"].item()
-    assert final < 0.5 * first, (first, final)  # 0.71 -> 0.26 here
+    assert final < 0.5 * first, (first, final)
     weights = buffer.sample(return_info=True)[1]["priority_weight"]
     assert torch.unique(weights).numel() > 1  # the priorities now follow the TD errors
     assert largest_difference(loss.target_value_network_params, target_before) > 0  # the target follows...

@@ -47,7 +47,11 @@ def _unit(features: torch.Tensor) -> torch.Tensor:
 
 
 def centre(features: torch.Tensor) -> torch.Tensor:
-    """Each channel minus its spatial mean: [..., C, h, w] -> [..., C, h, w] (module doc: why)."""
+    """Each channel minus its spatial mean: [..., C, h, w] -> [..., C, h, w] (module doc: why).
+
+    A 1 x 1 map centres to zeros (it has no background to remove): centred correlations need feature
+    maps of at least 2 x 2 cells, e.g. 64 px heightmaps at stride 32.
+    """
     return features - features.mean(dim=(-2, -1), keepdim=True)
 
 
