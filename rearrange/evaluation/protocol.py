@@ -146,8 +146,9 @@ def plot_report(results: dict, path: Path, label: str, reference: dict | None = 
         ax.set_title(title)
         ax.grid(axis="y", alpha=0.3)
     axes[0].set_ylim(0, 105)
-    axes[0].legend(loc="lower left", fontsize=8)
-    fig.tight_layout()
+    # above the axes: inside, a legend would hide the low bars it is meant to explain
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="upper center", ncol=len(series), fontsize=8)
+    fig.tight_layout(rect=(0, 0, 1, 0.92))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
 
