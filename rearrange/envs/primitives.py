@@ -27,6 +27,7 @@ POSITION_TOLERANCE = 0.004  # a segment ends when the TCP is this close to its t
 PUSH_LENGTH = 0.10  # VPG's push length (m)
 PUSH_HEIGHT = 0.012  # TCP height above the surface during a push (m)
 PUSH_BACKOFF = 0.025  # the push starts this far behind the chosen point (m)
+PUSH_SUPPORT_RADIUS = 0.015  # a PUSH keeps above the highest surface within this radius of its start (m)
 PLACE_CLEARANCE = 0.008  # gap between the held object's bottom and the surface when released (m)
 
 

@@ -23,7 +23,7 @@ from torchrl.envs import EnvBase
 
 from . import task as _task  # noqa: F401  (registers TabletopRearrange-v1)
 from .actions import NUM_PRIMITIVES, Primitive, decode_action, num_actions
-from .primitives import PUSH_BACKOFF, Primitives, RobotMotion
+from .primitives import PUSH_BACKOFF, PUSH_SUPPORT_RADIUS, Primitives, RobotMotion
 from .rewards import RewardConfig, depth_changed, goal_distances, is_completed, place_reward
 from .objects import FAMILIES, SHAPE_SETS
 from .robots import get_robot
@@ -37,7 +37,6 @@ OBSERVATION_KEYS = (
 OUTCOME_KEYS = ("grasp_success", "push_success", "completed", "out_of_workspace",
                 "max_goal_error", "mean_goal_error")
 PLACE_SUPPORT_RADIUS = 0.02  # PLACE looks for the highest surface within this radius of its pixel (m)
-PUSH_SUPPORT_RADIUS = 0.015  # PUSH keeps above the highest surface within this radius of its start
 
 
 @dataclass(frozen=True)

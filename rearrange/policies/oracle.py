@@ -18,7 +18,7 @@ import torch
 from tensordict import TensorDictBase
 
 from rearrange.envs.actions import Primitive, encode_action
-from rearrange.envs.primitives import PUSH_BACKOFF, PUSH_LENGTH
+from rearrange.envs.primitives import PUSH_BACKOFF, PUSH_LENGTH, PUSH_SUPPORT_RADIUS
 from rearrange.envs.workspace import pixel_to_world, world_to_pixel
 
 FINGER_SIZE = (0.018, 0.026)  # finger footprint (along, across the closing axis) checked for room (m),
@@ -236,10 +236,13 @@ class OraclePolicy:
                 if (i, k) in self._failed_pushes:
                     continue
                 d = np.array([np.cos(a), np.sin(a)])
-                start = positions[i] - (radii[i] + 0.012) * d
-                if env.max_height_near(depth[None], start, 0.01) > 0.004:
+                # the env lifts a push over anything within PUSH_SUPPORT_RADIUS of its start, the
+                # pushed object included: start beyond that radius from the object's edge
+                gap = PUSH_SUPPORT_RADIUS + 0.005
+                start = positions[i] - (radii[i] + gap) * d
+                if env.max_height_near(depth[None], start, PUSH_SUPPORT_RADIUS) > 0.004:
                     continue  # the fingers would land on something
-                moved = positions[i] + (PUSH_LENGTH - 0.012) * d  # where its centre ends up
+                moved = positions[i] + (PUSH_LENGTH - gap) * d  # where its centre ends up
                 if not ws.contains(moved[0], moved[1], margin=radii[i] + 0.02):
                     continue
                 others = [j for j in range(len(positions)) if j != i]
