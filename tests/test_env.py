@@ -8,6 +8,7 @@ from torchrl.envs.utils import check_env_specs
 
 from rearrange.envs import RearrangeEnv
 from rearrange.envs.actions import Primitive, decode_action, encode_action
+from rearrange.envs.primitives import PUSH_BACKOFF, PUSH_SUPPORT_RADIUS
 from rearrange.envs.workspace import world_to_pixel
 from rearrange.policies import OraclePolicy
 
@@ -130,12 +131,24 @@ def test_push_success_signal_both_ways(env):
     row, col = _empty_pixel(td)
     out = env.step(td.set("action", torch.tensor(encode_action(Primitive.PUSH, 0, row, col))))["next"]
     assert not out["push_success"].item() and out["reward"].item() == 0.0
-    # push object 0 through its centre along +x, starting from free table behind it
-    pos = env.task.object_positions()[0]
-    r, c = world_to_pixel(pos[0], pos[1], env.workspace)
-    before = env.task.object_positions()[0].copy()
-    out = env.step(out.set("action", torch.tensor(encode_action(Primitive.PUSH, 0, int(r), int(c) - 5))))["next"]
-    moved = np.linalg.norm(env.task.object_positions()[0][:2] - before[:2])
+    # push an object through its centre, from free table behind it (beyond the radius within which
+    # the env lifts a push over what it finds), whichever episode the module's env is on
+    depth = out["depth_heightmap"].numpy()
+    positions = env.task.object_positions()
+    choice = None
+    for i, spec in enumerate(env.scenario.objects):
+        rotations = env.config.num_rotations
+        for k in range(0, rotations, rotations // 4):
+            d = np.array([np.cos(2 * np.pi * k / rotations), np.sin(2 * np.pi * k / rotations)])
+            start = positions[i, :2] - (spec.footprint_radius + PUSH_SUPPORT_RADIUS + 0.005) * d
+            if env.workspace.contains(*start) and env.max_height_near(depth, start, PUSH_SUPPORT_RADIUS) < 0.004:
+                choice = choice or (i, k, start + PUSH_BACKOFF * d)
+    assert choice is not None, "no object with free table behind it in this scene"
+    i, k, pixel_xy = choice
+    r, c = world_to_pixel(pixel_xy[0], pixel_xy[1], env.workspace)
+    before = positions[i].copy()
+    out = env.step(out.set("action", torch.tensor(encode_action(Primitive.PUSH, k, int(r), int(c)))))["next"]
+    moved = np.linalg.norm(env.task.object_positions()[i][:2] - before[:2])
     assert moved > 0.02
     assert out["push_success"].item() and out["reward"].item() == 0.5
 
