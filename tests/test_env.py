@@ -10,7 +10,7 @@ from rearrange.envs import RearrangeEnv
 from rearrange.envs.actions import Primitive, decode_action, encode_action
 from rearrange.envs.primitives import PUSH_BACKOFF, PUSH_SUPPORT_RADIUS
 from rearrange.envs.workspace import world_to_pixel
-from rearrange.policies import OraclePolicy
+from rearrange.policies import OraclePolicy, RandomLegalPolicy
 
 KEYS = ("color_heightmap", "depth_heightmap", "goal_color_heightmap", "goal_depth_heightmap",
         "grasp_color_heightmap", "grasp_depth_heightmap", "grasp_pixel", "holding", "primitive_mask")
@@ -172,9 +172,16 @@ def test_step_limit_truncates():
     e.close()
 
 
+def test_random_actions_follow_the_live_mask(env):
+    """The action spec carries the legal-action mask: env.rollout without a policy acts legally."""
+    rollout = env.rollout(8, break_when_any_done=False)
+    for action, mask in zip(rollout["action"], rollout["primitive_mask"]):
+        assert mask[decode_action(int(action)).primitive]
+
+
 def test_collector_with_random_legal_policy(env):
-    """The action spec carries the legal-action mask, so TorchRL's random policy acts legally."""
-    collector = Collector(env, policy=None, frames_per_batch=3, total_frames=6)
+    """A collector clones the spec for its default RandomPolicy; RandomLegalPolicy reads the mask."""
+    collector = Collector(env, policy=RandomLegalPolicy(env, seed=0), frames_per_batch=3, total_frames=6)
     batches = list(collector)
     collector.shutdown()
     assert sum(b.numel() for b in batches) == 6
