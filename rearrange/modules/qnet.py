@@ -130,11 +130,8 @@ class RearrangeQNetwork(nn.Module):
     def forward(self, color, depth, goal_color, goal_depth, grasp_color, grasp_depth, grasp_pixel) -> torch.Tensor:
         batch_shape = color.shape[:-3]
         height, width = color.shape[-2:]
-        color, depth, goal_color, goal_depth, grasp_color, grasp_depth = (
-            self._flat_maps(name, x, channels) for name, x, channels in (
-                ("color", color, 3), ("depth", depth, 1), ("goal_color", goal_color, 3),
-                ("goal_depth", goal_depth, 1), ("grasp_color", grasp_color, 3), ("grasp_depth", grasp_depth, 1)))
-        grasp_pixel = grasp_pixel.to(self.device_).reshape(-1, 3)
+        color, depth, goal_color, goal_depth, grasp_color, grasp_depth, grasp_pixel = self._flat_inputs(
+            color, depth, goal_color, goal_depth, grasp_color, grasp_depth, grasp_pixel)
         frames = self.frames(height, width)
         n, num_frames, steps = color.shape[0], frames.num_frames, frames.steps_per_frame
 
@@ -202,11 +199,8 @@ class RearrangeQNetwork(nn.Module):
         """
         batch_shape = color.shape[:-3]
         height, width = color.shape[-2:]
-        color, depth, goal_color, goal_depth, grasp_color, grasp_depth = (
-            self._flat_maps(name, x, channels) for name, x, channels in (
-                ("color", color, 3), ("depth", depth, 1), ("goal_color", goal_color, 3),
-                ("goal_depth", goal_depth, 1), ("grasp_color", grasp_color, 3), ("grasp_depth", grasp_depth, 1)))
-        grasp_pixel = grasp_pixel.to(self.device_).reshape(-1, 3)
+        color, depth, goal_color, goal_depth, grasp_color, grasp_depth, grasp_pixel = self._flat_inputs(
+            color, depth, goal_color, goal_depth, grasp_color, grasp_depth, grasp_pixel)
         frames = self.frames(height, width)
         num_rotations, steps, num_frames = frames.num_rotations, frames.steps_per_frame, frames.num_frames
         n = color.shape[0]
@@ -311,6 +305,13 @@ class RearrangeQNetwork(nn.Module):
 
     def _rows(self, rows: dict, views) -> torch.Tensor:
         return torch.tensor([rows[v] for v in views], device=self.device_, dtype=torch.long)
+
+    def _flat_inputs(self, color, depth, goal_color, goal_depth, grasp_color, grasp_depth, grasp_pixel):
+        """The seven inputs with the batch flattened to N and moved to the network's device."""
+        maps = tuple(self._flat_maps(name, x, channels) for name, x, channels in (
+            ("color", color, 3), ("depth", depth, 1), ("goal_color", goal_color, 3),
+            ("goal_depth", goal_depth, 1), ("grasp_color", grasp_color, 3), ("grasp_depth", grasp_depth, 1)))
+        return maps + (grasp_pixel.to(self.device_).reshape(-1, 3),)
 
     def _flat_maps(self, name: str, x: torch.Tensor, channels: int) -> torch.Tensor:
         if not torch.is_tensor(x) or not x.is_floating_point() or x.dim() < 3 or x.shape[-3] != channels:
