@@ -8,6 +8,11 @@
 #   is 8 px = 2.8 cm instead of 11 cm (a 128 px map has 16 x 16 cells, not 4 x 4). At stride 32 the
 #   Eq. 4 template (3 x 3 cells) spans most of the workspace and no PLACE lands within 5 cm; at
 #   stride 8 the untrained network's PLACE argmax does 62% of the time (and the trunks are cheaper);
+# - Eq. 4 on a frozen copy of the trunks (model.place_features): GRASP and PUSH training moves the
+#   shared trunks and, in a run with shared trunks, wore the template match down (trained PLACE argmax
+#   within 5 cm of the goal 47% of the time, untrained 67%);
+# - no GRASP reward for lifting an object that already lies at its goal (env.rewards.grasp_placed):
+#   with the paper's reward the policy kept re-grasping placed objects until the step limit;
 # - 3-object scenes: shorter episodes, so the ~1500 iterations see more completions;
 # - a smaller replay buffer (1500), which also keeps checkpoints small.
 base: paper.yaml
@@ -18,9 +23,12 @@ checkpoint_every: 100
 env:
   num_objects: 3
   heightmap_pixels: 128
+  rewards:
+    grasp_placed: 0.0
 model:
   backbone: resnet18
   feature_stride: 8
+  place_features: frozen
   mode: fast
   num_rotations: 8
   fast_frames: 4

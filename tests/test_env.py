@@ -8,6 +8,7 @@ from torchrl.envs.utils import check_env_specs
 
 from rearrange.envs import RearrangeEnv
 from rearrange.envs.actions import Primitive, decode_action, encode_action
+from rearrange.envs.rewards import RewardConfig
 from rearrange.envs.primitives import PUSH_BACKOFF, PUSH_SUPPORT_RADIUS
 from rearrange.envs.workspace import world_to_pixel
 from rearrange.policies import OraclePolicy, RandomLegalPolicy
@@ -124,6 +125,24 @@ def test_grasp_on_object_succeeds_then_place_reward_and_masks(env):
     assert distance[held] < 0.02 < before[held] or before[held] < 0.02
     assert out["reward"].item() > 0  # Eq. 1: closer to the goal is positive
     assert not out["holding"].item() and torch.all(out["grasp_depth_heightmap"] == 0)
+
+
+def test_grasping_an_object_already_at_its_goal_earns_grasp_placed():
+    env = RearrangeEnv(num_objects=3, seed=11, rewards=RewardConfig(grasp_placed=0.25))
+    try:
+        policy = OraclePolicy(env)
+        out = env.step(policy(env.reset()))["next"]  # the oracle grasps a misplaced object
+        assert out["grasp_success"].item() and out["reward"].item() == 1.0
+        held = env.held_object
+        out = env.step(policy(out))["next"]  # ... and places it at its goal
+        assert env.goal_distances()[held] < env.config.rewards.completion_threshold
+        positions, yaws, _, _, _, specs = policy._state()
+        again = policy._grasp_action(held, positions, yaws, specs, out["depth_heightmap"][0].numpy())
+        out = env.step(out.set("action", torch.tensor(again)))["next"]
+        assert out["grasp_success"].item() and env.held_object == held
+        assert out["reward"].item() == 0.25
+    finally:
+        env.close()
 
 
 def test_push_success_signal_both_ways(env):

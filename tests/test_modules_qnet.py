@@ -170,3 +170,49 @@ def test_device_argument_places_every_parameter():
     assert {p.device.type for p in net.parameters()} == {"cpu"}
     with pytest.raises(ValueError, match="square with a side that is a multiple of 32"):
         net(random_observation(1, 48))
+
+
+@pytest.mark.parametrize("mode", ["faithful", "fast"])
+def test_frozen_place_features_keep_eq4_off_the_trained_trunks(mode):
+    shared, frozen = qnet(mode=mode), qnet(mode=mode, place_features="frozen")
+    place_trunks = frozen.network.place_trunks
+    assert shared.network.place_trunks is None
+    assert not any(p.requires_grad for p in place_trunks.parameters())
+    for name, value in frozen.network.features.state_dict().items():  # a copy of the trunks as built
+        torch.testing.assert_close(place_trunks.state_dict()[name], value, msg=name)
+    td = observation()
+    with torch.no_grad():
+        before = {"shared": shared(td.clone())["action_value"], "frozen": frozen(td.clone())["action_value"]}
+        torch.testing.assert_close(before["frozen"], before["shared"])  # identical until the trunks train
+        for net in (shared, frozen):  # "training" moves the shared trunks
+            for p in net.network.features.parameters():
+                p.add_(0.05 * torch.randn_like(p))
+        after = {"shared": shared(td.clone())["action_value"], "frozen": frozen(td.clone())["action_value"]}
+    torch.testing.assert_close(after["frozen"][:, 2], before["frozen"][:, 2])  # PLACE: Eq. 4 unchanged
+    assert not torch.allclose(after["frozen"][:, :2], before["frozen"][:, :2])  # PUSH, GRASP follow the trunks
+    assert not torch.allclose(after["shared"][:, 2], before["shared"][:, 2])
+
+
+def test_frozen_place_trunks_are_cached_and_untouched_by_training():
+    from rearrange.objectives import RearrangementLoss
+    from rearrange.modules import random_transition
+
+    net = qnet(mode="fast", place_features="frozen")
+    network = net.network
+    frozen_state = {k: v.clone() for k, v in network.place_trunks.state_dict().items()}
+    td = random_transition(4, SIZE, 4, generator=torch.Generator().manual_seed(0))
+    loss = RearrangementLoss(net)
+    optimizer = torch.optim.Adam([p for p in net.parameters() if p.requires_grad], lr=1e-2)
+    net.train()
+    for _ in range(2):
+        optimizer.zero_grad()
+        loss(td.clone())["loss"].backward()
+        optimizer.step()
+    for name, value in network.place_trunks.state_dict().items():
+        torch.testing.assert_close(value, frozen_state[name], msg=name)
+    assert not network.place_trunks.color_trunk.training  # BatchNorm statistics stay too
+    with torch.no_grad():  # a frozen trunk is deterministic: cached even while the net trains
+        net(observation())
+        misses = network.place_goal_cache.misses
+        net(observation())
+    assert network.place_goal_cache.misses == misses and network.place_goal_cache.hits >= 2

@@ -11,6 +11,11 @@ import numpy as np
 @dataclass(frozen=True)
 class RewardConfig:
     grasp_success: float = 1.0  # GRASP reward when an object is held after the lift
+    # ... when the object lifted already lay within completion_threshold of its goal. The paper's
+    # reward does not tell such grasps apart (1.0, the default); with gamma = 0 that teaches the GRASP
+    # head to pick up placed objects as eagerly as misplaced ones, against Eq. 3's intent. 0.0 labels
+    # them as what they are for the task, wasted steps.
+    grasp_placed: float = 1.0
     push_success: float = 0.5  # PUSH reward when the depth heightmap changed
     push_min_pixels: int = 300  # VPG's rule: at least this many 2 mm pixels (12 cm^2) changed ...
     push_min_change: float = 0.01  # ... by more than 1 cm ...

@@ -229,7 +229,10 @@ class RearrangeEnv(EnvBase):
             push_success = depth_changed(before["depth_heightmap"], depth, cfg.rewards, self.workspace.resolution)
             reward = cfg.rewards.push_success if push_success else 0.0
         elif primitive == Primitive.GRASP:
-            reward = cfg.rewards.grasp_success if grasp_success else 0.0
+            if grasp_success:
+                already_placed = (self.held_object is not None
+                                  and distances_before[self.held_object] < cfg.rewards.completion_threshold)
+                reward = cfg.rewards.grasp_placed if already_placed else cfg.rewards.grasp_success
             holding = grasp_success
         else:
             reward = place_reward(self._pre_grasp_distances, distances)

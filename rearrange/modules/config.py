@@ -23,6 +23,9 @@ rotating feature maps and crops (see ``rearrange.modules.rotations.RotationFrame
 
 FAST_FRAMES = (1, 2, 4)
 
+PLACE_FEATURES = ("shared", "frozen")
+"""Which trunks Eq. 4 reads: the shared (trained) ones, or a frozen copy of them as initialised."""
+
 FEATURE_STRIDES = (8, 16, 32)
 """Heightmap pixels per trunk feature cell: 32 is the paper's (whole backbone); 16 and 8 cut it earlier."""
 
@@ -65,6 +68,12 @@ class QNetConfig:
             torch hub cache ``$TORCH_HOME/hub/checkpoints``; never downloaded) or a path to a ``.pth``
             state dict of the torchvision classification model.
         freeze_trunks: keep the trunks fixed (no gradient, BatchNorm in eval mode).
+        place_features: one of ``PLACE_FEATURES``. ``"shared"`` (the paper's Fig. 2): Eq. 4 matches
+            the template in the features of the trunks that all heads share and train. ``"frozen"``:
+            Eq. 4 reads a frozen copy of the trunks as they were initialised (``weights``, or the
+            seeded random initialisation), so that training the shared trunks on the GRASP and
+            PUSH losses cannot wear down the template match; PUSH and GRASP (with Eq. 3) keep the trained trunks. Costs two more
+            trunks' weights and, in fast mode, one cached run per goal and per grasp.
         feature_stride: one of ``FEATURE_STRIDES``, heightmap pixels per feature cell. 32 (the
             paper's) runs the whole backbone; 8 stops after its second stage, so cells are 4x finer
             (what the Eq. 3 window and the Eq. 4 template crop measure in) and the trunks cheaper.
@@ -97,6 +106,7 @@ class QNetConfig:
     backbone: str = "densenet121"
     weights: Union[str, Path, None] = None
     freeze_trunks: bool = False
+    place_features: str = "shared"
     feature_stride: int = 32
     num_rotations: int = 16
     mode: str = "faithful"
@@ -123,6 +133,9 @@ class QNetConfig:
             raise ValueError(f"weights={self.weights!r} must be None, 'imagenet' or a path to a .pth file")
         if not isinstance(self.freeze_trunks, bool):
             raise ValueError(f"freeze_trunks={self.freeze_trunks!r} must be True or False")
+        if self.place_features not in PLACE_FEATURES:
+            raise ValueError(f"place_features={self.place_features!r} is not supported: "
+                             f"allowed {list(PLACE_FEATURES)}")
         if isinstance(self.feature_stride, bool) or self.feature_stride not in FEATURE_STRIDES:
             raise ValueError(f"feature_stride={self.feature_stride!r} is not supported: "
                              f"allowed {list(FEATURE_STRIDES)}")

@@ -86,8 +86,14 @@ class RearrangeQNetwork(nn.Module):
         self.place_head = PlaceHead(config.num_rotations, config.place_crop_cells, config.place_depth_correlation,
                                     config.occupancy_height, config.occupancy_stride, config.goal_match_temperature,
                                     config.goal_match_dilation, self.device_, config.centre_correlations)
+        # place_features="frozen": Eq. 4's own trunks, a frozen copy of the shared ones as built
+        self.place_trunks = None
+        if config.place_features == "frozen":
+            self.place_trunks = FeatureExtractor(config.backbone, None, True, self.device_, config.feature_stride)
+            self.place_trunks.load_state_dict(self.features.state_dict())
         self.goal_cache = FeatureCache()
         self.grasp_cache = FeatureCache()
+        self.place_goal_cache = FeatureCache()
 
     # ablation switches, changeable on a built network (the loss passes them through)
     @property
@@ -116,6 +122,12 @@ class RearrangeQNetwork(nn.Module):
         """Forget cached goal and pre-grasp features (they are also invalidated by content; see FeatureCache)."""
         self.goal_cache.clear()
         self.grasp_cache.clear()
+        self.place_goal_cache.clear()
+
+    @property
+    def place_extractor(self) -> FeatureExtractor:
+        """The trunks Eq. 4 reads (``QNetConfig.place_features``): the frozen copy, or the shared ones."""
+        return self.features if self.place_trunks is None else self.place_trunks
 
     def frames(self, height: int, width: int) -> RotationFrames:
         config = self.config
@@ -137,7 +149,9 @@ class RearrangeQNetwork(nn.Module):
 
         current = self._frame_features(color, depth, frames, None)  # [N, F, C, h, w]
         goal = self._frame_features(goal_color, goal_depth, frames, self.goal_cache)
-        pre_grasp = self._frame_features(grasp_color, grasp_depth, frames, self.grasp_cache)
+        place_goal = goal if self.place_trunks is None else self._frame_features(
+            goal_color, goal_depth, frames, self.place_goal_cache, self.place_trunks)
+        pre_grasp = self._frame_features(grasp_color, grasp_depth, frames, self.grasp_cache, self.place_extractor)
 
         canvas = frames.canvas
         flat_current, flat_goal = current.flatten(0, 1), goal.flatten(0, 1)
@@ -146,7 +160,7 @@ class RearrangeQNetwork(nn.Module):
         # [N*F, steps, Hc, Wc] -> heightmap frame; k = f * steps + s is the row-major (f, s) order
         push = frames.from_frames(push.view(n, num_frames, steps, *canvas)).reshape(n, -1, height, width)
         grasp = frames.from_frames(grasp.view(n, num_frames, steps, *canvas)).reshape(n, -1, height, width)
-        place = self.place_head(pre_grasp, goal, grasp_pixel, depth, goal_depth, grasp_depth, frames)
+        place = self.place_head(pre_grasp, place_goal, grasp_pixel, depth, goal_depth, grasp_depth, frames)
         q = torch.stack([push, grasp, place], dim=1)  # [N, 3, R, H, W]
         return q.reshape(*batch_shape, *q.shape[1:])
 
@@ -226,15 +240,20 @@ class RearrangeQNetwork(nn.Module):
                     wanted[p].setdefault((s, k), []).append((position, i, j))
         correlate = self.grasp_head.grasp_correlation
         current_views = {(s, k // steps) for p in wanted for s, k in wanted[p]}
-        goal_views = {(s, a) for s in place for a in range(num_frames)}
-        if correlate:
-            goal_views |= {(s, k // steps) for s, k in wanted[Primitive.GRASP]}
-        grasp_views = {(s, a) for s in place for a in range(num_frames)}
+        place_views = {(s, a) for s in place for a in range(num_frames)}  # goal and pre-grasp, for Eq. 4
+        goal_views = {(s, k // steps) for s, k in wanted[Primitive.GRASP]} if correlate else set()
+        if self.place_trunks is None:
+            goal_views |= place_views
 
         # trunks: one call per observation, as forward's, on the needed (sample, frame) views only
         current, current_row = self._view_features(color, depth, current_views, frames)
         goal, goal_row = self._view_features(goal_color, goal_depth, goal_views, frames)
-        pre_grasp, grasp_row = self._view_features(grasp_color, grasp_depth, grasp_views, frames)
+        place_goal, place_goal_row = goal, goal_row
+        if self.place_trunks is not None:
+            place_goal, place_goal_row = self._view_features(goal_color, goal_depth, place_views, frames,
+                                                             self.place_trunks)
+        pre_grasp, grasp_row = self._view_features(grasp_color, grasp_depth, place_views, frames,
+                                                   self.place_extractor)
 
         positions, values = [], []
         # PUSH and GRASP: one head call per step s (as forward's), on the actions at that step only
@@ -267,7 +286,7 @@ class RearrangeQNetwork(nn.Module):
         # PLACE: the whole head (all F x F frame pairs, all k) for the PLACE samples only
         if place:
             samples = sorted(place)
-            goal_frames = goal[self._rows(goal_row, [(s, a) for s in samples for a in range(num_frames)])]
+            goal_frames = place_goal[self._rows(place_goal_row, [(s, a) for s in samples for a in range(num_frames)])]
             grasp_frames = pre_grasp[self._rows(grasp_row, [(s, a) for s in samples for a in range(num_frames)])]
             shape = (len(samples), num_frames, *goal_frames.shape[1:])
             chosen = torch.tensor(samples, device=self.device_)
@@ -285,7 +304,7 @@ class RearrangeQNetwork(nn.Module):
             out = torch.cat(values)[order]
         return out.reshape(*batch_shape, *action.shape[len(batch_shape):])
 
-    def _view_features(self, color, depth, views, frames: RotationFrames):
+    def _view_features(self, color, depth, views, frames: RotationFrames, extractor: FeatureExtractor | None = None):
         """Trunk features of the (sample, frame) ``views`` in one call: -> ([M, C, h, w], {view: row})."""
         if not views:
             return None, {}
@@ -301,7 +320,7 @@ class RearrangeQNetwork(nn.Module):
             first = len(rows)
             rows.update({(s, f): first + m for m, s in enumerate(samples)})
         images = torch.cat(parts)
-        return self.features(images[:, :3], images[:, 3:]), rows
+        return (extractor or self.features)(images[:, :3], images[:, 3:]), rows
 
     def _rows(self, rows: dict, views) -> torch.Tensor:
         return torch.tensor([rows[v] for v in views], device=self.device_, dtype=torch.long)
@@ -319,23 +338,26 @@ class RearrangeQNetwork(nn.Module):
             raise ValueError(f"{name} must be a float tensor [..., {channels}, H, W], got {shape}")
         return x.to(self.device_).reshape(-1, *x.shape[-3:])
 
-    def _frame_features(self, color, depth, frames: RotationFrames, cache: FeatureCache | None) -> torch.Tensor:
+    def _frame_features(self, color, depth, frames: RotationFrames, cache: FeatureCache | None,
+                        extractor: FeatureExtractor | None = None) -> torch.Tensor:
+        extractor = extractor or self.features
+
         def compute(maps: torch.Tensor) -> torch.Tensor:  # [n, 4, H, W] -> [n, F, C, h, w]
             views = frames.to_frames(maps).flatten(0, 1)
-            features = self.features(views[:, :3], views[:, 3:])
+            features = extractor(views[:, :3], views[:, 3:])
             return features.view(maps.shape[0], frames.num_frames, *features.shape[1:])
 
         maps = torch.cat([color, depth], dim=1)
-        if cache is not None and self._may_cache():
-            return cache(maps, compute, self.features.state_key())
+        if cache is not None and self._may_cache(extractor):
+            return cache(maps, compute, extractor.state_key())
         return compute(maps)
 
-    def _may_cache(self) -> bool:
+    def _may_cache(self, extractor: FeatureExtractor) -> bool:
         """Cached features are exact only for a deterministic trunk that needs no gradient."""
         if self.config.mode != "fast":
             return False
-        trunks_train = self.features.color_trunk.training or self.features.depth_trunk.training
-        needs_grad = torch.is_grad_enabled() and any(p.requires_grad for p in self.features.parameters())
+        trunks_train = extractor.color_trunk.training or extractor.depth_trunk.training
+        needs_grad = torch.is_grad_enabled() and any(p.requires_grad for p in extractor.parameters())
         return not trunks_train and not needs_grad
 
 
