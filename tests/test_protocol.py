@@ -28,3 +28,39 @@ def test_oracle_protocol_writes_report_matching_plain_eval(tmp_path, capsys):
     assert plain["records"][0]["actions"] == report["swap-3"]["records"][0]["actions"]
     assert plain["completion_rate"] == report["swap-3"]["completion_rate"]
     assert plain["mean_steps"] == report["swap-3"]["mean_steps"]
+
+
+def test_episode_diagnostics_count_regrasps_of_placed_objects_and_place_errors():
+    import torch
+
+    from rearrange.envs import RearrangeEnv
+    from rearrange.evaluation.episodes import run_episode, summarize
+    from rearrange.policies import OraclePolicy
+
+    env = RearrangeEnv(num_objects=3, seed=11)
+    oracle = OraclePolicy(env)
+    regrasped = []
+
+    def policy(td):  # the oracle, except that its first placed object is grasped once more
+        placed = [i for i, d in enumerate(env.goal_distances()) if d < 0.05 and i == oracle._last_placed]
+        if placed and not regrasped and not bool(td["holding"]):
+            positions, yaws, _, _, _, specs = oracle._state()
+            action = oracle._grasp_action(placed[0], positions, yaws, specs, td["depth_heightmap"][0].numpy())
+            regrasped.append(placed[0])
+            return td.set("action", torch.tensor(action))
+        if bool(td["holding"]):
+            oracle._last_placed = env.held_object
+        return oracle(td)
+
+    oracle._last_placed = None
+    try:
+        record = run_episode(env, policy)
+    finally:
+        env.close()
+    assert regrasped and record.placed_regrasps == 1
+    places = sum(a[0] == 2 for a in record.actions)
+    assert places == len(record.place_errors) == record.grasp_successes
+    assert record.completed and max(record.place_errors) < 0.05
+    summary = summarize([record])
+    assert summary["placed_regrasp_rate"] == 1 / record.grasp_successes
+    assert summary["place_within_threshold_rate"] == 1.0 and 0 <= summary["median_place_error_m"] < 0.05

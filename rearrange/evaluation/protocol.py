@@ -109,6 +109,17 @@ def markdown_report(results: dict, label: str, reference: dict | None = None, re
         if reference:
             cells += ours(name, reference)[:2]
         rows.append("| " + " | ".join(cells) + " |")
+    rows += ["", "## Diagnostics (ours)", "",
+             "Re-grasps = successful GRASPs of an object already within the completion threshold of its goal; "
+             "PLACE error = the placed object's goal distance after each PLACE.", "",
+             "| setting | re-grasps of placed objects | median PLACE error | PLACEs within threshold |",
+             "|---|---|---|---|"]
+    for name, r in results.items():
+        regrasp, error, within = (r.get(k) for k in ("placed_regrasp_rate", "median_place_error_m",
+                                                     "place_within_threshold_rate"))
+        rows.append(f"| {name} | {'–' if regrasp is None else f'{100 * regrasp:.1f}%'} | "
+                    f"{'–' if error is None else f'{100 * error:.1f} cm'} | "
+                    f"{'–' if within is None else f'{100 * within:.1f}%'} |")
     episodes = {r["episodes"] for r in results.values()}
     rows += ["", f"Episodes per setting: {', '.join(map(str, sorted(episodes)))} (the paper: 50); "
              f"shapes: {next(iter(results.values()))['shapes']}; seed base: {next(iter(results.values()))['seed']}."]

@@ -8,7 +8,8 @@ frames. GRASP first applies Eq. 3 (``grasp_correlation`` switch).
 
 PLACE has no FCN: its Q map is Eq. 4 (template similarity minus depth occupancy) under a learnable
 affine map ``scale * phi_place + bias`` (initialised to 1 and 0) that brings the unit-free Eq. 4 to
-the scale of the PLACE reward; the trunks learn through the similarity when they are not frozen.
+the scale of the PLACE reward; the trunks learn through the similarity when they are not frozen
+(and when Eq. 4 reads the shared trunks, ``QNetConfig.place_features="shared"``).
 """
 
 from __future__ import annotations

@@ -19,6 +19,12 @@ Modes (``QNetConfig.mode``; geometry in ``rearrange.modules.rotations``):
   rotated instead. Goal and pre-grasp features are cached across calls (``FeatureCache``, in eval
   mode and without gradient to the trunks); ``reset_goal_cache()`` empties the caches.
 
+Which trunks the PLACE head reads (``QNetConfig.place_features``): by default the shared pair that
+PUSH and GRASP use (the paper's Fig. 2); with ``"frozen"``, ``place_trunks``, a frozen copy of that
+pair as it was built, computes the goal and pre-grasp features for Eq. 4 (cached in fast mode even
+while the network trains, since a frozen trunk is deterministic), and GRASP's Eq. 3 keeps the shared
+trunks' goal features.
+
 Rotation equivariance: if all heightmaps (current, goal, pre-grasp) and grasp_pixel's (row, col) are
 rotated about the workspace centre by theta_m, then for PUSH and GRASP ``Q'[k]`` at the rotated pixel
 equals ``Q[(k - m) mod R]`` at the original pixel, and for PLACE ``Q'[k]`` is ``Q[k]`` rotated (its k
