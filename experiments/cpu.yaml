@@ -8,9 +8,10 @@
 #   is 8 px = 2.8 cm instead of 11 cm (a 128 px map has 16 x 16 cells, not 4 x 4). At stride 32 the
 #   Eq. 4 template (3 x 3 cells) spans most of the workspace and no PLACE lands within 5 cm; at
 #   stride 8 the untrained network's PLACE argmax does 62% of the time (and the trunks are cheaper);
-# - Eq. 4 on a frozen copy of the trunks (model.place_features): GRASP and PUSH training moves the
-#   shared trunks and, in a run with shared trunks, wore the template match down (trained PLACE argmax
-#   within 5 cm of the goal 47% of the time, untrained 67%);
+# - Eq. 4 matches in the pooled colour and depth heightmaps (model.place_features: pixels), not in
+#   the trunks' features: without ImageNet weights (no downloads here) the trunks start random, and
+#   with oracle grasps on 4-object scenes a frozen random ResNet18's PLACE argmax landed within 5 cm
+#   32% of the time, the pixels' 100%; training the shared trunks (mostly on GRASP) made it worse;
 # - no GRASP reward for lifting an object that already lies at its goal (env.rewards.grasp_placed):
 #   with the paper's reward the policy kept re-grasping placed objects until the step limit;
 # - 3-object scenes: shorter episodes, so the ~1500 iterations see more completions;
@@ -28,7 +29,7 @@ env:
 model:
   backbone: resnet18
   feature_stride: 8
-  place_features: frozen
+  place_features: pixels
   mode: fast
   num_rotations: 8
   fast_frames: 4

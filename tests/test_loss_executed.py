@@ -18,8 +18,10 @@ from rearrange.objectives import RearrangementLoss
 PUSH, GRASP, PLACE = Primitive.PUSH, Primitive.GRASP, Primitive.PLACE
 MODES = [dict(mode="faithful"), dict(mode="fast", fast_frames=4), dict(mode="fast", fast_frames=1),
          dict(mode="fast", fast_frames=4, feature_stride=8),
-         dict(mode="faithful", place_features="frozen"), dict(mode="fast", fast_frames=4, place_features="frozen")]
-MODE_IDS = ["faithful", "fast-F4", "fast-F1", "fast-F4-stride8", "faithful-frozen-place", "fast-F4-frozen-place"]
+         dict(mode="faithful", place_features="frozen"), dict(mode="fast", fast_frames=4, place_features="frozen"),
+         dict(mode="fast", fast_frames=4, place_features="pixels")]
+MODE_IDS = ["faithful", "fast-F4", "fast-F1", "fast-F4-stride8", "faithful-frozen-place", "fast-F4-frozen-place",
+            "fast-F4-pixel-place"]
 
 
 def qnet(size_rotations=8, **overrides):

@@ -23,7 +23,7 @@ from rearrange.modules import QNetConfig, RearrangeQNet
     ("weights", 3, "'imagenet'"),
     ("feature_stride", 4, "[8, 16, 32]"),
     ("centre_correlations", "yes", "True or False"),
-    ("place_features", "trained", "['shared', 'frozen']"),
+    ("place_features", "trained", "['shared', 'frozen', 'pixels']"),
 ])
 def test_bad_value_raises_naming_value_and_allowed(field, value, allowed):
     with pytest.raises(ValueError) as err:

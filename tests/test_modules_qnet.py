@@ -173,24 +173,45 @@ def test_device_argument_places_every_parameter():
 
 
 @pytest.mark.parametrize("mode", ["faithful", "fast"])
-def test_frozen_place_features_keep_eq4_off_the_trained_trunks(mode):
-    shared, frozen = qnet(mode=mode), qnet(mode=mode, place_features="frozen")
-    place_trunks = frozen.network.place_trunks
-    assert shared.network.place_trunks is None
+@pytest.mark.parametrize("place_features", ["frozen", "pixels"])
+def test_own_place_features_keep_eq4_off_the_trained_trunks(mode, place_features):
+    shared, own = qnet(mode=mode), qnet(mode=mode, place_features=place_features)
+    place_trunks = own.network.place_trunks
+    assert shared.network.place_trunks is None and own.network.place_extractor is place_trunks
     assert not any(p.requires_grad for p in place_trunks.parameters())
-    for name, value in frozen.network.features.state_dict().items():  # a copy of the trunks as built
-        torch.testing.assert_close(place_trunks.state_dict()[name], value, msg=name)
     td = observation()
     with torch.no_grad():
-        before = {"shared": shared(td.clone())["action_value"], "frozen": frozen(td.clone())["action_value"]}
-        torch.testing.assert_close(before["frozen"], before["shared"])  # identical until the trunks train
-        for net in (shared, frozen):  # "training" moves the shared trunks
+        before = {"shared": shared(td.clone())["action_value"], "own": own(td.clone())["action_value"]}
+        if place_features == "frozen":  # a copy of the trunks as built: identical until they train
+            for name, value in own.network.features.state_dict().items():
+                torch.testing.assert_close(place_trunks.state_dict()[name], value, msg=name)
+            torch.testing.assert_close(before["own"], before["shared"])
+        else:  # another feature map for Eq. 4 only
+            torch.testing.assert_close(before["own"][:, :2], before["shared"][:, :2])
+            assert not torch.allclose(before["own"][:, 2], before["shared"][:, 2])
+        for net in (shared, own):  # "training" moves the shared trunks
             for p in net.network.features.parameters():
                 p.add_(0.05 * torch.randn_like(p))
-        after = {"shared": shared(td.clone())["action_value"], "frozen": frozen(td.clone())["action_value"]}
-    torch.testing.assert_close(after["frozen"][:, 2], before["frozen"][:, 2])  # PLACE: Eq. 4 unchanged
-    assert not torch.allclose(after["frozen"][:, :2], before["frozen"][:, :2])  # PUSH, GRASP follow the trunks
+        after = {"shared": shared(td.clone())["action_value"], "own": own(td.clone())["action_value"]}
+    torch.testing.assert_close(after["own"][:, 2], before["own"][:, 2])  # PLACE: Eq. 4 unchanged
+    assert not torch.allclose(after["own"][:, :2], before["own"][:, :2])  # PUSH, GRASP follow the trunks
     assert not torch.allclose(after["shared"][:, 2], before["shared"][:, 2])
+
+
+def test_pixel_features_are_the_normalised_heightmaps_averaged_over_cells():
+    from rearrange.modules import PixelFeatures
+    from rearrange.modules.backbones import DEPTH_MEAN_M, DEPTH_STD_M, IMAGENET_MEAN, IMAGENET_STD
+
+    color, depth = torch.rand(2, 3, 32, 32), 0.05 * torch.rand(2, 1, 32, 32)
+    features = PixelFeatures(stride=8)(color, depth)
+    assert features.shape == (2, 4, 4, 4)
+    cell = (slice(None), slice(8, 16), slice(16, 24))  # cell (row 1, col 2) of sample 1
+    for c in range(3):
+        expected = ((color[1, c][cell[1:]] - IMAGENET_MEAN[c]) / IMAGENET_STD[c]).mean()
+        torch.testing.assert_close(features[1, c, 1, 2], expected)
+    torch.testing.assert_close(features[1, 3, 1, 2], ((depth[1, 0][cell[1:]] - DEPTH_MEAN_M) / DEPTH_STD_M).mean())
+    with pytest.raises(ValueError, match="feature_stride=5"):
+        PixelFeatures(stride=5)
 
 
 def test_frozen_place_trunks_are_cached_and_untouched_by_training():

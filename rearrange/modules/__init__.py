@@ -6,6 +6,7 @@ Everything here works on TensorDicts or tensors alone; nothing imports the simul
 from rearrange.modules.actor import PrimitiveMask, RearrangeActor, action_spec, add_exploration, mask_action_values
 from rearrange.modules.backbones import (
     FeatureExtractor,
+    PixelFeatures,
     Trunk,
     backbone_channels,
     build_backbone,
@@ -27,7 +28,7 @@ from rearrange.modules.rotations import RotationFrames, rotate, rotation_angles
 
 __all__ = [
     "BACKBONES", "FEATURE_STRIDES", "MODES", "QNetConfig",
-    "FeatureExtractor", "Trunk", "backbone_channels", "build_backbone", "imagenet_weights_file",
+    "FeatureExtractor", "PixelFeatures", "Trunk", "backbone_channels", "build_backbone", "imagenet_weights_file",
     "RotationFrames", "rotate", "rotation_angles",
     "goal_similarity", "grasp_correlation_subtraction", "template_similarity", "depth_occupancy_correlation",
     "place_value_map",

@@ -212,7 +212,43 @@ class FeatureExtractor(nn.Module):
     def forward(self, color: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
         return torch.cat([self.color_trunk(color), self.depth_trunk(depth)], dim=1)
 
+    def is_deterministic(self) -> bool:
+        """Same input, same features: no BatchNorm in train mode (frozen trunks, or eval mode)."""
+        return not (self.color_trunk.training or self.depth_trunk.training)
+
     def state_key(self) -> tuple:
         """Identity and version of every weight and buffer: changes whenever the features would."""
         tensors = list(self.parameters()) + list(self.buffers())
         return tuple((t.data_ptr(), t._version) for t in tensors) + (self.training,)
+
+
+class PixelFeatures(nn.Module):
+    """Parameter-free features: the trunks' normalised inputs averaged over ``stride`` x ``stride`` cells.
+
+    Shapes: colour [N, 3, H, W], depth [N, 1, H, W] -> [N, 4, H/s, W/s] (colour normalised with the
+    ImageNet mean and std, depth as VPG's ``(d - 0.01) / 0.03``, as ``Trunk`` feeds its backbone).
+    ``QNetConfig.place_features="pixels"`` gives these to Eq. 4: without pretrained weights, the raw
+    appearance of an object is a better template than random convolutional features.
+    """
+
+    out_channels = 4
+
+    def __init__(self, stride: int = 32, device=None):
+        super().__init__()
+        _check_stride(stride)
+        self.stride = stride
+        mean = torch.tensor(IMAGENET_MEAN + (DEPTH_MEAN_M,)).view(1, 4, 1, 1)
+        std = torch.tensor(IMAGENET_STD + (DEPTH_STD_M,)).view(1, 4, 1, 1)
+        self.register_buffer("mean", mean.to(device), persistent=False)
+        self.register_buffer("std", std.to(device), persistent=False)
+
+    def is_deterministic(self) -> bool:
+        return True
+
+    def forward(self, color: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+        maps = (torch.cat([color, depth], dim=1) - self.mean) / self.std
+        return nn.functional.avg_pool2d(maps, self.stride)
+
+    def state_key(self) -> tuple:
+        return ("pixels", self.stride)
+

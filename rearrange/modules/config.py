@@ -23,8 +23,9 @@ rotating feature maps and crops (see ``rearrange.modules.rotations.RotationFrame
 
 FAST_FRAMES = (1, 2, 4)
 
-PLACE_FEATURES = ("shared", "frozen")
-"""Which trunks Eq. 4 reads: the shared (trained) ones, or a frozen copy of them as initialised."""
+PLACE_FEATURES = ("shared", "frozen", "pixels")
+"""What Eq. 4 matches in: the shared (trained) trunks' features, a frozen copy of them as initialised, or
+the normalised heightmaps pooled to feature cells (``rearrange.modules.backbones.PixelFeatures``)."""
 
 FEATURE_STRIDES = (8, 16, 32)
 """Heightmap pixels per trunk feature cell: 32 is the paper's (whole backbone); 16 and 8 cut it earlier."""
@@ -68,12 +69,16 @@ class QNetConfig:
             torch hub cache ``$TORCH_HOME/hub/checkpoints``; never downloaded) or a path to a ``.pth``
             state dict of the torchvision classification model.
         freeze_trunks: keep the trunks fixed (no gradient, BatchNorm in eval mode).
-        place_features: one of ``PLACE_FEATURES``. ``"shared"`` (the paper's Fig. 2): Eq. 4 matches
-            the template in the features of the trunks that all heads share and train. ``"frozen"``:
-            Eq. 4 reads a frozen copy of the trunks as they were initialised (``weights``, or the
-            seeded random initialisation), so that training the shared trunks on the GRASP and
-            PUSH losses cannot wear down the template match; PUSH and GRASP (with Eq. 3) keep the trained trunks. Costs two more
-            trunks' weights and, in fast mode, one cached run per goal and per grasp.
+        place_features: one of ``PLACE_FEATURES``, what Eq. 4 matches the template in.
+            ``"shared"`` (the paper's Fig. 2): the features of the trunks that all heads share and
+            train. ``"frozen"``: a frozen copy of the trunks as they were initialised (``weights``,
+            or the seeded random initialisation), so that training the shared trunks on the GRASP
+            and PUSH losses cannot wear down the template match. ``"pixels"``: the normalised colour
+            and depth heightmaps averaged over feature cells (``PixelFeatures``, no parameters).
+            PUSH and GRASP (with Eq. 3) keep the shared trunks in every case. Without ImageNet
+            weights (these machines cannot download them) ``"pixels"`` places far better: with
+            oracle grasps on 4-object scenes, 100% of PLACEs within 5 cm against 32% for a frozen
+            random ResNet18 (stride 8).
         feature_stride: one of ``FEATURE_STRIDES``, heightmap pixels per feature cell. 32 (the
             paper's) runs the whole backbone; 8 stops after its second stage, so cells are 4x finer
             (what the Eq. 3 window and the Eq. 4 template crop measure in) and the trunks cheaper.

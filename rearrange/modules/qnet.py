@@ -20,10 +20,10 @@ Modes (``QNetConfig.mode``; geometry in ``rearrange.modules.rotations``):
   mode and without gradient to the trunks); ``reset_goal_cache()`` empties the caches.
 
 Which trunks the PLACE head reads (``QNetConfig.place_features``): by default the shared pair that
-PUSH and GRASP use (the paper's Fig. 2); with ``"frozen"``, ``place_trunks``, a frozen copy of that
-pair as it was built, computes the goal and pre-grasp features for Eq. 4 (cached in fast mode even
-while the network trains, since a frozen trunk is deterministic), and GRASP's Eq. 3 keeps the shared
-trunks' goal features.
+PUSH and GRASP use (the paper's Fig. 2); with ``"frozen"`` (a frozen copy of that pair as it was
+built) or ``"pixels"`` (``PixelFeatures``, the pooled heightmaps), ``place_trunks`` computes the goal
+and pre-grasp features for Eq. 4 (cached in fast mode even while the network trains, since they are
+deterministic), and GRASP's Eq. 3 keeps the shared trunks' goal features.
 
 Rotation equivariance: if all heightmaps (current, goal, pre-grasp) and grasp_pixel's (row, col) are
 rotated about the workspace centre by theta_m, then for PUSH and GRASP ``Q'[k]`` at the rotated pixel
@@ -51,7 +51,7 @@ from tensordict.utils import NestedKey
 from torch import nn
 
 from rearrange.envs.actions import Primitive, decode_action
-from rearrange.modules.backbones import FeatureExtractor
+from rearrange.modules.backbones import FeatureExtractor, PixelFeatures
 from rearrange.modules.config import QNetConfig
 from rearrange.modules.feature_cache import FeatureCache
 from rearrange.modules.heads import GraspHead, PlaceHead, PushHead
@@ -92,11 +92,13 @@ class RearrangeQNetwork(nn.Module):
         self.place_head = PlaceHead(config.num_rotations, config.place_crop_cells, config.place_depth_correlation,
                                     config.occupancy_height, config.occupancy_stride, config.goal_match_temperature,
                                     config.goal_match_dilation, self.device_, config.centre_correlations)
-        # place_features="frozen": Eq. 4's own trunks, a frozen copy of the shared ones as built
+        # Eq. 4's own features: a frozen copy of the shared trunks as built, or the pooled heightmaps
         self.place_trunks = None
         if config.place_features == "frozen":
             self.place_trunks = FeatureExtractor(config.backbone, None, True, self.device_, config.feature_stride)
             self.place_trunks.load_state_dict(self.features.state_dict())
+        elif config.place_features == "pixels":
+            self.place_trunks = PixelFeatures(config.feature_stride, self.device_)
         self.goal_cache = FeatureCache()
         self.grasp_cache = FeatureCache()
         self.place_goal_cache = FeatureCache()
@@ -131,8 +133,8 @@ class RearrangeQNetwork(nn.Module):
         self.place_goal_cache.clear()
 
     @property
-    def place_extractor(self) -> FeatureExtractor:
-        """The trunks Eq. 4 reads (``QNetConfig.place_features``): the frozen copy, or the shared ones."""
+    def place_extractor(self) -> FeatureExtractor | PixelFeatures:
+        """What Eq. 4 reads (``QNetConfig.place_features``): the shared trunks, their frozen copy, or pixels."""
         return self.features if self.place_trunks is None else self.place_trunks
 
     def frames(self, height: int, width: int) -> RotationFrames:
@@ -310,7 +312,7 @@ class RearrangeQNetwork(nn.Module):
             out = torch.cat(values)[order]
         return out.reshape(*batch_shape, *action.shape[len(batch_shape):])
 
-    def _view_features(self, color, depth, views, frames: RotationFrames, extractor: FeatureExtractor | None = None):
+    def _view_features(self, color, depth, views, frames: RotationFrames, extractor: FeatureExtractor | PixelFeatures | None = None):
         """Trunk features of the (sample, frame) ``views`` in one call: -> ([M, C, h, w], {view: row})."""
         if not views:
             return None, {}
@@ -345,7 +347,7 @@ class RearrangeQNetwork(nn.Module):
         return x.to(self.device_).reshape(-1, *x.shape[-3:])
 
     def _frame_features(self, color, depth, frames: RotationFrames, cache: FeatureCache | None,
-                        extractor: FeatureExtractor | None = None) -> torch.Tensor:
+                        extractor: FeatureExtractor | PixelFeatures | None = None) -> torch.Tensor:
         extractor = extractor or self.features
 
         def compute(maps: torch.Tensor) -> torch.Tensor:  # [n, 4, H, W] -> [n, F, C, h, w]
@@ -358,13 +360,12 @@ class RearrangeQNetwork(nn.Module):
             return cache(maps, compute, extractor.state_key())
         return compute(maps)
 
-    def _may_cache(self, extractor: FeatureExtractor) -> bool:
+    def _may_cache(self, extractor: FeatureExtractor | PixelFeatures) -> bool:
         """Cached features are exact only for a deterministic trunk that needs no gradient."""
         if self.config.mode != "fast":
             return False
-        trunks_train = extractor.color_trunk.training or extractor.depth_trunk.training
         needs_grad = torch.is_grad_enabled() and any(p.requires_grad for p in extractor.parameters())
-        return not trunks_train and not needs_grad
+        return extractor.is_deterministic() and not needs_grad
 
 
 class RearrangeQNet(TensorDictModule):
