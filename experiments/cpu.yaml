@@ -1,4 +1,5 @@
-# A run that trains on a 2-core CPU in about an hour. What is reduced, and why:
+# A run that trains on a 2-core CPU in about 20 minutes (the full protocol evaluation takes about 45 more).
+# What is reduced or changed, and why:
 # - backbone resnet18 instead of densenet121: ~7x cheaper per trunk on this CPU (SETUP-NOTES);
 # - fast rotation mode: trunks run once per quarter-turn frame instead of 16 times per decision;
 # - 128 x 128 heightmaps (3.5 mm cells; trunks need a multiple of 32) instead of 224 x 224:
