@@ -132,7 +132,7 @@ def test_grasping_an_object_already_at_its_goal_earns_grasp_placed():
     try:
         policy = OraclePolicy(env)
         out = env.step(policy(env.reset()))["next"]  # the oracle grasps a misplaced object
-        assert out["grasp_success"].item() and out["reward"].item() == 1.0
+        assert out["grasp_success"].item() and out["reward"].item() == 1.0 and not env.grasped_placed_object
         held = env.held_object
         out = env.step(policy(out))["next"]  # ... and places it at its goal
         assert env.goal_distances()[held] < env.config.rewards.completion_threshold
@@ -140,7 +140,7 @@ def test_grasping_an_object_already_at_its_goal_earns_grasp_placed():
         again = policy._grasp_action(held, positions, yaws, specs, out["depth_heightmap"][0].numpy())
         out = env.step(out.set("action", torch.tensor(again)))["next"]
         assert out["grasp_success"].item() and env.held_object == held
-        assert out["reward"].item() == 0.25
+        assert out["reward"].item() == 0.25 and env.grasped_placed_object
     finally:
         env.close()
 

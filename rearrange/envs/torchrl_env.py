@@ -161,6 +161,8 @@ class RearrangeEnv(EnvBase):
         zeros_c, zeros_d = np.zeros_like(color), np.zeros_like(depth)
         self.steps = 0
         self.held_object: int | None = None
+        # the last step was a successful GRASP of an object already within completion_threshold of its goal
+        self.grasped_placed_object = False
         self._hang = 0.0
         self._pre_grasp_distances = None
         self._obs = dict(
@@ -203,6 +205,7 @@ class RearrangeEnv(EnvBase):
         before = self._obs
         distances_before = self.goal_distances()
         grasp_success = push_success = False
+        self.grasped_placed_object = False
         reward = 0.0
 
         if primitive == Primitive.PUSH:
@@ -230,9 +233,9 @@ class RearrangeEnv(EnvBase):
             reward = cfg.rewards.push_success if push_success else 0.0
         elif primitive == Primitive.GRASP:
             if grasp_success:
-                already_placed = (self.held_object is not None
-                                  and distances_before[self.held_object] < cfg.rewards.completion_threshold)
-                reward = cfg.rewards.grasp_placed if already_placed else cfg.rewards.grasp_success
+                self.grasped_placed_object = bool(self.held_object is not None and
+                                                  distances_before[self.held_object] < cfg.rewards.completion_threshold)
+                reward = cfg.rewards.grasp_placed if self.grasped_placed_object else cfg.rewards.grasp_success
             holding = grasp_success
         else:
             reward = place_reward(self._pre_grasp_distances, distances)

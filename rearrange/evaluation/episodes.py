@@ -59,7 +59,7 @@ def run_episode(env, policy: Callable, on_step: Callable | None = None) -> Episo
     while True:
         td = policy(td)
         primitive, rotation, row, col = (int(v) for v in decode_action(int(td["action"]), *env.action_shape[1:]))
-        distances_before, held_before = env.goal_distances(), env.held_object
+        held_before = env.held_object
         td = env.step(td)
         nxt = td["next"]
         actions.append([primitive, rotation, row, col])
@@ -73,8 +73,7 @@ def run_episode(env, policy: Callable, on_step: Callable | None = None) -> Episo
             counts["grasps"] += 1
             counts["grasp_successes"] += ok
             counts["steps"] += 1  # the PLACE that follows a successful grasp adds nothing
-            if ok and env.held_object is not None:
-                counts["placed_regrasps"] += bool(distances_before[env.held_object] < threshold)
+            counts["placed_regrasps"] += int(env.grasped_placed_object)
             if previous == Primitive.PUSH:
                 counts["grasps_after_push"] += 1
                 counts["grasp_successes_after_push"] += ok
