@@ -18,6 +18,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import psutil
 import torch
 from tensordict import TensorDict
 from torchrl.objectives import HardUpdate, SoftUpdate
@@ -35,7 +36,7 @@ from .tracking import RunLogger
 
 SCALARS = ("loss", "loss_push", "loss_grasp", "loss_place", "reward", "epsilon", "grasp_success_rate",
            "grasp_after_push_success_rate", "push_success_rate", "completion_rate", "episode_steps",
-           "episodes", "iterations_per_s", "replay_size")
+           "episodes", "iterations_per_s", "replay_size", "rss_mb")
 
 
 def resolve_device(name: str) -> torch.device:
@@ -205,7 +206,8 @@ class Trainer:
                     grasp_after_push_success_rate=mean(self.grasps_after_push), push_success_rate=mean(self.pushes),
                     completion_rate=mean([c for c, _ in outcomes]),
                     episode_steps=mean([s for c, s in outcomes if c]), episodes=self.episodes,
-                    iterations_per_s=rate, replay_size=len(self.replay))
+                    iterations_per_s=rate, replay_size=len(self.replay),
+                    rss_mb=psutil.Process().memory_info().rss / 2**20)  # a leak shows once the replay is full
 
     def q_map_image(self, td) -> np.ndarray:
         from rearrange.visualization import q_maps_panel
