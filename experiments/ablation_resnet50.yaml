@@ -2,4 +2,5 @@
 base: paper.yaml
 name: ablation_resnet50
 model:
+  weights: imagenet    # as the paper (explicit: every config names its weights)
   backbone: resnet50

@@ -1,6 +1,7 @@
 # A run that trains on a 2-core CPU in about 20 minutes (the full protocol evaluation takes about 45 more).
 # What is reduced or changed, and why:
-# - backbone resnet18 instead of densenet121: ~7x cheaper per trunk on this CPU (SETUP-NOTES);
+# - backbone resnet18 instead of densenet121: ~7x cheaper per trunk on this CPU (docs/reproduction.md),
+#   randomly initialised (weights: null) where the paper uses ImageNet weights;
 # - fast rotation mode: trunks run once per quarter-turn frame instead of 16 times per decision;
 # - 128 x 128 heightmaps (3.5 mm cells; trunks need a multiple of 32) instead of 224 x 224:
 #   3x fewer pixels for trunks and heads;
@@ -29,6 +30,7 @@ env:
     grasp_placed: 0.0
 model:
   backbone: resnet18
+  weights: null          # random initialisation: no ImageNet weights reach these machines
   feature_stride: 8
   place_features: pixels
   mode: fast

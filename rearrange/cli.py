@@ -1,4 +1,9 @@
-"""Command line: ``rearrange demo | eval | bench``."""
+"""Command line: ``rearrange demo | eval | train | sweep | bench``.
+
+Bad input (an unknown or out-of-range value, a malformed or missing file, a checkpoint that cannot be
+used) ends with exit status 2 and one line naming the value and what is allowed, before anything
+is written.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +14,22 @@ import sys
 from pathlib import Path
 
 POLICIES = ("oracle", "random")
+MAX_OBJECTS = 10  # RearrangeEnv's limit
+
+
+def _int_in(minimum: int, maximum: int | None = None):
+    """argparse type: an integer in [minimum, maximum]; anything else is a usage error (exit 2)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < minimum or (maximum is not None and value > maximum):
+            allowed = f"in [{minimum}, {maximum}]" if maximum is not None else f">= {minimum}"
+            raise argparse.ArgumentTypeError(f"{value} is out of range: allowed {allowed}")
+        return value
+    parse.__name__ = "integer"
+    return parse
 
 
 def _add_env_arguments(p: argparse.ArgumentParser, num_objects: int = 5):
@@ -18,12 +39,13 @@ def _add_env_arguments(p: argparse.ArgumentParser, num_objects: int = 5):
 
     p.add_argument("--robot", default="panda", choices=sorted(ROBOTS))
     p.add_argument("--scenario", default="general", choices=SCENARIO_KINDS)
-    p.add_argument("--num-objects", type=int, default=None,
+    p.add_argument("--num-objects", type=_int_in(1, MAX_OBJECTS), default=None,
                    help=f"objects per scene (default {num_objects}; swap has 3, clutter 5)")
     p.add_argument("--shapes", default="train", choices=sorted(SHAPE_SETS),
                    help="shape families: 'train', the novel 'test' families, or 'all'")
-    p.add_argument("--seed", type=int, default=0, help="scenario seed of the first episode")
-    p.add_argument("--max-steps", type=int, default=None, help="primitives before truncation (default 6 per object)")
+    p.add_argument("--seed", type=_int_in(0), default=0, help="scenario seed of the first episode")
+    p.add_argument("--max-steps", type=_int_in(1), default=None,
+                   help="primitives before truncation (default 6 per object)")
 
 
 def _env_kwargs(args) -> dict:
@@ -83,7 +105,7 @@ def _policy_factory(args):
     if args.checkpoint:
         from rearrange.policies import TrainedPolicy
 
-        trained = TrainedPolicy(args.checkpoint, device=args.device)
+        trained = TrainedPolicy(args.checkpoint, device=args.device, trust_checkpoint=args.trust_checkpoint)
         print(f"policy: {trained.checkpoint} (iteration {trained.iteration})")
         return trained.env_overrides(), (lambda env: trained), f"checkpoint {Path(args.checkpoint).name}"
     return {}, (lambda env: _make_policy(args.policy, env, args.seed)), args.policy
@@ -154,14 +176,18 @@ def cmd_train(args) -> int:
             raise ValueError(f"--resume {str(run_dir)!r} is not a run directory (no config.json in it)")
         from rearrange.training.config import apply_overrides
 
-        cfg = config_from_dict(apply_overrides(json.loads(saved.read_text()), args.override))
+        try:
+            data = json.loads(saved.read_text())
+        except json.JSONDecodeError as err:
+            raise ValueError(f"{saved} is not valid JSON ({err})") from None
+        cfg = config_from_dict(apply_overrides(data, args.override))
     else:
         cfg = load_config(args.config, args.override)
         run_dir = Path(args.run_dir) if args.run_dir else Path("runs") / cfg.name
         if (run_dir / "checkpoints").is_dir() and any((run_dir / "checkpoints").iterdir()):
             raise ValueError(f"run directory {str(run_dir)!r} already has checkpoints: use --resume {run_dir} "
                              f"to continue it, or --run-dir for a new run")
-    trainer = Trainer(cfg, run_dir, resume=bool(args.resume))
+    trainer = Trainer(cfg, run_dir, resume=bool(args.resume), trust_checkpoint=args.trust_checkpoint)
     try:
         trainer.run()
     finally:
@@ -191,7 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_env_arguments(demo)
     demo.add_argument("--policy", default="oracle", choices=POLICIES)
     demo.add_argument("--out", default="outputs/demo.mp4", help="video path (.mp4 or .gif)")
-    demo.add_argument("--fps", type=int, default=8)
+    demo.add_argument("--fps", type=_int_in(1), default=8)
     demo.add_argument("--no-motion", action="store_true", help="one frame per primitive (no robot motion frames)")
     demo.set_defaults(func=cmd_demo)
 
@@ -200,7 +226,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--policy", default="oracle", choices=POLICIES)
     ev.add_argument("--checkpoint", default=None, metavar="RUN_DIR", help="evaluate a training run's newest checkpoint")
     ev.add_argument("--device", default="auto", help="for --checkpoint: cpu, cuda or auto")
-    ev.add_argument("--episodes", type=int, default=None, help="episodes (per setting with --protocol; default 20, protocol 50)")
+    ev.add_argument("--trust-checkpoint", action="store_true",
+                    help="read a checkpoint of an earlier version (format 1, pickled): only for runs you made")
+    ev.add_argument("--episodes", type=_int_in(1), default=None, help="episodes (per setting with --protocol; default 20, protocol 50)")
     ev.add_argument("--out", default=None, help="JSON results path")
     ev.add_argument("--protocol", default=None, choices=["paper"],
                     help="the paper's settings (general 3/4/6/7, swap, clutter) on novel test shapes")
@@ -212,11 +240,16 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--config", default="experiments/cpu.yaml", help="experiment YAML (see experiments/)")
     train.add_argument("--run-dir", default=None, help="where checkpoints and logs go (default runs/NAME)")
     train.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue RUN_DIR from its last checkpoint")
-    train.add_argument("override", nargs="*", help="config overrides, e.g. iterations=200 model.backbone=resnet50")
+    train.add_argument("--trust-checkpoint", action="store_true",
+                       help="with --resume: read a checkpoint of an earlier version (format 1, pickled); only for "
+                            "runs you made")
+    train.add_argument("override", nargs="*", help="config overrides, e.g. iterations=200 model.backbone=resnet50; "
+                                                   "with --resume only iterations, num_threads, device, "
+                                                   "checkpoint_every, keep_checkpoints and logging.*")
     train.set_defaults(func=cmd_train)
 
     sweep = sub.add_parser("sweep", help="train a grid of experiment configs sequentially and collect results")
-    sweep.add_argument("sweep", help="sweep YAML (see experiments/sweep_*.yaml)")
+    sweep.add_argument("sweep", help="sweep YAML (see experiments/sweeps/*.yaml)")
     sweep.add_argument("--sweep-dir", default=None, help="default runs/sweep_NAME")
     sweep.set_defaults(func=cmd_sweep)
 
@@ -231,14 +264,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exit_:  # argparse's usage errors (status 2) and --help (0): a status, not an exception
+        return int(exit_.code or 0)
     if args.command == "eval":
         args.shapes_given = any(a == "--shapes" or a.startswith("--shapes=") for a in argv)
         if args.episodes is None:
             args.episodes = 50 if args.protocol else 20
     try:
         return int(args.func(args) or 0)
-    except ValueError as err:  # bad configuration: say what is wrong, no traceback
+    except (ValueError, FileNotFoundError) as err:  # bad input (CheckpointError too): what is wrong, no traceback
         print(f"rearrange: error: {err}", file=sys.stderr)
         return 2
 

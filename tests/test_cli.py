@@ -19,20 +19,23 @@ def _read_mp4(path):
 
 
 def test_eval_writes_json_with_metrics_and_records(tmp_path, capsys):
+    # the oracle completes these seeded 2-object scenes (it completes every general scene it is
+    # tested on): the file must say so, record by record and in the summary
     out = tmp_path / "results.json"
     assert main(["eval", "--policy", "oracle", "--scenario", "general", "--num-objects", "2",
                  "--episodes", "2", "--seed", "40", "--out", str(out)]) == 0
     result = json.loads(out.read_text())
-    for key in ("completion_rate", "mean_steps", "mean_primitives", "grasp_success_rate", "episodes", "records"):
-        assert key in result
     assert result["episodes"] == 2 and len(result["records"]) == 2
     assert [r["scenario_seed"] for r in result["records"]] == [40, 41]
-    assert 0.0 <= result["completion_rate"] <= 1.0
-    completed = [r for r in result["records"] if r["completed"]]
-    if completed:
-        assert result["mean_steps"] == pytest.approx(sum(r["steps"] for r in completed) / len(completed))
+    assert result["completion_rate"] == 1.0 and result["completion_rate_stderr"] == 0.0
     for r in result["records"]:
+        assert r["completed"] and r["terminated_reason"] == "completed"
+        assert r["final_max_goal_error"] < r["completion_threshold"] == 0.05
+        assert r["grasp_successes"] >= 1 and r["steps"] >= 1
         assert r["primitives"] == len(r["actions"]) and r["steps"] <= r["primitives"]
+    assert result["mean_steps"] == pytest.approx(sum(r["steps"] for r in result["records"]) / 2)
+    grasps = sum(r["grasps"] for r in result["records"])
+    assert result["grasp_success_rate"] == pytest.approx(sum(r["grasp_successes"] for r in result["records"]) / grasps)
 
 
 def test_eval_is_reproducible(tmp_path):
@@ -64,6 +67,6 @@ def test_bench_env_json_last_line(capsys):
 
 def test_bad_configuration_is_a_clear_error(capsys):
     assert main(["eval", "--num-objects", "0", "--episodes", "1"]) == 2
-    assert "num_objects=0" in capsys.readouterr().err
+    assert "--num-objects: 0 is out of range" in capsys.readouterr().err
     assert main(["eval", "--scenario", "swap", "--num-objects", "4", "--episodes", "1"]) == 2
     assert "exactly 3" in capsys.readouterr().err

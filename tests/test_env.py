@@ -198,6 +198,41 @@ def test_random_actions_follow_the_live_mask(env):
         assert mask[decode_action(int(action)).primitive]
 
 
+def _check_mask_flips(batch):
+    """Every successful GRASP makes PLACE the only legal primitive, and the next action a PLACE;
+    every PLACE makes PUSH and GRASP legal again. Returns the number of successful GRASPs seen."""
+    grasps = 0
+    primitives = [decode_action(int(a), 4, 64, 64).primitive for a in batch["action"]]
+    for t in range(len(primitives)):
+        nxt = batch["next"][t]
+        if primitives[t] == Primitive.GRASP and nxt["grasp_success"].item():
+            grasps += 1
+            assert nxt["primitive_mask"].tolist() == [False, False, True]
+            if t + 1 < len(primitives) and not nxt["done"].item():
+                assert primitives[t + 1] == Primitive.PLACE
+        if primitives[t] == Primitive.PLACE:
+            assert nxt["primitive_mask"].tolist() == [True, True, False]
+    return grasps
+
+
+def test_live_mask_flips_to_place_after_a_successful_grasp():
+    """The oracle's GRASPs succeed: after each, the rollout's and a collector's masks say PLACE
+    only, and the env's own random action is a PLACE."""
+    e = RearrangeEnv(num_objects=2, seed=5, heightmap_pixels=64, num_rotations=4)
+    rollout = e.rollout(4, policy=OraclePolicy(e), break_when_any_done=True)
+    assert _check_mask_flips(rollout) >= 1
+    e.reset()
+    td = e.step(OraclePolicy(e)(e.reset()))["next"]
+    assert td["grasp_success"].item()
+    for _ in range(20):
+        assert decode_action(int(e.rand_action(td.clone())["action"]), 4, 64, 64).primitive == Primitive.PLACE
+    collector = Collector(e, policy=OraclePolicy(e), frames_per_batch=4, total_frames=4)
+    batch = next(iter(collector))
+    collector.shutdown()
+    assert _check_mask_flips(batch) >= 1
+    e.close()
+
+
 def test_collector_with_random_legal_policy(env):
     """A collector clones the spec for its default RandomPolicy; RandomLegalPolicy reads the mask."""
     collector = Collector(env, policy=RandomLegalPolicy(env, seed=0), frames_per_batch=3, total_frames=6)
@@ -218,3 +253,47 @@ def test_oracle_completes_an_episode(scenario, n):
     e.close()
     assert record.completed and record.final_max_goal_error < 0.05
     assert record.steps <= n + 3
+
+
+def test_fuzzed_actions_are_refused_cleanly_and_the_env_keeps_stepping():
+    """Hundreds of seeded random actions of every kind: each refused one raises ValueError and
+    leaves the simulation exactly as it was; legal ones step; nothing else is ever raised."""
+    e = RearrangeEnv(num_objects=2, seed=9, heightmap_pixels=64, num_rotations=4, max_steps=200)
+    n = e.action_spec.n
+    generator = torch.Generator().manual_seed(0)
+    td = e.reset()
+    kinds = ["legal", "illegal_primitive", "too_large", "negative", "float", "nan", "bool", "batched", "empty"]
+    refused = stepped = 0
+    for i in range(300):
+        kind = kinds[0] if i % 40 == 0 else kinds[1 + int(torch.randint(len(kinds) - 1, (), generator=generator))]
+        index = int(torch.randint(n // 3, (), generator=generator))  # a pixel and rotation of one primitive
+        mask = td["primitive_mask"]
+        legal = [p for p in range(3) if mask[p]]
+        illegal = [p for p in range(3) if not mask[p]]
+        action = {
+            "legal": lambda: torch.tensor(legal[i % len(legal)] * (n // 3) + index),
+            "illegal_primitive": lambda: torch.tensor(illegal[i % len(illegal)] * (n // 3) + index),
+            "too_large": lambda: torch.tensor(n + index),
+            "negative": lambda: torch.tensor(-1 - index),
+            "float": lambda: torch.tensor(float(index)),
+            "nan": lambda: torch.tensor(float("nan")),
+            "bool": lambda: torch.tensor(True),
+            "batched": lambda: torch.tensor([index, index]),
+            "empty": lambda: torch.zeros(0, dtype=torch.int64),
+        }[kind]()
+        before = _snapshot(e)
+        try:
+            out = e.step(td.clone().set("action", action))["next"]
+        except ValueError:
+            assert kind != "legal", f"a legal action was refused: {action}"
+            refused += 1
+            after = _snapshot(e)
+            np.testing.assert_array_equal(after[0], before[0])
+            assert torch.equal(after[1], before[1]) and after[3] == before[3]
+            assert all(np.array_equal(after[2][k], before[2][k]) for k in before[2])
+            continue
+        assert kind == "legal", f"{kind} action {action} was accepted"
+        stepped += 1
+        td = e.reset() if out["done"].item() else out
+    assert refused == 300 - stepped and stepped == 8
+    e.close()

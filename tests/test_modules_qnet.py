@@ -100,14 +100,29 @@ def test_faithful_mode_permutes_rotations_at_45_degrees_within_interpolation():
     assert unpermuted.abs().max() > 0.25 * q[:, 0].abs().max()
 
 
-def test_both_modes_score_the_same_directions():
-    # a rotation index means the same angle in both modes: for a map of 4 quarter turns the
-    # fast network (F = 4 frames) is exactly the faithful one minus the canvas padding
-    td = observation()
+def test_faithful_and_fast_modes_score_the_same_directions():
+    # R = 4 = F: both modes see the four quarter turns, faithful on a zero-padded canvas, fast on the
+    # map itself. Where the trunks' receptive field stays inside the map (a central disc at stride 8
+    # on 128 px) the local heads must agree for every rotation index k; Eq. 3 and Eq. 4 are left
+    # out, because they centre over the whole map, padding included
+    size = 128
+    td = random_observation(1, size, generator=torch.Generator().manual_seed(0))
+    settings = dict(num_rotations=4, head_kernel_size=1, feature_stride=8, grasp_correlation=False)
+    faithful, fast = qnet(mode="faithful", **settings), qnet(mode="fast", fast_frames=4, **settings)
+    for name, value in faithful.state_dict().items():
+        assert torch.equal(value, fast.state_dict()[name]), name  # the same weights
     with torch.no_grad():
-        fast = qnet(mode="fast", num_rotations=4, head_kernel_size=1)(td.clone())["action_value"]
-        turned = qnet(mode="fast", num_rotations=4, head_kernel_size=1)(rotated(td, math.pi / 2))["action_value"]
-    torch.testing.assert_close(turned[:, 0, 1], rotate(fast[:, 0, 0], math.pi / 2), atol=1e-5, rtol=1e-4)
+        q_faithful = faithful(td.clone())["action_value"]
+        q_fast = fast(td.clone())["action_value"]
+    coords = torch.arange(size).float() - (size - 1) / 2
+    disc = coords[:, None] ** 2 + coords[None, :] ** 2 < (0.1 * size) ** 2
+    for primitive in (0, 1):  # PUSH, GRASP
+        scale = q_faithful[:, primitive].abs().max()
+        error = (q_faithful[:, primitive] - q_fast[:, primitive])[..., disc].abs().max()
+        assert error <= 0.01 * scale, (primitive, error / scale)
+        # rotation k of one mode is not rotation k + 1 of the other: the comparison can fail
+        shifted = (q_faithful[:, primitive] - q_fast[:, primitive].roll(1, dims=1))[..., disc].abs().max()
+        assert shifted > 0.2 * scale, (primitive, shifted / scale)
 
 
 def test_goal_cache_reuses_features_only_while_valid():

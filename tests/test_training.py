@@ -26,13 +26,11 @@ def _storage(trainer):
     return trainer.replay.storage[: len(trainer.replay)]
 
 
-def test_cpu_yaml_200_iterations_smoke_and_exact_resume(tmp_path):
+def test_cpu_yaml_200_iterations_smoke(tmp_path):
     run = tmp_path / "run"
     cfg = load_config(CPU_YAML, ["iterations=200", "checkpoint_every=100", "logging.image_every=100"])
     trainer = Trainer(cfg, run)
     trainer.run()
-    rng_after = torch.get_rng_state().clone()
-    saved_replay = _storage(trainer).clone()
     trainer.close()
 
     rows = list(csv.DictReader(open(run / "metrics.csv")))
@@ -40,17 +38,40 @@ def test_cpu_yaml_200_iterations_smoke_and_exact_resume(tmp_path):
     for row in rows:
         for key in ("loss", "loss_push", "loss_grasp", "loss_place"):
             assert math.isfinite(float(row[key]))
+        assert float(row["rss_mb"]) > 100
     assert [p.name for p in CheckpointManager(run).checkpoints()] == ["iter_0000100", "iter_0000200"]
     assert list((run / "images").glob("q_maps_*.png"))
     assert any((run / "wandb").iterdir())  # offline wandb run files
 
-    resumed = Trainer(load_config(CPU_YAML, ["iterations=203", "checkpoint_every=100"]), run, resume=True)
-    assert resumed.iteration == 200 and len(resumed.replay) == len(saved_replay)
-    assert (_storage(resumed) == saved_replay).all()
-    assert torch.equal(torch.get_rng_state(), rng_after)
-    resumed.run()
-    assert resumed.iteration == 203
-    resumed.close()
+
+def test_resume_is_exact_against_an_uninterrupted_run(tmp_path):
+    """Stop at a checkpoint, resume in a new Trainer: parameters, optimizer state, the losses and
+    the actions after the resume equal those of one uninterrupted run of the same seed."""
+    def config(iterations):
+        return load_config(CPU_YAML, SMALL + [f"iterations={iterations}", "checkpoint_every=4"])
+
+    whole = Trainer(config(10), tmp_path / "whole")
+    whole.run()
+    first = Trainer(config(4), tmp_path / "split")
+    first.run()
+    first.close()
+    second = Trainer(config(10), tmp_path / "split", resume=True)
+    assert second.iteration == 4
+    second.run()
+    for name, value in whole.qnet.state_dict().items():
+        assert torch.equal(value, second.qnet.state_dict()[name]), name
+    a, b = whole.optimizer.state_dict(), second.optimizer.state_dict()
+    assert a["param_groups"] == b["param_groups"]
+    for index, moments in a["state"].items():
+        for key, value in moments.items():
+            assert torch.equal(value, b["state"][index][key]), (index, key)
+    losses = [[float(r["loss"]) for r in csv.DictReader(open(tmp_path / run / "metrics.csv"))]
+              for run in ("whole", "split")]
+    assert losses[0] == losses[1] and len(losses[0]) == 10  # iterations 5-10 ran after the resume
+    assert torch.equal(_storage(whole)["action"], _storage(second)["action"])  # every action, 1-10
+    assert (_storage(whole) == _storage(second)).all()
+    whole.close()
+    second.close()
 
 
 def _train_cmd(run, *overrides):
@@ -73,7 +94,7 @@ def test_sigkill_then_resume_loses_nothing_before_the_checkpoint(tmp_path):
     proc.wait()
     killed_at = CheckpointManager(run).latest()
     before = Trainer(load_config(CPU_YAML, SMALL + ["iterations=60"]), tmp_path / "scratch")
-    before.replay.loads(killed_at / "replay")
+    CheckpointManager.load_replay(killed_at, before.replay)
     saved = _storage(before).clone()
     before.close()
 
@@ -84,7 +105,7 @@ def test_sigkill_then_resume_loses_nothing_before_the_checkpoint(tmp_path):
     final = CheckpointManager(run).latest()
     assert final.name == "iter_0000060"
     after = Trainer(load_config(CPU_YAML, SMALL + ["iterations=60"]), tmp_path / "scratch2")
-    after.replay.loads(final / "replay")
+    CheckpointManager.load_replay(final, after.replay)
     assert len(after.replay) == 60
     assert (_storage(after)[: len(saved)] == saved).all()  # every transition before the checkpoint
     after.close()

@@ -23,6 +23,11 @@ class RewardConfig:
     completion_threshold: float = 0.05  # every object within 5 cm of its goal
 
     def __post_init__(self):
+        for name in ("grasp_success", "grasp_placed", "push_success", "push_min_change", "push_max_change",
+                     "completion_threshold"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+                raise ValueError(f"{name}={value!r} must be a finite number")
         if self.completion_threshold <= 0:
             raise ValueError(f"completion_threshold={self.completion_threshold!r} must be > 0 (metres)")
         if self.push_min_pixels < 1:

@@ -86,15 +86,19 @@ class RearrangeEnv(EnvBase):
     """TorchRL env over ``TabletopRearrange-v1``.
 
     Args are the fields of ``EnvConfig`` (``RearrangeEnv(robot="panda", scenario="general",
-    num_objects=5, seed=0, ...)``). Episode ``e`` after ``set_seed(s)`` (or construction with
+    num_objects=5, seed=0, ...)``), or one ``config=EnvConfig(...)``. Episode ``e`` after ``set_seed(s)`` (or construction with
     ``seed=s``) plays the scenario with seed ``s + e``, so evaluations are reproducible.
     """
 
     batch_locked = True
 
-    def __init__(self, device: str | torch.device = "cpu", on_control_step=None, **kwargs):
+    def __init__(self, device: str | torch.device = "cpu", on_control_step=None, config: EnvConfig | None = None,
+                 **kwargs):
+        if config is not None and kwargs:
+            raise ValueError(f"give RearrangeEnv either config= or EnvConfig's fields, not both (got {sorted(kwargs)})")
+        config = config if config is not None else EnvConfig(**kwargs)  # validated before anything is built
         super().__init__(device=device, batch_size=torch.Size([]))
-        self.config = EnvConfig(**kwargs)
+        self.config = config
         cfg = self.config
         self.workspace = Workspace(size=cfg.workspace_size, pixels=cfg.heightmap_pixels)
         # render_mode only enables the third-person camera used by demos; it renders on demand
@@ -265,7 +269,7 @@ class RearrangeEnv(EnvBase):
                                 truncated=truncated, reward=reward)
 
     # ------------------------------------------------------------------ save / restore
-    def state_dict(self) -> dict:
+    def save_episode(self) -> dict:
         """Everything needed to continue the current episode exactly (for training checkpoints):
         seeds and counters, the env's bookkeeping, and the physical state of every body."""
         return dict(base_seed=self._base_seed, episode=self._episode,
@@ -275,8 +279,8 @@ class RearrangeEnv(EnvBase):
                     grasp_yaw=self.primitives.grasp_yaw, gripper_target=self.motion.gripper_target, obs={k: v.copy() for k, v in self._obs.items()},
                     sim=self.task.get_state_dict() if self.scenario is not None else None)
 
-    def load_state_dict(self, state: dict) -> TensorDictBase | None:
-        """Restore ``state_dict()``: rebuild that episode's scenario, then put every body back.
+    def restore_episode(self, state: dict) -> TensorDictBase | None:
+        """Restore ``save_episode()``: rebuild that episode's scenario, then put every body back.
         Returns the observation tensordict to continue from (None if no episode had started)."""
         self._base_seed, self._episode = state["base_seed"], state["episode"]
         if state["scenario_seed"] is None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import torch
@@ -12,22 +13,34 @@ from tensordict import TensorDictBase
 class TrainedPolicy:
     """Greedy (epsilon = 0) actor of a training run's newest good checkpoint."""
 
-    def __init__(self, run_dir: str | Path, device: str = "auto", checkpoint: str | Path | None = None):
+    def __init__(self, run_dir: str | Path, device: str = "auto", checkpoint: str | Path | None = None,
+                 trust_checkpoint: bool = False):
         from rearrange.modules import RearrangeActor
         from rearrange.training.checkpoint import CheckpointManager
-        from rearrange.training.config import config_from_dict
+        from rearrange.training.config import RESUME_OVERRIDABLE, config_differences, config_from_dict
         from rearrange.training.trainer import build_qnet, resolve_device
 
         run_dir = Path(run_dir)
-        if not (run_dir / "config.json").is_file():
+        config_file = run_dir / "config.json"
+        if not config_file.is_file():
             raise ValueError(f"checkpoint run directory {str(run_dir)!r} has no config.json: not a training run")
-        self.config = config_from_dict(json.loads((run_dir / "config.json").read_text()))
         path = Path(checkpoint) if checkpoint else CheckpointManager(run_dir).latest()
         if path is None:
             raise ValueError(f"{str(run_dir)!r} has no usable checkpoint under checkpoints/")
         self.device = resolve_device(device)
-        state = CheckpointManager.load_state(path, map_location=self.device)
-        self.qnet = build_qnet(self.config.model, self.device)
+        state = CheckpointManager.load_state(path, trust=trust_checkpoint)
+        # the network is built from the checkpoint's own config, the one its weights fit
+        self.config = config_from_dict(state["config"])
+        try:
+            on_disk = json.loads(config_file.read_text())
+        except json.JSONDecodeError as err:
+            raise ValueError(f"{config_file} is not valid JSON ({err})") from None
+        differences = config_differences(state["config"], on_disk, allowed=RESUME_OVERRIDABLE)
+        if differences:
+            raise ValueError(f"{config_file} disagrees with its checkpoint {path}: "
+                             + "; ".join(d.replace(" now", f" in {config_file.name}") for d in differences))
+        # its weights come from the checkpoint: no ImageNet file is needed to rebuild it
+        self.qnet = build_qnet(replace(self.config.model, weights=None), self.device)
         self.qnet.load_state_dict(state["qnet"])
         self.qnet.eval()
         p = self.config.env.heightmap_pixels

@@ -9,6 +9,8 @@ says what is allowed: nothing is silently ignored.
 from __future__ import annotations
 
 import dataclasses
+import math
+import re
 import types
 import typing
 from dataclasses import dataclass, field, fields
@@ -17,8 +19,26 @@ from typing import Any, Literal, Union
 
 import yaml
 
+import torch
+
 from rearrange.envs.rewards import RewardConfig
 from rearrange.modules.config import QNetConfig
+
+RUN_NAME = re.compile(r"[A-Za-z0-9_.-]+")
+
+
+def _at_least(section: str, obj, minimum, *names):
+    for name in names:
+        value = getattr(obj, name)
+        if not value >= minimum:  # also refuses NaN
+            raise ValueError(f"{section}{name}={value!r} must be >= {minimum}")
+
+
+def _probability(section: str, obj, *names):
+    for name in names:
+        value = getattr(obj, name)
+        if not 0.0 <= value <= 1.0:
+            raise ValueError(f"{section}{name}={value!r} must be in [0, 1]")
 
 
 @dataclass
@@ -43,6 +63,13 @@ class OptimSection:
     momentum: float = 0.9
     weight_decay: float = 2e-5
 
+    def __post_init__(self):
+        if not self.lr > 0:
+            raise ValueError(f"optim.lr={self.lr!r} must be > 0")
+        if not 0.0 <= self.momentum < 1.0:
+            raise ValueError(f"optim.momentum={self.momentum!r} must be in [0, 1)")
+        _at_least("optim.", self, 0.0, "weight_decay")
+
 
 @dataclass
 class ReplaySection:
@@ -51,12 +78,20 @@ class ReplaySection:
     alpha: float = 0.6  # prioritization exponent (0: uniform)
     beta: float = 0.4  # importance-sampling correction
 
+    def __post_init__(self):
+        _at_least("replay.", self, 1, "capacity", "batch_size")
+        _probability("replay.", self, "alpha", "beta")
+
 
 @dataclass
 class ExplorationSection:
     eps_init: float = 0.5  # VPG anneals epsilon from 0.5
     eps_end: float = 0.1
     anneal_iterations: int = 2000
+
+    def __post_init__(self):
+        _probability("exploration.", self, "eps_init", "eps_end")
+        _at_least("exploration.", self, 1, "anneal_iterations")
 
 
 @dataclass
@@ -67,6 +102,13 @@ class LossSection:
     tau: float = 0.01  # SoftUpdate rate
     hard_update_every: int = 100
 
+    def __post_init__(self):
+        if not 0.0 <= self.gamma < 1.0:
+            raise ValueError(f"loss.gamma={self.gamma!r} must be in [0, 1)")
+        if not 0.0 < self.tau <= 1.0:
+            raise ValueError(f"loss.tau={self.tau!r} must be in (0, 1]")
+        _at_least("loss.", self, 1, "hard_update_every")
+
 
 @dataclass
 class LoggingSection:
@@ -75,6 +117,9 @@ class LoggingSection:
     window: int = 100  # moving window (iterations) of the success-rate curves
     log_every: int = 10
     image_every: int = 200
+
+    def __post_init__(self):
+        _at_least("logging.", self, 1, "window", "log_every", "image_every")
 
 
 @dataclass
@@ -95,16 +140,36 @@ class TrainConfig:
     logging: LoggingSection = field(default_factory=LoggingSection)
 
     def __post_init__(self):
-        for name in ("iterations", "checkpoint_every", "keep_checkpoints"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name}={getattr(self, name)!r} must be >= 1")
-        if self.replay.batch_size < 1 or self.replay.capacity < self.replay.batch_size:
+        if not isinstance(self.name, str) or not RUN_NAME.fullmatch(self.name) or self.name in (".", ".."):
+            raise ValueError(f"name={self.name!r} must be a single path component of letters, digits, '.', '_' "
+                             f"or '-' (it names the directory runs/NAME)")
+        _at_least("", self, 1, "iterations", "checkpoint_every", "keep_checkpoints")
+        _at_least("", self, 0, "seed")
+        if self.num_threads is not None:
+            _at_least("", self, 1, "num_threads")
+        if self.device != "auto":
+            try:
+                torch.device(self.device)
+            except (RuntimeError, TypeError):
+                raise ValueError(f"device={self.device!r} is not a torch device: 'auto', 'cpu', 'cuda' or 'cuda:N'") from None
+        if self.replay.capacity < self.replay.batch_size:
             raise ValueError(f"replay.batch_size={self.replay.batch_size} must be in [1, replay.capacity="
                              f"{self.replay.capacity}]")
-        if not 0 <= self.loss.gamma < 1:
-            raise ValueError(f"loss.gamma={self.loss.gamma!r} must be in [0, 1)")
         if self.model.num_rotations % 2 and self.loss.symmetric_grasp:
             raise ValueError("loss.symmetric_grasp needs an even model.num_rotations")
+        self.env_config(seed=0)  # the env's own checks (robot, object counts, ...), before anything is built
+
+    def env_config(self, seed: int, **overrides):
+        """The ``EnvConfig`` of this run's training env (scenario seed ``seed``)."""
+        from rearrange.envs.torchrl_env import EnvConfig
+
+        e = self.env
+        kwargs = dict(robot=e.robot, scenario=e.scenario, num_objects=e.num_objects, shapes=e.shapes, seed=seed,
+                      num_rotations=self.model.num_rotations, heightmap_pixels=e.heightmap_pixels,
+                      workspace_size=e.workspace_size, camera_pixels=e.camera_pixels, max_steps=e.max_steps,
+                      rewards=e.rewards)
+        kwargs.update(overrides)
+        return EnvConfig(**kwargs)
 
     def to_dict(self) -> dict:
         return _to_plain(self)
@@ -143,6 +208,8 @@ def _check_type(path: str, value, annotation):
     if annotation is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"{path}={value!r} must be a number")
+        if not math.isfinite(value):
+            raise ValueError(f"{path}={value!r} must be a finite number")
         return float(value)
     if annotation is int:
         if isinstance(value, bool) or not isinstance(value, int):
@@ -195,16 +262,33 @@ def _deep_merge(base: dict, update: dict) -> dict:
     return out
 
 
-def read_yaml_with_bases(path: str | Path) -> dict:
+def read_yaml(path: str | Path, what: str = "config file"):
+    """Parse a YAML file; a missing file or malformed YAML is a ValueError naming file and line."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"config file {str(path)!r} does not exist")
-    data = yaml.safe_load(path.read_text()) or {}
+        raise ValueError(f"{what} {str(path)!r} does not exist")
+    try:
+        return yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise ValueError(f"{path}: malformed YAML{where}: {problem}") from None
+
+
+def read_yaml_with_bases(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict:
+    path = Path(path)
+    if path.resolve() in _chain:
+        cycle = " -> ".join(str(p) for p in (*_chain, path.resolve()))
+        raise ValueError(f"config 'base:' cycle: {cycle}")
+    data = read_yaml(path) or {}
     if not isinstance(data, dict):
         raise ValueError(f"{path}: a config file must be a mapping of sections")
     base = data.pop("base", None)
     if base is not None:
-        data = _deep_merge(read_yaml_with_bases(path.parent / base), data)
+        if not isinstance(base, str):
+            raise ValueError(f"{path}: base={base!r} must be the path of another config file")
+        data = _deep_merge(read_yaml_with_bases(path.parent / base, (*_chain, path.resolve())), data)
     return data
 
 
@@ -215,7 +299,12 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
             raise ValueError(f"override {item!r} must look like section.key=value")
         dotted, raw = item.split("=", 1)
         keys = dotted.strip().split(".")
-        value = yaml.safe_load(raw)
+        if not all(keys):
+            raise ValueError(f"override {item!r}: {dotted!r} is not a dotted key like section.key")
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise ValueError(f"override {item!r}: the value {raw!r} is not valid YAML") from None
         update = value
         for key in reversed(keys):
             update = {key: update}
@@ -231,3 +320,30 @@ def load_config(path: str | Path | None = None, overrides: list[str] | None = No
 
 def config_from_dict(data: dict) -> TrainConfig:
     return build_section(TrainConfig, data)
+
+
+# what `rearrange train --resume RUN key=value` may change: how long and how the run goes on, never
+# what it learns (sections: every key inside them)
+RESUME_OVERRIDABLE = ("iterations", "num_threads", "device", "checkpoint_every", "keep_checkpoints", "logging")
+
+
+def _flatten(data: dict, prefix: str = "") -> dict:
+    out = {}
+    for key, value in data.items():
+        if isinstance(value, dict):
+            out.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def config_differences(saved: dict, new: dict, allowed: tuple[str, ...] = RESUME_OVERRIDABLE) -> list[str]:
+    """``["model.backbone: 'resnet18' in the checkpoint, 'resnet50' now", ...]`` for every key that
+    differs between two config dicts, outside the ``allowed`` keys and sections."""
+    a, b = _flatten(saved), _flatten(new)
+    out = []
+    for key in sorted(set(a) | set(b)):
+        if key.split(".")[0] in allowed or a.get(key) == b.get(key):
+            continue
+        out.append(f"{key}: {a.get(key)!r} in the checkpoint, {b.get(key)!r} now")
+    return out

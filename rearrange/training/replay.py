@@ -1,11 +1,18 @@
 """The replay buffer: TorchRL's prioritized buffer over compactly stored transitions.
 
+Saved by ``save_replay`` without pickles: the stored transitions as one tensor file (read back
+with ``torch.load(weights_only=True)``), TorchRL's sampler (priority trees) and writer (cursor)
+state as their own JSON and raw arrays. TorchRL's ``dumps`` would also write ``prefetch.pkl`` and
+read its storage with ``allow_pickle=True``, which could run code from a file someone sent.
+
 VPG-style experience replay: priorities are the TD errors the loss writes (``td_error``). Colour
 heightmaps are stored as uint8 and height maps as float16 (about 4x less memory than float32);
 ``decompress`` restores float32 for the network.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -53,3 +60,33 @@ def decompress(stored: TensorDictBase) -> TensorDictBase:
 def make_replay_buffer(capacity: int, alpha: float, beta: float) -> TensorDictPrioritizedReplayBuffer:
     return TensorDictPrioritizedReplayBuffer(alpha=alpha, beta=beta, storage=LazyTensorStorage(capacity),
                                              priority_key="td_error")
+
+
+def save_replay(buffer: TensorDictPrioritizedReplayBuffer, path: Path) -> None:
+    """Write ``buffer``'s transitions, priorities and cursor under directory ``path``."""
+    from rearrange.training.checkpoint import save_tensors
+
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    n = len(buffer)
+    data = buffer.storage[:n].to_dict() if n else {}
+    save_tensors({"length": n, "data": data}, path / "storage.pt")
+    buffer.sampler.dumps(path / "sampler")
+    buffer.writer.dumps(path / "writer")
+
+
+def load_replay(buffer: TensorDictPrioritizedReplayBuffer, path: Path) -> None:
+    """Restore ``save_replay``'s files into the empty ``buffer`` (same capacity, alpha and beta)."""
+    from rearrange.training.checkpoint import CheckpointError, load_tensors
+
+    path = Path(path)
+    blob = load_tensors(path / "storage.pt")
+    if not isinstance(blob, dict) or set(blob) != {"length", "data"}:
+        raise CheckpointError(f"{path / 'storage.pt'} is not a replay buffer file")
+    n = blob["length"]
+    if n > buffer.storage.max_size:
+        raise CheckpointError(f"{path}: {n} transitions do not fit a replay buffer of capacity {buffer.storage.max_size}")
+    if n:
+        buffer.extend(TensorDict(blob["data"], batch_size=[n]))
+    buffer.sampler.loads(path / "sampler")  # the saved priorities replace extend's default ones
+    buffer.writer.loads(path / "writer")

@@ -23,10 +23,8 @@ import itertools
 import json
 from pathlib import Path
 
-import yaml
-
 from .checkpoint import CheckpointManager
-from .config import load_config
+from .config import load_config, read_yaml
 
 
 def expand(sweep: dict, base_dir: Path) -> list[tuple[str, Path, list[str]]]:
@@ -66,7 +64,9 @@ def run_sweep(path: str | Path, sweep_dir: str | Path | None = None) -> dict:
     from .trainer import Trainer
 
     path = Path(path)
-    sweep = yaml.safe_load(path.read_text()) or {}
+    sweep = read_yaml(path, what="sweep file") or {}
+    if not isinstance(sweep, dict):
+        raise ValueError(f"{path}: a sweep file must be a mapping with 'runs' (and 'grid', 'overrides', 'name')")
     runs = expand(sweep, path.parent)
     sweep_dir = Path(sweep_dir or Path("runs") / f"sweep_{sweep.get('name', path.stem)}")
     summary = {}

@@ -30,7 +30,7 @@ from rearrange.modules import QNetConfig, RearrangeActor, RearrangeQNet, add_exp
 from rearrange.objectives import RearrangementLoss
 
 from .checkpoint import CheckpointManager
-from .config import TrainConfig, config_from_dict
+from .config import RESUME_OVERRIDABLE, TrainConfig, config_differences
 from .replay import compress, decompress, make_replay_buffer
 from .tracking import RunLogger
 
@@ -42,20 +42,17 @@ SCALARS = ("loss", "loss_push", "loss_grasp", "loss_place", "reward", "epsilon",
 def resolve_device(name: str) -> torch.device:
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    device = torch.device(name)
+    try:
+        device = torch.device(name)
+    except (RuntimeError, TypeError):
+        raise ValueError(f"device={name!r} is not a torch device: 'auto', 'cpu', 'cuda' or 'cuda:N'") from None
     if device.type == "cuda" and not torch.cuda.is_available():
         raise ValueError(f"device={name!r} was asked for but CUDA is not available: use 'cpu' or 'auto'")
     return device
 
 
 def make_env(cfg: TrainConfig, seed: int, **overrides) -> RearrangeEnv:
-    e = cfg.env
-    kwargs = dict(robot=e.robot, scenario=e.scenario, num_objects=e.num_objects, shapes=e.shapes, seed=seed,
-                  num_rotations=cfg.model.num_rotations, heightmap_pixels=e.heightmap_pixels,
-                  workspace_size=e.workspace_size, camera_pixels=e.camera_pixels, max_steps=e.max_steps,
-                  rewards=e.rewards)
-    kwargs.update(overrides)
-    return RearrangeEnv(**kwargs)
+    return RearrangeEnv(config=cfg.env_config(seed, **overrides))
 
 
 def build_qnet(model: QNetConfig, device: torch.device) -> RearrangeQNet:
@@ -66,19 +63,24 @@ class Trainer:
     """Owns the env, the Q network, the actor, the loss, the optimizer, the replay buffer, the
     logger and the checkpoints of one run directory."""
 
-    def __init__(self, cfg: TrainConfig, run_dir: str | Path, resume: bool = False):
+    def __init__(self, cfg: TrainConfig, run_dir: str | Path, resume: bool = False, trust_checkpoint: bool = False):
+        """``resume=True`` continues ``run_dir`` from its newest good checkpoint, whose config must
+        equal ``cfg`` but for ``RESUME_OVERRIDABLE``; ``trust_checkpoint`` lets it read a checkpoint
+        of format 1 (see ``rearrange.training.checkpoint``). Everything is checked and built before
+        anything is written: a refused run leaves ``run_dir`` exactly as it was."""
         self.cfg, self.run_dir = cfg, Path(run_dir)
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        (self.run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
+        self.trust_checkpoint = trust_checkpoint
+        resume_from = self._resume_point(cfg) if resume else None
         self.device = resolve_device(cfg.device)
         if cfg.num_threads is not None:  # oversubscribed CPU threads are many times slower
             torch.set_num_threads(cfg.num_threads)
         random.seed(cfg.seed)
         np.random.seed(cfg.seed)
         torch.manual_seed(cfg.seed)
+        # absent ImageNet weights fail here, before any write; a resumed run takes its weights from the checkpoint
+        self.qnet = build_qnet(cfg.model if resume_from is None else replace(cfg.model, weights=None), self.device)
         # training scenarios come from their own seed range, disjoint from evaluation's default seeds
         self.env = make_env(cfg, seed=1_000_000 + 10_000 * cfg.seed)
-        self.qnet = build_qnet(cfg.model, self.device)
         p = cfg.env.heightmap_pixels
         self.actor = RearrangeActor(self.qnet, (p, p), device=self.device)
         x = cfg.exploration
@@ -104,18 +106,26 @@ class Trainer:
         self.episode_outcomes: deque = deque(maxlen=20)  # (completed, steps)
         self.previous_primitive: int | None = None
         self.td = None
-        resume_from = self._restore() if resume else None
-        if resume and resume_from is None:
+        if resume_from is not None:
+            try:
+                self._restore(*resume_from)
+            except Exception:
+                self.env.close()
+                raise
+        elif resume:
             print(f"no checkpoint in {self.run_dir}: starting from iteration 0")
+        # the first write to the run directory: everything above has been checked
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        (self.run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
         self.logger = RunLogger(self.run_dir, cfg.name, cfg.logging.project, cfg.logging.wandb, cfg.to_dict(),
-                                resume_from=resume_from)
+                                resume_from=None if resume_from is None else self.iteration)
 
     # ---------------------------------------------------------------- checkpoints
     def state(self) -> dict:
         return dict(
             iteration=self.iteration, episodes=self.episodes, config=self.cfg.to_dict(),
             qnet=self.qnet.state_dict(), loss=self.loss.state_dict(), policy=self.policy.state_dict(),
-            optimizer=self.optimizer.state_dict(), env=self.env.state_dict(),
+            optimizer=self.optimizer.state_dict(), env=self.env.save_episode(),
             previous_primitive=self.previous_primitive,
             windows=dict(grasps=list(self.grasps), grasps_after_push=list(self.grasps_after_push),
                          pushes=list(self.pushes), episode_outcomes=list(self.episode_outcomes)),
@@ -126,19 +136,27 @@ class Trainer:
     def save(self) -> Path:
         return self.checkpoints.save(self.iteration, self.state(), self.replay)
 
-    def _restore(self) -> int | None:
-        path = self.checkpoints.latest()
+    def _resume_point(self, cfg: TrainConfig) -> tuple[Path, dict] | None:
+        """(newest good checkpoint, its state), after checking that ``cfg`` may continue it."""
+        path = CheckpointManager(self.run_dir).latest()
         if path is None:
             return None
-        state = CheckpointManager.load_state(path, map_location=self.device)
-        saved = config_from_dict(state["config"])
-        if saved.model != self.cfg.model:
-            raise ValueError(f"the model config of {path} differs from this run's: resume with the run's own config")
+        state = CheckpointManager.load_state(path, trust=self.trust_checkpoint)
+        differences = config_differences(state["config"], cfg.to_dict())
+        if differences:
+            raise ValueError(f"cannot resume {path} with a different config: {'; '.join(differences)}. "
+                             f"On resume only these may change: {', '.join(RESUME_OVERRIDABLE)}")
+        if cfg.iterations < state["iteration"]:
+            raise ValueError(f"iterations={cfg.iterations} is below the checkpoint's iteration {state['iteration']} "
+                             f"({path}): give iterations >= {state['iteration']}")
+        return path, state
+
+    def _restore(self, path: Path, state: dict) -> None:
         self.qnet.load_state_dict(state["qnet"])
         self.loss.load_state_dict(state["loss"])
         self.policy.load_state_dict(state["policy"])
         self.optimizer.load_state_dict(state["optimizer"])
-        self.replay.loads(path / "replay")
+        CheckpointManager.load_replay(path, self.replay, trust=self.trust_checkpoint)
         self.iteration, self.episodes = state["iteration"], state["episodes"]
         self.previous_primitive = state["previous_primitive"]
         w = state["windows"]
@@ -150,10 +168,9 @@ class Trainer:
         random.setstate(rng["python"])
         if rng["cuda"] is not None and torch.cuda.is_available():
             torch.cuda.set_rng_state_all(rng["cuda"])
-        self.td = self.env.load_state_dict(state["env"])
+        self.td = self.env.restore_episode(state["env"])
         self.qnet.reset_goal_cache()
         print(f"resumed from {path} at iteration {self.iteration}")
-        return self.iteration
 
     # ---------------------------------------------------------------- one iteration
     def act(self, td) -> TensorDict:

@@ -1,0 +1,243 @@
+"""Trustworthy runs: a refused command changes nothing, loading a run runs no code, bad input is a
+clear error (exit status 2, one message, nothing written)."""
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from rearrange.cli import main
+from rearrange.training import Trainer, load_config
+from rearrange.training.checkpoint import CheckpointManager, _sha256
+
+ROOT = Path(__file__).resolve().parents[1]
+CPU_YAML = ROOT / "experiments" / "cpu.yaml"
+SMALL = ["env.num_objects=2", "env.heightmap_pixels=64", "model.num_rotations=4", "model.fast_frames=1",
+         "replay.batch_size=2", "logging.wandb=disabled", "logging.log_every=1"]
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory):
+    """A 4-iteration run with checkpoints at 2 and 4 (copy it before changing it)."""
+    run = tmp_path_factory.mktemp("trust") / "run"
+    trainer = Trainer(load_config(CPU_YAML, SMALL + ["iterations=4", "checkpoint_every=2"]), run)
+    trainer.run()
+    trainer.close()
+    return run
+
+
+@pytest.fixture
+def run_copy(trained_run, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(trained_run, run)
+    return run
+
+
+def _tree_digest(root: Path) -> dict:
+    return {str(p.relative_to(root)): (hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_mtime_ns)
+            for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def _rewrite_manifest(checkpoint: Path):
+    manifest = json.loads((checkpoint / "manifest.json").read_text())
+    manifest["files"] = {rel: _sha256(checkpoint / rel) for rel in manifest["files"]}
+    (checkpoint / "manifest.json").write_text(json.dumps(manifest))
+
+
+# ---------------------------------------------------------------- a refused command changes nothing
+@pytest.mark.parametrize("override,key", [("model.backbone=resnet50", "model.backbone"),
+                                          ("env.num_objects=3", "env.num_objects"),
+                                          ("optim.lr=0.5", "optim.lr")])
+def test_refused_resume_leaves_the_run_byte_identical(run_copy, capsys, override, key):
+    before = _tree_digest(run_copy)
+    assert main(["train", "--resume", str(run_copy), override]) == 2
+    err = capsys.readouterr().err
+    assert key in err and "iterations" in err  # names the difference and what may change
+    assert _tree_digest(run_copy) == before
+    # and the run is still usable afterwards
+    assert main(["train", "--resume", str(run_copy), "iterations=5"]) == 0
+    assert CheckpointManager(run_copy).latest().name == "iter_0000005"
+
+
+def test_resume_below_the_checkpoint_iteration_is_refused(run_copy, capsys):
+    before = _tree_digest(run_copy)
+    assert main(["train", "--resume", str(run_copy), "iterations=3"]) == 2
+    assert "iterations=3" in capsys.readouterr().err
+    assert _tree_digest(run_copy) == before
+
+
+def test_eval_builds_the_network_from_the_checkpoint_and_names_a_config_json_mismatch(run_copy, capsys):
+    config = json.loads((run_copy / "config.json").read_text())
+    config["model"]["backbone"] = "resnet50"  # what the old refused resume used to write
+    (run_copy / "config.json").write_text(json.dumps(config))
+    assert main(["eval", "--checkpoint", str(run_copy), "--episodes", "1", "--max-steps", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "model.backbone" in err and "'resnet18'" in err and "'resnet50'" in err
+
+
+# ---------------------------------------------------------------- loading runs no code
+class _Payload:
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return os.system, (f"touch {self.marker}",)
+
+
+@pytest.mark.parametrize("victim,command", [
+    ("state.pt", ["eval", "--checkpoint", "{run}", "--episodes", "1", "--max-steps", "1"]),
+    ("state.pt", ["train", "--resume", "{run}", "iterations=6"]),
+    ("replay/storage.pt", ["train", "--resume", "{run}", "iterations=6"]),  # a resume reads the replay
+])
+def test_a_hostile_checkpoint_is_refused_and_runs_nothing(run_copy, tmp_path, capsys, victim, command):
+    marker = tmp_path / "pwned"
+    newest = CheckpointManager(run_copy).latest()
+    torch.save({"payload": _Payload(marker)}, newest / victim)
+    _rewrite_manifest(newest)  # the hashes match: only the content is hostile
+    CheckpointManager.verify(newest)
+    before = _tree_digest(run_copy)
+    assert main([a.replace("{run}", str(run_copy)) for a in command]) == 2
+    err = capsys.readouterr().err
+    assert str(newest / victim) in err and "refused" in err
+    assert not marker.exists()
+    assert _tree_digest(run_copy) == before
+
+
+def _write_format1_checkpoint(trainer, path: Path):
+    """A checkpoint as rearrange wrote them before the safe format: a pickled state (numpy arrays
+    inside), TorchRL's replay dump, a manifest without a format."""
+    shutil.rmtree(path, ignore_errors=True)  # the run's own (safe) final checkpoint
+    path.mkdir(parents=True)
+    torch.save(trainer.state(), path / "state.pt")
+    trainer.replay.dumps(path / "replay")
+    files = sorted(p for p in path.rglob("*") if p.is_file())
+    (path / "manifest.json").write_text(json.dumps(
+        {"iteration": trainer.iteration, "files": {str(p.relative_to(path)): _sha256(p) for p in files}}))
+
+
+def test_format1_checkpoints_load_only_with_the_opt_in(tmp_path, capsys):
+    run = tmp_path / "old"
+    trainer = Trainer(load_config(CPU_YAML, SMALL + ["iterations=3", "checkpoint_every=100"]), run)
+    trainer.run()
+    _write_format1_checkpoint(trainer, run / "checkpoints" / "iter_0000003")
+    params = {k: v.clone() for k, v in trainer.qnet.state_dict().items()}
+    stored = trainer.replay.storage[: len(trainer.replay)].clone()
+    trainer.close()
+
+    assert main(["eval", "--checkpoint", str(run), "--episodes", "1", "--max-steps", "1"]) == 2
+    assert "--trust-checkpoint" in capsys.readouterr().err
+    resumed = Trainer(load_config(CPU_YAML, SMALL + ["iterations=4", "checkpoint_every=100"]), run, resume=True,
+                      trust_checkpoint=True)
+    assert resumed.iteration == 3
+    for k, v in resumed.qnet.state_dict().items():
+        assert torch.equal(v, params[k]), k
+    assert (resumed.replay.storage[: len(resumed.replay)] == stored).all()
+    resumed.run()  # its next checkpoint is in the safe format
+    resumed.close()
+    assert json.loads((run / "checkpoints" / "iter_0000004" / "manifest.json").read_text())["format"] == 2
+
+
+# ---------------------------------------------------------------- every bad input: exit 2, one message, nothing written
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+BAD_TRAIN_OVERRIDES = [
+    ("logging.log_every=0", "logging.log_every=0"),
+    ("checkpoint_every=0", "checkpoint_every=0"),
+    ("iterations=-5", "iterations=-5"),
+    ("replay.capacity=0", "replay.capacity=0"),
+    ("optim.lr=0", "optim.lr=0"),
+    ("optim.lr=-0.1", "optim.lr=-0.1"),
+    ("optim.lr=.nan", "optim.lr=nan"),
+    ("exploration.eps_init=1.5", "exploration.eps_init=1.5"),
+    ("replay.alpha=-0.1", "replay.alpha=-0.1"),
+    ("replay.beta=2", "replay.beta=2"),
+    ("env.rewards.completion_threshold=.nan", "completion_threshold=nan"),
+    ("env.rewards.completion_threshold=.inf", "completion_threshold=inf"),
+    ("loss.tau=0", "loss.tau=0"),
+    ("seed=-1", "seed=-1"),
+    ("num_threads=0", "num_threads=0"),
+    ("name=../x", "name='../x'"),
+    ("name=/tmp/abs", "name='/tmp/abs'"),
+    ("name=a/b", "name='a/b'"),
+    ("env.num_objects=11", "num_objects=11"),
+    ("model.backbone=resnet7", "backbone='resnet7'"),
+    ("nosuchkey=1", "nosuchkey"),
+    ("optim.lr=[1", "not valid YAML"),
+]
+
+
+@pytest.mark.parametrize("override,message", BAD_TRAIN_OVERRIDES)
+def test_bad_train_overrides_exit_2_and_write_nothing(tmp_path, capsys, override, message):
+    run = tmp_path / "run"
+    assert main(["train", "--config", str(CPU_YAML), "--run-dir", str(run), override]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rearrange: error:") and message in err and "Traceback" not in err
+    assert not run.exists()
+
+
+def test_bad_config_files_exit_2_with_file_and_line(tmp_path, capsys):
+    run = tmp_path / "run"
+    malformed = _write(tmp_path / "bad.yaml", "base: cpu.yaml\nmodel:\n  backbone: [resnet18\n")
+    assert main(["train", "--config", str(malformed), "--run-dir", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert "bad.yaml" in err and "line" in err and "malformed YAML" in err
+    _write(tmp_path / "a.yaml", "base: b.yaml\n")
+    _write(tmp_path / "b.yaml", "base: a.yaml\n")
+    assert main(["train", "--config", str(tmp_path / "a.yaml"), "--run-dir", str(run)]) == 2
+    assert "cycle" in capsys.readouterr().err
+    assert main(["train", "--config", str(tmp_path / "missing.yaml"), "--run-dir", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert "missing.yaml" in err and "does not exist" in err
+    assert main(["sweep", str(tmp_path / "nosweep.yaml"), "--sweep-dir", str(tmp_path / "sweep")]) == 2
+    err = capsys.readouterr().err
+    assert "sweep file" in err and "nosweep.yaml" in err
+    assert not run.exists() and not (tmp_path / "sweep").exists()
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["eval", "--episodes", "0"], "--episodes"),
+    (["eval", "--seed", "-1"], "--seed"),
+    (["eval", "--num-objects", "0"], "--num-objects"),
+    (["eval", "--num-objects", "11"], "--num-objects"),
+    (["eval", "--max-steps", "0"], "--max-steps"),
+    (["demo", "--fps", "0"], "--fps"),
+    (["eval", "--episodes", "two"], "--episodes"),
+])
+def test_bad_command_line_values_exit_2(tmp_path, capsys, argv, message):
+    out = tmp_path / "out.json"
+    assert main(argv + ["--out", str(out)] if argv[0] == "eval" else argv + ["--out", str(tmp_path / "d.gif")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_paper_yaml_offline_stops_at_once_naming_the_weights_file(tmp_path, capsys):
+    run = tmp_path / "paper"
+    assert main(["train", "--config", str(ROOT / "experiments" / "paper.yaml"), "--run-dir", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert "densenet121-a639ec97.pth" in err and "hub/checkpoints" in err
+    assert not run.exists()
+
+
+@pytest.mark.parametrize("args,message", [
+    (["train", "--config", "{tmp}/bad.yaml", "--run-dir", "{tmp}/run"], "malformed YAML at line 2"),
+    (["eval", "--episodes", "0"], "--episodes"),
+    (["train", "--config", str(CPU_YAML), "--run-dir", "{tmp}/run", "logging.log_every=0"], "logging.log_every=0"),
+])
+def test_real_cli_process_reports_bad_input_without_a_traceback(tmp_path, args, message):
+    _write(tmp_path / "bad.yaml", "iterations: 10\nname: a: b\n")  # "mapping values are not allowed" on line 2
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    proc = subprocess.run([sys.executable, "-m", "rearrange.cli", *argv], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 2
+    assert message in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "run").exists()
