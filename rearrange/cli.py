@@ -14,7 +14,6 @@ import sys
 from pathlib import Path
 
 POLICIES = ("oracle", "random")
-MAX_OBJECTS = 10  # RearrangeEnv's limit
 
 
 def _int_in(minimum: int, maximum: int | None = None):
@@ -35,7 +34,7 @@ def _int_in(minimum: int, maximum: int | None = None):
 def _add_env_arguments(p: argparse.ArgumentParser, num_objects: int = 5):
     from rearrange.envs.objects import SHAPE_SETS
     from rearrange.envs.robots import ROBOTS
-    from rearrange.envs.scenarios import SCENARIO_KINDS
+    from rearrange.envs.scenarios import MAX_OBJECTS, SCENARIO_KINDS
 
     p.add_argument("--robot", default="panda", choices=sorted(ROBOTS))
     p.add_argument("--scenario", default="general", choices=SCENARIO_KINDS)
@@ -63,41 +62,26 @@ def _make_policy(name: str, env, seed: int):
 
 
 def cmd_demo(args) -> int:
-    from tqdm import tqdm
-
     from rearrange.envs import RearrangeEnv
-    from rearrange.envs.actions import Primitive, decode_action
-    from rearrange.visualization import DemoFrames, write_video
+    from rearrange.evaluation import run_episode
+    from rearrange.visualization import EpisodeVideo
 
     env = RearrangeEnv(**_env_kwargs(args))
-    frames = DemoFrames(env, motion_every=None if args.no_motion else 8)
-    env.motion.on_control_step = frames.on_control_step  # third-person frames while the robot moves
+    video = EpisodeVideo(env, motion_every=None if args.no_motion else 8)
     policy = _make_policy(args.policy, env, args.seed)
-    td = env.reset()
-    frames.observe(td)
-    total = env.config.step_limit
-    with tqdm(total=total, desc=f"demo ({args.policy}, {env.config.scenario}, seed {args.seed})", unit="step") as bar:
-        for step in range(total):
-            td = policy(td)
-            action = tuple(int(v) for v in decode_action(int(td["action"]), *env.action_shape[1:]))
-            frames.caption = f"step {step + 1}: {Primitive(action[0]).name} k={action[1]} at ({action[2]}, {action[3]})"
-            td = env.step(td)
-            nxt = td["next"]
-            frames.caption += (f"  reward {float(nxt['reward']):+.3f}  max goal error "
-                               f"{float(nxt['max_goal_error']) * 100:.1f} cm")
-            frames.observe(nxt, action)
-            bar.update(1)
-            td = nxt
-            if bool(td["done"]):
-                break
-    outcome = "completed" if bool(td["completed"]) else ("object out of workspace" if bool(td["out_of_workspace"]) else "step limit")
-    frames.caption = f"episode over after {step + 1} primitives: {outcome}"
-    for _ in range(max(1, args.fps)):  # hold the last frame for a second
-        frames.add_frame()
+    print(f"demo ({args.policy}, {env.config.scenario}, seed {args.seed}): up to {env.config.step_limit} primitives")
+    record = run_episode(env, policy, observer=video)
+    outcome = _outcome_text(record)
+    path = video.write(args.out, f"episode over after {record.primitives} primitives: {outcome}", fps=args.fps)
     env.close()
-    path = write_video(frames.frames, args.out, fps=args.fps)
-    print(f"{outcome} in {step + 1} primitives; wrote {path} ({len(frames.frames)} frames)")
+    print(f"{outcome} in {record.primitives} primitives; wrote {path} ({len(video.demo.frames)} frames)")
     return 0
+
+
+def _outcome_text(record) -> str:
+    text = {"completed": "completed", "out_of_workspace": "object out of workspace",
+            "step_limit": "step limit"}[record.terminated_reason]
+    return text if record.failure_cause is None else f"{text} (failure cause: {record.failure_cause})"
 
 
 def _policy_factory(args):
@@ -112,33 +96,32 @@ def _policy_factory(args):
 
 
 def cmd_eval(args) -> int:
-    from tqdm import tqdm
-
     from rearrange.envs import RearrangeEnv
-    from rearrange.evaluation import run_episode, summarize
+    from rearrange.evaluation import run_episodes, summarize
 
+    if args.video_failures and not (args.out or args.protocol):
+        raise ValueError("--video-failures writes its videos beside --out (or into --out-dir with --protocol): "
+                         "give --out")
     overrides, make_policy, label = _policy_factory(args)
     if args.protocol:
         return _eval_protocol(args, overrides, make_policy, label)
     kwargs = {**_env_kwargs(args), **overrides}
     env = RearrangeEnv(**kwargs)
     policy = make_policy(env)
-    records = []
-    with tqdm(total=args.episodes, desc=f"eval {label} on {kwargs['scenario']}-{kwargs['num_objects']}", unit="ep") as bar:
-        for _ in range(args.episodes):
-            records.append(run_episode(env, policy))
-            done = sum(r.completed for r in records)
-            bar.set_postfix(completed=f"{done}/{len(records)}")
-            bar.update(1)
+    out = Path(args.out) if args.out else None
+    records = run_episodes(
+        env, policy, args.episodes, video_failures=args.video_failures,
+        video_path=lambda r: out.with_name(f"{out.stem}_failure_seed{r.scenario_seed}.mp4"),
+        progress=f"eval {label} on {kwargs['scenario']}-{kwargs['num_objects']}")
     env.close()
     summary = summarize(records)
     result = {"policy": label, "config": kwargs, **summary, "records": [r.to_dict() for r in records]}
-    if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(json.dumps(result, indent=2))
+    if out:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(result, indent=2))
     print(json.dumps(summary, indent=2))
-    if args.out:
-        print(f"wrote {args.out}")
+    if out:
+        print(f"wrote {out}")
     return 0
 
 
@@ -148,17 +131,18 @@ def _eval_protocol(args, overrides: dict, make_policy, label: str) -> int:
 
     settings = PROTOCOLS[args.protocol]
     shapes = args.shapes if args.shapes_given else "test"  # the paper tests on novel shapes
+    out_dir = Path(args.out_dir or (Path(args.checkpoint) / "eval" if args.checkpoint else Path("outputs") / "eval"))
 
     def make_env(scenario, num_objects, seed, shapes):
         return RearrangeEnv(**{**dict(robot=args.robot, scenario=scenario, num_objects=num_objects, seed=seed,
                                       shapes=shapes, max_steps=args.max_steps), **overrides})
 
-    results = run_protocol(make_env, make_policy, settings, args.episodes, args.seed, shapes)
+    results = run_protocol(make_env, make_policy, settings, args.episodes, args.seed, shapes,
+                           video_failures=args.video_failures, video_dir=out_dir)
     reference = None
     if args.with_oracle and not (not args.checkpoint and args.policy == "oracle"):
         reference = run_protocol(make_env, lambda env: _make_policy("oracle", env, args.seed), settings,
                                  args.episodes, args.seed, shapes)
-    out_dir = Path(args.out_dir or (Path(args.checkpoint) / "eval" if args.checkpoint else Path("outputs") / "eval"))
     paths = write_report(results, out_dir, label, reference)
     print(paths["markdown"].read_text())
     print("wrote " + ", ".join(str(p) for p in paths.values()))
@@ -234,6 +218,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the paper's settings (general 3/4/6/7, swap, clutter) on novel test shapes")
     ev.add_argument("--out-dir", default=None, help="with --protocol: where protocol.json/.md/.png go")
     ev.add_argument("--with-oracle", action="store_true", help="with --protocol: add the oracle as a reference row")
+    ev.add_argument("--video-failures", type=_int_in(0), default=0, metavar="N",
+                    help="write the first N failed episodes (of each setting, with --protocol) as videos in the "
+                         "demo's layout, beside --out or into --out-dir")
     ev.set_defaults(func=cmd_eval)
 
     train = sub.add_parser("train", help="train the Q network by self-supervised trial and error")

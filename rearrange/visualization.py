@@ -7,7 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from rearrange.envs.actions import Primitive
+from rearrange.envs.actions import Primitive, decode_action
 
 PANEL = 256  # side of each panel in a demo frame (pixels)
 PRIMITIVE_COLORS = {Primitive.PUSH: (255, 170, 0), Primitive.GRASP: (0, 220, 90), Primitive.PLACE: (255, 60, 200)}
@@ -97,6 +97,44 @@ class DemoFrames:
         bar = np.zeros((26, frame.shape[1], 3), np.uint8)
         cv2.putText(bar, self.caption, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
         self.frames.append(np.vstack([frame, bar]))
+
+
+class EpisodeVideo:
+    """Records episodes in the demo's layout, as an observer of ``run_episode``
+    (``on_reset``, ``on_action`` before each primitive, ``on_step`` after it); ``write`` ends it
+    with the reason the episode ended and writes the video."""
+
+    def __init__(self, env, motion_every: int | None = 8):
+        self.env = env
+        self.demo = DemoFrames(env, motion_every=motion_every)
+        if motion_every:
+            env.motion.on_control_step = self.demo.on_control_step  # third-person frames while the robot moves
+        self._step = 0
+        self._action = None
+
+    def on_reset(self, td):
+        self.demo.frames.clear()
+        self.demo.caption, self._step = f"seed {self.env.scenario.seed}: reset", 0
+        self.demo.observe(td)
+
+    def on_action(self, td):
+        self._step += 1
+        self._action = tuple(int(v) for v in decode_action(int(td["action"]), *self.env.action_shape[1:]))
+        primitive, rotation, row, col = self._action
+        self.demo.caption = f"step {self._step}: {Primitive(primitive).name} k={rotation} at ({row}, {col})"
+
+    def on_step(self, td):
+        nxt = td["next"]
+        self.demo.caption += (f"  reward {float(nxt['reward']):+.3f}  max goal error "
+                              f"{float(nxt['max_goal_error']) * 100:.1f} cm")
+        self.demo.observe(nxt, self._action)
+
+    def write(self, path: str | Path, summary: str, fps: int = 8) -> Path:
+        """Hold a last frame captioned ``summary`` for a second and write the video."""
+        self.demo.caption = summary
+        for _ in range(max(1, fps)):
+            self.demo.add_frame()
+        return write_video(self.demo.frames, path, fps=fps)
 
 
 def write_video(frames: list[np.ndarray], path: str | Path, fps: int = 10) -> Path:

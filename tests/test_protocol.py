@@ -15,8 +15,11 @@ def test_oracle_protocol_writes_report_matching_plain_eval(tmp_path, capsys):
     for name, r in report.items():
         assert r["episodes"] == 1 and r["shapes"] == "test" and "completion_rate_stderr" in r
         assert "grasp_after_push_success_rate" in r and "std_steps" in r
+        failed = sum(not e["completed"] for e in r["records"])
+        assert sum(r["failure_causes"].values()) == failed
+        assert [e["failure_cause"] for e in r["records"] if e["completed"]] == [None] * (1 - failed)
     table = (out / "protocol.md").read_text()
-    assert "Table I" in table and "Table II" in table
+    assert "Table I" in table and "Table II" in table and "## Failure causes" in table
     for pair in list(PAPER_RESULTS.values()) + list(NERP_RESULTS.values()):
         assert f"{pair[0][0]:.2f} ± {pair[0][1]:.2f}" in table  # the published numbers sit beside ours
     assert (out / "protocol.png").stat().st_size > 10_000

@@ -22,6 +22,7 @@ from .objects import ObjectSpec, sample_objects
 from .workspace import Workspace
 
 SCENARIO_KINDS = ("general", "swap", "clutter")
+MAX_OBJECTS = 10  # objects per scene the env supports (its privileged per-object keys have this length)
 EDGE_MARGIN = 0.03  # free band between an object's bounding circle and the workspace edge (m)
 GAP = 0.012  # minimum gap between bounding circles in spread-out arrangements (m)
 CLUTTER_GAP = (0.001, 0.006)  # gap range between neighbours in a cluttered pile (m)

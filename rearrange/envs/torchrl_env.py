@@ -27,7 +27,7 @@ from .primitives import PUSH_BACKOFF, PUSH_SUPPORT_RADIUS, Primitives, RobotMoti
 from .rewards import RewardConfig, depth_changed, goal_distances, is_completed, place_reward
 from .objects import FAMILIES, SHAPE_SETS
 from .robots import get_robot
-from .scenarios import SCENARIO_KINDS, Scenario, make_scenario
+from .scenarios import MAX_OBJECTS, SCENARIO_KINDS, Scenario, make_scenario
 from .workspace import Workspace, pixel_to_world, world_to_pixel
 
 OBSERVATION_KEYS = (
@@ -36,6 +36,10 @@ OBSERVATION_KEYS = (
 )
 OUTCOME_KEYS = ("grasp_success", "push_success", "completed", "out_of_workspace",
                 "max_goal_error", "mean_goal_error")
+# The simulator's ground truth, for rewards, metrics and failure causes; never an input of a policy
+# (the network's in_keys exclude them, and a test checks it). Per-object rows are padded to
+# MAX_OBJECTS; ``object_mask`` says which rows are objects of this scene.
+PRIVILEGED_KEYS = ("object_positions", "goal_positions", "object_mask", "held_object")
 PLACE_SUPPORT_RADIUS = 0.02  # PLACE looks for the highest surface within this radius of its pixel (m)
 
 
@@ -66,8 +70,8 @@ class EnvConfig:
         required = {"swap": 3, "clutter": 5}.get(self.scenario)
         if required is not None and self.num_objects != required:
             raise ValueError(f"scenario={self.scenario!r} has exactly {required} objects, got num_objects={self.num_objects}")
-        if self.num_objects > 10:
-            raise ValueError(f"num_objects={self.num_objects} must be at most 10")
+        if self.num_objects > MAX_OBJECTS:
+            raise ValueError(f"num_objects={self.num_objects} must be at most {MAX_OBJECTS}")
         if self.shapes not in SHAPE_SETS and self.shapes not in FAMILIES:
             raise ValueError(f"shapes={self.shapes!r}; allowed: {', '.join(SHAPE_SETS)} or one family of {', '.join(FAMILIES)}")
         if self.num_rotations % 2:
@@ -136,6 +140,10 @@ class RearrangeEnv(EnvBase):
             out_of_workspace=flag.clone(),
             max_goal_error=Unbounded(shape=(1,), dtype=torch.float32),
             mean_goal_error=Unbounded(shape=(1,), dtype=torch.float32),
+            object_positions=Unbounded(shape=(MAX_OBJECTS, 3), dtype=torch.float32),
+            goal_positions=Unbounded(shape=(MAX_OBJECTS, 3), dtype=torch.float32),
+            object_mask=Categorical(2, shape=(MAX_OBJECTS,), dtype=torch.bool),
+            held_object=Bounded(-1, MAX_OBJECTS - 1, shape=(1,), dtype=torch.int64),  # -1: nothing held
         )
         self.action_spec = Categorical(num_actions(r, p, p), shape=(), dtype=torch.int64)
         self.reward_spec = Unbounded(shape=(1,), dtype=torch.float32)
@@ -312,10 +320,20 @@ class RearrangeEnv(EnvBase):
             dtype = torch.bool if isinstance(v, (bool, np.bool_)) else torch.float32
             data[k] = torch.tensor([v], dtype=dtype)
         data.update(done=torch.tensor([done]), terminated=torch.tensor([terminated]),
-                    truncated=torch.tensor([truncated]))
+                    truncated=torch.tensor([truncated]), **self._privileged())
         if reward is not None:
             data["reward"] = torch.tensor([reward], dtype=torch.float32)
         return TensorDict(data, batch_size=[], device=self.device)
+
+    def _privileged(self) -> dict[str, torch.Tensor]:
+        """The ``PRIVILEGED_KEYS`` of the current state."""
+        n = self.config.num_objects
+        positions, goals = torch.zeros(MAX_OBJECTS, 3), torch.zeros(MAX_OBJECTS, 3)
+        positions[:n] = torch.as_tensor(self.task.object_positions(), dtype=torch.float32)
+        goals[:n] = torch.as_tensor(self.task.goal_positions, dtype=torch.float32)
+        held = -1 if self.held_object is None else self.held_object
+        return dict(object_positions=positions, goal_positions=goals, object_mask=torch.arange(MAX_OBJECTS) < n,
+                    held_object=torch.tensor([held], dtype=torch.int64))
 
     def goal_distances(self) -> np.ndarray:
         """[N] distance of every object to its goal (privileged; for rewards and metrics)."""

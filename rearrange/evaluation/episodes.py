@@ -1,13 +1,16 @@
 """Play episodes with a policy and compute the paper's metrics.
 
-Step counts (DESIGN.md): ``primitives`` counts every primitive; ``steps`` is the paper's "planning
-steps", where a GRASP together with the PLACE that follows it counts once and each PUSH once. A
-failed GRASP is not followed by a PLACE and counts as one step.
+Step counts: ``primitives`` counts every primitive; ``steps`` is the paper's "planning steps",
+where a GRASP together with the PLACE that follows it counts once and each PUSH once. A failed
+GRASP is not followed by a PLACE and counts as one step.
 
-Two diagnostics beyond the paper's metrics say where a policy loses its episodes (they read the
-simulator's privileged goal distances; the policy never sees them): ``placed_regrasps``, successful
-GRASPs of an object that already lay within the completion threshold of its goal (wasted steps),
-and ``place_errors``, the held object's distance to its goal after each PLACE.
+Everything is computed from the episode's TensorDict (``[T]`` steps, as ``env.rollout`` returns
+them): a rollout, a collector's batch or ``run_episode`` give the same record
+(``record_from_episode``). Beyond the paper's metrics it reads the privileged keys (object and goal
+positions, the held object), which the policy never sees, for the diagnostics: ``placed_regrasps``
+(successful GRASPs of an object already within the completion threshold of its goal: wasted
+steps), ``place_errors`` (the held object's distance to its goal after each PLACE) and the
+episode's ``failure_cause`` (``rearrange.evaluation.failures``).
 """
 
 from __future__ import annotations
@@ -17,8 +20,12 @@ from dataclasses import asdict, dataclass, field
 from typing import Callable
 
 import numpy as np
+import torch
+from tensordict import TensorDictBase
 
 from rearrange.envs.actions import Primitive, decode_action
+
+from .failures import count_causes, episode_facts, failure_cause
 
 
 @dataclass
@@ -41,62 +48,124 @@ class EpisodeRecord:
     final_mean_goal_error: float
     total_reward: float
     wall_time_s: float
+    failure_cause: str | None = None  # one of FAILURE_CAUSES; None when completed
     actions: list[list[int]] = field(default_factory=list)  # (primitive, rotation, row, col) per step
     place_errors: list[float] = field(default_factory=list)  # metres, the held object's goal distance after each PLACE
+    diagnostics: dict = field(default_factory=dict)  # the facts the failure cause was decided from
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
-def run_episode(env, policy: Callable, on_step: Callable | None = None) -> EpisodeRecord:
-    """Reset ``env`` (the next seeded scenario) and play ``policy`` until done."""
-    start = time.perf_counter()
-    td = env.reset()
-    counts = dict(primitives=0, steps=0, pushes=0, grasps=0, grasp_successes=0,
-                  grasps_after_push=0, grasp_successes_after_push=0, placed_regrasps=0)
-    actions, place_errors, total_reward, previous = [], [], 0.0, None
-    threshold = env.config.rewards.completion_threshold
-    while True:
-        td = policy(td)
-        primitive, rotation, row, col = (int(v) for v in decode_action(int(td["action"]), *env.action_shape[1:]))
-        held_before = env.held_object
-        td = env.step(td)
-        nxt = td["next"]
-        actions.append([primitive, rotation, row, col])
-        total_reward += float(nxt["reward"])
-        counts["primitives"] += 1
+# what a record is computed from: the action, the privileged keys before and after each step, the outcome
+_STATE_KEYS = ("object_positions", "goal_positions", "object_mask", "held_object")
+EPISODE_KEYS = ("action", *_STATE_KEYS, *(("next", k) for k in (
+    *_STATE_KEYS, "reward", "done", "terminated", "truncated", "grasp_success", "push_success", "completed",
+    "out_of_workspace", "max_goal_error", "mean_goal_error")))
+
+
+def end_reason(last_next: TensorDictBase) -> str:
+    """Why an episode ended, from its last step's ``next``: 'completed', 'out_of_workspace' or
+    'step_limit' (truncation)."""
+    if bool(last_next["completed"].item()):
+        return "completed"
+    if bool(last_next["out_of_workspace"].item()):
+        return "out_of_workspace"
+    return "step_limit"
+
+
+def record_from_episode(episode: TensorDictBase, action_shape: tuple[int, int, int], threshold: float,
+                        scenario: str, scenario_seed: int, wall_time_s: float = 0.0) -> EpisodeRecord:
+    """The ``EpisodeRecord`` of a ``[T]`` episode TensorDict (one reset to its first ``done``)."""
+    actions = [[int(v) for v in decode_action(int(a), *action_shape)] for a in episode["action"]]
+    grasp_success = episode["next", "grasp_success"].reshape(-1).tolist()
+    counts = dict(steps=0, pushes=0, grasps=0, grasp_successes=0, grasps_after_push=0, grasp_successes_after_push=0)
+    previous = None
+    for (primitive, *_), ok in zip(actions, grasp_success):
         if primitive == Primitive.PUSH:
             counts["pushes"] += 1
             counts["steps"] += 1
         elif primitive == Primitive.GRASP:
-            ok = bool(nxt["grasp_success"])
             counts["grasps"] += 1
             counts["grasp_successes"] += ok
             counts["steps"] += 1  # the PLACE that follows a successful grasp adds nothing
-            counts["placed_regrasps"] += int(env.grasped_placed_object)
             if previous == Primitive.PUSH:
                 counts["grasps_after_push"] += 1
                 counts["grasp_successes_after_push"] += ok
-        elif held_before is not None:
-            place_errors.append(float(env.goal_distances()[held_before]))
         previous = primitive
-        if on_step is not None:
-            on_step(td)
-        if bool(nxt["done"]):
-            break
-        td = nxt
-    if bool(nxt["completed"]):
-        reason = "completed"
-    elif bool(nxt["out_of_workspace"]):
-        reason = "out_of_workspace"
-    else:
-        reason = "step_limit"
+    facts = episode_facts(episode, action_shape, threshold)
+    last = episode[-1]["next"]
+    reason = end_reason(last)
     return EpisodeRecord(
-        scenario=env.config.scenario, scenario_seed=env.scenario.seed, num_objects=env.config.num_objects,
-        completed=reason == "completed", terminated_reason=reason, total_reward=total_reward,
-        final_max_goal_error=float(nxt["max_goal_error"]), final_mean_goal_error=float(nxt["mean_goal_error"]),
-        completion_threshold=threshold, wall_time_s=time.perf_counter() - start, actions=actions,
-        place_errors=place_errors, **counts)
+        scenario=scenario, scenario_seed=scenario_seed, num_objects=int(episode[0]["object_mask"].sum()),
+        completed=reason == "completed", terminated_reason=reason, primitives=len(actions),
+        placed_regrasps=facts["placed_regrasps"], completion_threshold=threshold,
+        final_max_goal_error=float(last["max_goal_error"].item()),
+        final_mean_goal_error=float(last["mean_goal_error"].item()),
+        total_reward=float(episode["next", "reward"].sum()), wall_time_s=wall_time_s,
+        failure_cause=failure_cause(facts), actions=actions, place_errors=facts["place_errors"],
+        diagnostics={k: facts[k] for k in ("failed_grasps", "disturbed_placed", "push_progress_m", "misplaced",
+                                           "blocked_goals", "never_lifted", "final_distances")},
+        **counts)
+
+
+def run_episode(env, policy: Callable, observer=None) -> EpisodeRecord:
+    """Reset ``env`` (the next seeded scenario) and play ``policy`` until done: the one episode loop
+    of evaluation, the protocol and the demo.
+
+    ``observer`` (e.g. ``rearrange.visualization.EpisodeVideo``) may have ``on_reset(td)`` (the
+    first observation), ``on_action(td)`` (the chosen ``action``, before the primitive runs) and
+    ``on_step(td)`` (the step's TensorDict with its ``next``)."""
+    def notify(name, td):
+        hook = getattr(observer, name, None)
+        if hook is not None:
+            hook(td)
+
+    start = time.perf_counter()
+    td = env.reset()
+    notify("on_reset", td)
+    steps = []
+    while True:
+        td = policy(td)
+        notify("on_action", td)
+        td = env.step(td)
+        steps.append(td.select(*EPISODE_KEYS))  # no heightmaps: an episode stays small
+        notify("on_step", td)
+        if bool(td["next", "done"].item()):
+            break
+        td = td["next"]
+    return record_from_episode(torch.stack(steps, 0), tuple(env.action_shape[1:]),
+                               env.config.rewards.completion_threshold, env.config.scenario, env.scenario.seed,
+                               wall_time_s=time.perf_counter() - start)
+
+
+
+def run_episodes(env, policy: Callable, episodes: int, video_failures: int = 0, video_path: Callable | None = None,
+                 progress: str | None = None, on_record: Callable | None = None) -> list[EpisodeRecord]:
+    """Play ``episodes`` episodes (the env's next seeds). The first ``video_failures`` failed ones
+    are written as videos in the demo's layout, one frame per primitive, to
+    ``video_path(record)``; ``progress`` is the label of a progress bar (None: no bar);
+    ``on_record(records)`` is called after each episode."""
+    from tqdm import tqdm
+
+    from rearrange.visualization import EpisodeVideo
+
+    records, written = [], 0
+    with tqdm(total=episodes, desc=progress, unit="ep", disable=progress is None) as bar:
+        for _ in range(episodes):
+            video = EpisodeVideo(env, motion_every=None) if written < video_failures else None
+            record = run_episode(env, policy, observer=video)
+            records.append(record)
+            if video is not None and not record.completed:
+                path = video.write(video_path(record), f"seed {record.scenario_seed}: {record.terminated_reason} "
+                                   f"after {record.primitives} primitives, cause {record.failure_cause}", fps=2)
+                print(f"wrote {path}")
+                written += 1
+            bar.set_postfix(completed=f"{sum(r.completed for r in records)}/{len(records)}")
+            bar.update(1)
+            if on_record is not None:
+                on_record(records)
+    return records
 
 
 def _rate(numerator: int, denominator: int) -> float | None:
@@ -133,5 +202,6 @@ def summarize(records: list[EpisodeRecord]) -> dict:
         "median_place_error_m": float(np.median(place_errors)) if len(place_errors) else None,
         "place_within_threshold_rate": float(np.mean(place_errors < threshold)) if len(place_errors) else None,
         "out_of_workspace_episodes": sum(r.terminated_reason == "out_of_workspace" for r in records),
+        "failure_causes": count_causes([r.failure_cause for r in records]),
         "mean_wall_time_s": float(np.mean([r.wall_time_s for r in records])) if n else 0.0,
     }

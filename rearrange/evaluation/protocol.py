@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .episodes import run_episode, summarize
+from .episodes import run_episodes, summarize
+from .failures import FAILURE_CAUSES
 
 
 @dataclass(frozen=True)
@@ -44,25 +45,23 @@ NERP_RESULTS = {  # Table I; NeRP reports no swap or clutter numbers comparable 
 
 
 def run_protocol(make_env, make_policy, settings=PAPER_SETTINGS, episodes: int = 50, seed: int = 0,
-                 shapes: str = "test", progress: bool = True) -> dict:
+                 shapes: str = "test", progress: bool = True, video_failures: int = 0,
+                 video_dir: Path | None = None) -> dict:
     """Evaluate on every setting. ``make_env(scenario, num_objects, seed, shapes)`` builds an env;
-    ``make_policy(env)`` the policy. Returns {setting name: summary with records}."""
-    from tqdm import tqdm
-
+    ``make_policy(env)`` the policy. The first ``video_failures`` failed episodes of each setting
+    are written to ``video_dir/failure_<setting>_seed<seed>.mp4``. Returns {setting name: summary
+    with records}."""
     results = {}
-    bar = tqdm(total=len(settings) * episodes, desc="protocol", unit="ep", disable=not progress)
     for setting in settings:
         env = make_env(setting.scenario, setting.num_objects, seed, shapes)
         policy = make_policy(env)
-        records = []
-        for _ in range(episodes):
-            records.append(run_episode(env, policy))
-            bar.set_postfix(setting=setting.name, completed=f"{sum(r.completed for r in records)}/{len(records)}")
-            bar.update(1)
+        records = run_episodes(
+            env, policy, episodes, video_failures=video_failures,
+            video_path=lambda r, name=setting.name: Path(video_dir) / f"failure_{name}_seed{r.scenario_seed}.mp4",
+            progress=f"protocol {setting.name}" if progress else None)
         env.close()
         results[setting.name] = {"scenario": setting.scenario, "num_objects": setting.num_objects, "seed": seed,
                                  "shapes": shapes, **summarize(records), "records": [r.to_dict() for r in records]}
-    bar.close()
     return results
 
 
@@ -120,6 +119,15 @@ def markdown_report(results: dict, label: str, reference: dict | None = None, re
         rows.append(f"| {name} | {'–' if regrasp is None else f'{100 * regrasp:.1f}%'} | "
                     f"{'–' if error is None else f'{100 * error:.1f} cm'} | "
                     f"{'–' if within is None else f'{100 * within:.1f}%'} |")
+    rows += ["", "## Failure causes (ours)", "",
+             "Each failed episode gets the first cause, in this order, whose condition holds "
+             "(`rearrange.evaluation.failures`), decided from the simulator's privileged state.", "",
+             "| setting | failed | " + " | ".join(FAILURE_CAUSES) + " |",
+             "|---|---|" + "---|" * len(FAILURE_CAUSES)]
+    for name, r in results.items():
+        causes = r.get("failure_causes", {})
+        rows.append(f"| {name} | {sum(causes.values())} | " + " | ".join(str(causes.get(c, 0)) for c in FAILURE_CAUSES)
+                    + " |")
     episodes = {r["episodes"] for r in results.values()}
     rows += ["", f"Episodes per setting: {', '.join(map(str, sorted(episodes)))} (the paper: 50); "
              f"shapes: {next(iter(results.values()))['shapes']}; seed base: {next(iter(results.values()))['seed']}."]
@@ -133,8 +141,8 @@ def plot_report(results: dict, path: Path, label: str, reference: dict | None = 
 
     names = [s.name for s in PAPER_SETTINGS]
     series = [(label, results), ("paper", None), ("NeRP", None)] + ([(reference_label, reference)] if reference else [])
-    fig = Figure(figsize=(12, 4))
-    axes = fig.subplots(1, 2)
+    fig = Figure(figsize=(18, 4))
+    axes = fig.subplots(1, 3)
     width = 0.8 / len(series)
     for a, (metric, title) in enumerate((("completion", "completion (%)"), ("steps", "planning steps"))):
         ax = axes[a]
@@ -157,11 +165,31 @@ def plot_report(results: dict, path: Path, label: str, reference: dict | None = 
         ax.set_title(title)
         ax.grid(axis="y", alpha=0.3)
     axes[0].set_ylim(0, 105)
+    _plot_failure_causes(axes[2], results, names, label)
     # above the axes: inside, a legend would hide the low bars it is meant to explain
     fig.legend(*axes[0].get_legend_handles_labels(), loc="upper center", ncol=len(series), fontsize=8)
     fig.tight_layout(rect=(0, 0, 1, 0.92))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
+
+
+def _plot_failure_causes(ax, results: dict, names: list[str], label: str):
+    """Stacked bars: the failed episodes of each setting, split by failure cause (% of episodes)."""
+    import matplotlib
+
+    colours = matplotlib.colormaps["tab10"]
+    bottom = np.zeros(len(names))
+    for c, cause in enumerate(FAILURE_CAUSES):
+        share = np.array([100 * results[n].get("failure_causes", {}).get(cause, 0) / max(results[n]["episodes"], 1)
+                          if n in results else 0.0 for n in names])
+        if share.any():
+            ax.bar(np.arange(len(names)), share, 0.6, bottom=bottom, label=cause, color=colours(c))
+        bottom += share
+    ax.set_xticks(np.arange(len(names)), names, rotation=20)
+    ax.set_ylim(0, 105)
+    ax.set_title(f"failed episodes by cause, {label} (%)")
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left")
 
 
 def write_report(results: dict, out_dir: Path, label: str, reference: dict | None = None) -> dict[str, Path]:

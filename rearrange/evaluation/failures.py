@@ -1,0 +1,142 @@
+"""Why an episode failed: one cause per failed episode, from the simulator's privileged state.
+
+The cause is decided from an episode's TensorDict alone (a rollout, ``[T]`` steps, as
+``env.rollout`` or ``run_episode`` produce it): the action of every step, its ``next`` outcome
+keys, and the privileged keys ``object_positions``, ``goal_positions``, ``object_mask`` and
+``held_object`` (``rearrange.envs.torchrl_env.PRIVILEGED_KEYS``), which the policy never sees.
+
+``FAILURE_CAUSES`` lists the causes in their order of precedence: a failed episode gets the first
+one whose condition holds, so each failure gets exactly one. "Placed" means within the completion
+threshold of its goal; "misplaced", beyond it.
+
+| cause | condition |
+|---|---|
+| ``out_of_workspace`` | an object left the workspace (fell off the table, or was pushed out of view): the env ended the episode |
+| ``grasp_failures`` | at least ``MIN_REPEATS`` GRASPs failed, and at least half of all GRASPs |
+| ``blocked_goal`` | at the end, a misplaced object's goal is still covered by another object (centres within ``BLOCK_RADIUS`` in x, y): the blocker was never cleared away, as a swap needs |
+| ``regrasp_placed`` | at least ``MIN_REPEATS`` successful GRASPs lifted an object that was already placed |
+| ``disturbed_placed`` | at least ``MIN_REPEATS`` times a primitive moved an object other than the one it handled off its goal (e.g. pushes knocking placed objects away) |
+| ``push_no_progress`` | at least ``MIN_REPEATS`` PUSHes, making up at least a third of the primitives, and the pushes together brought the objects no closer to their goals |
+| ``wrong_place`` | a misplaced object's last PLACE put it more than twice the threshold from its goal |
+| ``near_miss`` | every misplaced object is within twice the threshold of its goal (placed imprecisely) |
+| ``never_grasped`` | a misplaced object was never lifted in the whole episode |
+| ``other`` | none of the above (the catch-all) |
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import torch
+from tensordict import TensorDictBase
+
+from rearrange.envs.actions import Primitive, decode_action
+
+FAILURE_CAUSES = ("out_of_workspace", "grasp_failures", "blocked_goal", "regrasp_placed", "disturbed_placed",
+                  "push_no_progress", "wrong_place", "near_miss", "never_grasped", "other")
+BLOCK_RADIUS = 0.03  # m: another object's centre this close (in x, y) to a goal covers it
+MIN_REPEATS = 2  # a behaviour counts as the cause when it happened at least this often
+PUSH_SHARE = 1 / 3  # ... and, for pushes, made up at least this share of the primitives
+NEAR_FACTOR = 2.0  # "near": within this many completion thresholds
+
+
+def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], threshold: float) -> dict:
+    """Counts and per-object facts of one episode, from its ``[T]`` TensorDict.
+
+    ``action_shape`` is (rotations, rows, cols) of the flat action; ``threshold`` the completion
+    threshold (m). Returns plain Python numbers and lists (JSON-ready)."""
+    mask = episode[0]["object_mask"].bool()
+    goals = episode[0]["goal_positions"][mask].double()
+    before_all = episode["object_positions"][:, mask].double()  # [T, N, 3] before each step
+    after_all = episode["next", "object_positions"][:, mask].double()  # [T, N, 3] after each step
+    primitives = [int(decode_action(int(a), *action_shape).primitive) for a in episode["action"]]
+    grasp_success = episode["next", "grasp_success"].reshape(-1).tolist()
+    held_before = episode["held_object"].reshape(-1).tolist()
+    held_after = episode["next", "held_object"].reshape(-1).tolist()
+
+    def distances(positions):
+        return (positions - goals).norm(dim=-1)
+
+    n = len(goals)
+    failed_grasps = placed_regrasps = disturbed = 0
+    push_progress = 0.0
+    lifted = [False] * n
+    last_place_error: list[float | None] = [None] * n
+    place_errors = []
+    for t, primitive in enumerate(primitives):
+        d_before, d_after = distances(before_all[t]), distances(after_all[t])
+        handled = held_before[t] if primitive == Primitive.PLACE else held_after[t]
+        if primitive == Primitive.GRASP:
+            if grasp_success[t] and held_after[t] >= 0:
+                lifted[held_after[t]] = True
+                placed_regrasps += int(d_before[held_after[t]] < threshold)
+            elif not grasp_success[t]:
+                failed_grasps += 1
+        elif primitive == Primitive.PLACE and held_before[t] >= 0:
+            error = float(d_after[held_before[t]])
+            last_place_error[held_before[t]] = error
+            place_errors.append(error)
+        elif primitive == Primitive.PUSH:
+            push_progress += float(d_before.sum() - d_after.sum())
+        knocked = (d_before < threshold) & (d_after >= threshold)
+        if 0 <= handled < n:
+            knocked[handled] = False
+        disturbed += int(knocked.any())
+
+    final = after_all[-1]
+    d_final = distances(final)
+    misplaced = [i for i in range(n) if d_final[i] >= threshold]
+    blocked = []
+    for i in misplaced:
+        others = [j for j in range(n) if j != i]
+        gaps = (final[others, :2] - goals[i, :2]).norm(dim=-1) if others else torch.zeros(0)
+        if len(gaps) and bool((gaps < BLOCK_RADIUS).any()):
+            blocked.append(i)
+    last = episode[-1]["next"]
+    return dict(
+        primitives=len(primitives), pushes=primitives.count(Primitive.PUSH), grasps=primitives.count(Primitive.GRASP),
+        failed_grasps=failed_grasps, placed_regrasps=placed_regrasps, disturbed_placed=disturbed,
+        push_progress_m=push_progress, misplaced=misplaced, blocked_goals=blocked,
+        never_lifted=[i for i in misplaced if not lifted[i]],
+        final_distances=[float(v) for v in d_final], last_place_errors=last_place_error, place_errors=place_errors,
+        completed=bool(last["completed"].item()), out_of_workspace=bool(last["out_of_workspace"].item()),
+        threshold=threshold,
+    )
+
+
+def failure_cause(facts: dict) -> str | None:
+    """The first cause of ``FAILURE_CAUSES`` whose condition holds (None for a completed episode)."""
+    if facts["completed"]:
+        return None
+    threshold = facts["threshold"]
+    if facts["out_of_workspace"]:
+        return "out_of_workspace"
+    if facts["failed_grasps"] >= MIN_REPEATS and 2 * facts["failed_grasps"] >= facts["grasps"]:
+        return "grasp_failures"
+    if facts["blocked_goals"]:
+        return "blocked_goal"
+    if facts["placed_regrasps"] >= MIN_REPEATS:
+        return "regrasp_placed"
+    if facts["disturbed_placed"] >= MIN_REPEATS:
+        return "disturbed_placed"
+    if (facts["pushes"] >= MIN_REPEATS and facts["pushes"] >= PUSH_SHARE * facts["primitives"]
+            and facts["push_progress_m"] <= 0.0):
+        return "push_no_progress"
+    misplaced = facts["misplaced"]
+    errors = [facts["last_place_errors"][i] for i in misplaced]
+    if any(e is not None and e > NEAR_FACTOR * threshold for e in errors):
+        return "wrong_place"
+    if misplaced and all(facts["final_distances"][i] < NEAR_FACTOR * threshold for i in misplaced):
+        return "near_miss"
+    if facts["never_lifted"]:
+        return "never_grasped"
+    return "other"
+
+
+def count_causes(causes: list[str | None]) -> dict[str, int]:
+    """{cause: count} over the failed episodes, every cause of ``FAILURE_CAUSES`` listed (in order)."""
+    counts = Counter(c for c in causes if c is not None)
+    unknown = set(counts) - set(FAILURE_CAUSES)
+    if unknown:
+        raise ValueError(f"unknown failure cause(s) {sorted(unknown)}: allowed {list(FAILURE_CAUSES)}")
+    return {cause: counts.get(cause, 0) for cause in FAILURE_CAUSES}

@@ -1,0 +1,181 @@
+"""Failure causes: each cause of the documented list on an episode built for it, their precedence,
+and the same records from a plain ``env.rollout`` as from ``run_episode``."""
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from rearrange.envs.actions import Primitive, encode_action
+from rearrange.envs.scenarios import MAX_OBJECTS
+from rearrange.evaluation import FAILURE_CAUSES, episode_facts, failure_cause, record_from_episode, summarize
+
+R, P = 4, 8  # rotations and heightmap side of the actions below (the pixel does not matter here)
+THRESHOLD = 0.05
+PUSH, GRASP, PLACE = Primitive.PUSH, Primitive.GRASP, Primitive.PLACE
+UP = 0.15  # an object held in the gripper is this high
+
+
+def _pad(rows):
+    out = torch.zeros(MAX_OBJECTS, 3)
+    out[: len(rows)] = torch.tensor(rows, dtype=torch.float32)
+    return out
+
+
+def episode(goals, positions, steps, completed=False, out_of_workspace=False):
+    """A [T] episode TensorDict with the env's keys. ``positions``: T + 1 arrangements (before the
+    first step, then after each); ``steps``: T (primitive, grasp_success, held object after)."""
+    n = len(goals)
+    held = [-1] + [h for _, _, h in steps]
+    T = len(steps)
+    flags = torch.zeros(T, 1, dtype=torch.bool)
+    last = flags.clone()
+    last[-1] = True
+
+    def state(i):
+        return dict(object_positions=_pad(positions[i]), goal_positions=_pad(goals),
+                    object_mask=torch.arange(MAX_OBJECTS) < n, held_object=torch.tensor([held[i]]))
+
+    stack = lambda idx: {k: torch.stack([state(i)[k] for i in idx]) for k in state(0)}  # noqa: E731
+    nxt = dict(stack(range(1, T + 1)), grasp_success=torch.tensor([[ok] for _, ok, _ in steps]),
+               push_success=flags.clone(), completed=last & completed, out_of_workspace=last & out_of_workspace,
+               reward=torch.zeros(T, 1), done=last.clone(), terminated=last & (completed or out_of_workspace),
+               truncated=last & (not (completed or out_of_workspace)),
+               max_goal_error=torch.zeros(T, 1), mean_goal_error=torch.zeros(T, 1))
+    return TensorDict(dict(stack(range(T)), action=torch.tensor([encode_action(p, 0, 0, 0, R, P, P) for p, _, _ in steps]),
+                           next=nxt), batch_size=[T])
+
+
+def cause(ep):
+    return failure_cause(episode_facts(ep, (R, P, P), THRESHOLD))
+
+
+GOALS = [[0.0, 0.0, 0.0], [0.2, 0.0, 0.0]]
+AT_GOALS = [[0.0, 0.0, 0.0], [0.2, 0.0, 0.0]]
+
+
+def test_completed_episode_has_no_cause():
+    ep = episode(GOALS, [[[0.1, 0.1, 0], [0.2, 0, 0]], [[0.0, 0.1, UP], [0.2, 0, 0]], AT_GOALS],
+                 [(GRASP, True, 0), (PLACE, False, -1)], completed=True)
+    assert cause(ep) is None
+
+
+def test_out_of_workspace_comes_first():
+    far = [[0.1, 0.1, 0], [0.2, 0, 0]]
+    ep = episode(GOALS, [far] * 4, [(GRASP, False, -1)] * 3, out_of_workspace=True)
+    assert cause(ep) == "out_of_workspace"  # although its grasps failed too
+
+
+def test_grasp_failures():
+    far = [[0.1, 0.1, 0], [0.3, 0.1, 0]]
+    assert cause(episode(GOALS, [far] * 4, [(GRASP, False, -1)] * 3)) == "grasp_failures"
+
+
+def test_blocked_goal():
+    # object 0 ends on object 1's goal; object 1 waits beside it
+    start = [[0.1, 0.1, 0], [0.3, 0.1, 0]]
+    end = [[0.21, 0.01, 0], [0.3, 0.1, 0]]
+    ep = episode(GOALS, [start, [[0.1, 0.1, UP], [0.3, 0.1, 0]], end], [(GRASP, True, 0), (PLACE, False, -1)])
+    assert cause(ep) == "blocked_goal"
+
+
+def test_regrasp_placed():
+    lifted = [[0.0, 0.0, UP], [0.3, 0.1, 0]]
+    placed = [[0.0, 0.0, 0], [0.3, 0.1, 0]]
+    steps = [(GRASP, True, 0), (PLACE, False, -1)] * 2
+    assert cause(episode(GOALS, [placed, lifted, placed, lifted, placed], steps)) == "regrasp_placed"
+
+
+def test_disturbed_placed():
+    placed = [[0.0, 0.0, 0], [0.3, 0.1, 0]]
+    knocked = [[0.08, 0.0, 0], [0.3, 0.1, 0]]
+    lifted = [[0.08, 0.0, UP], [0.3, 0.1, 0]]
+    # a push knocks the placed object off, it is put back, and knocked off again
+    steps = [(PUSH, False, -1), (GRASP, True, 0), (PLACE, False, -1), (PUSH, False, -1)]
+    assert cause(episode(GOALS, [placed, knocked, lifted, placed, knocked], steps)) == "disturbed_placed"
+
+
+def test_push_no_progress():
+    a = [[0.1, 0.1, 0], [0.3, 0.1, 0]]
+    b = [[0.12, 0.1, 0], [0.3, 0.1, 0]]  # pushed, but away from its goal
+    assert cause(episode(GOALS, [a, b, b, b], [(PUSH, True, -1)] * 3)) == "push_no_progress"
+
+
+def test_wrong_place():
+    start = [[0.1, 0.1, 0], [0.2, 0.0, 0]]
+    ep = episode(GOALS, [start, [[0.1, 0.1, UP], [0.2, 0, 0]], [[-0.15, 0.0, 0], [0.2, 0, 0]]],
+                 [(GRASP, True, 0), (PLACE, False, -1)])
+    assert cause(ep) == "wrong_place"
+
+
+def test_near_miss():
+    start = [[0.1, 0.1, 0], [0.2, 0.0, 0]]
+    ep = episode(GOALS, [start, [[0.1, 0.1, UP], [0.2, 0, 0]], [[0.07, 0.0, 0], [0.2, 0, 0]]],
+                 [(GRASP, True, 0), (PLACE, False, -1)])
+    assert cause(ep) == "near_miss"
+
+
+def test_never_grasped():
+    start = [[0.1, 0.1, 0], [0.3, 0.1, 0]]
+    ep = episode(GOALS, [start, [[0.1, 0.1, 0], [0.3, 0.1, UP]], [[0.1, 0.1, 0], [0.2, 0, 0]]],
+                 [(GRASP, True, 1), (PLACE, False, -1)])
+    assert cause(ep) == "never_grasped"
+
+
+def test_the_catch_all():
+    # placed well, then knocked far by a single push: no listed behaviour repeats
+    start = [[0.1, 0.1, 0], [0.2, 0.0, 0]]
+    ep = episode(GOALS, [start, [[0.1, 0.1, UP], [0.2, 0, 0]], AT_GOALS, [[0.0, -0.2, 0], [0.2, 0, 0]]],
+                 [(GRASP, True, 0), (PLACE, False, -1), (PUSH, True, -1)])
+    assert cause(ep) == "other"
+
+
+def test_summary_counts_every_failure_once():
+    far = [[0.1, 0.1, 0], [0.3, 0.1, 0]]
+    episodes = [episode(GOALS, [far] * 4, [(GRASP, False, -1)] * 3),
+                episode(GOALS, [far] * 4, [(GRASP, False, -1)] * 3, out_of_workspace=True)]
+    records = [record_from_episode(ep, (R, P, P), THRESHOLD, "general", seed) for seed, ep in enumerate(episodes)]
+    causes = summarize(records)["failure_causes"]
+    assert list(causes) == list(FAILURE_CAUSES)
+    assert causes["grasp_failures"] == 1 and causes["out_of_workspace"] == 1 and sum(causes.values()) == 2
+
+
+@pytest.fixture(scope="module")
+def small_env():
+    from rearrange.envs import RearrangeEnv
+
+    env = RearrangeEnv(num_objects=2, seed=5, heightmap_pixels=64, num_rotations=4, max_steps=6)
+    yield env
+    env.close()
+
+
+def test_a_plain_rollout_gives_the_records_of_run_episode(small_env):
+    """env.rollout(policy=OraclePolicy(env)) carries everything a record needs: the same record
+    (and summary) as rearrange eval's run_episode on the same seed, from the TensorDict alone."""
+    from rearrange.evaluation import run_episode
+    from rearrange.policies import OraclePolicy, RandomLegalPolicy
+
+    env = small_env
+    for make_policy in (OraclePolicy, lambda e: RandomLegalPolicy(e, seed=3)):
+        env.set_seed(40)
+        rollout = env.rollout(env.config.step_limit, policy=make_policy(env), break_when_any_done=True)
+        from_rollout = record_from_episode(rollout, tuple(env.action_shape[1:]), THRESHOLD, "general", 40)
+        env.set_seed(40)
+        played = run_episode(env, make_policy(env))
+        a, b = from_rollout.to_dict(), played.to_dict()
+        a.pop("wall_time_s"), b.pop("wall_time_s")
+        assert a == b
+        assert (played.failure_cause is None) == played.completed
+        assert played.failure_cause is None or played.failure_cause in FAILURE_CAUSES
+        summary = summarize([from_rollout])
+        assert sum(summary["failure_causes"].values()) == (not played.completed)
+
+
+def test_privileged_keys_are_never_inputs_of_the_policy():
+    from rearrange.envs.torchrl_env import PRIVILEGED_KEYS
+    from rearrange.modules import QNetConfig, RearrangeActor, RearrangeQNet
+
+    qnet = RearrangeQNet(QNetConfig(backbone="resnet18", num_rotations=4, mode="fast"))
+    actor = RearrangeActor(qnet, (64, 64))
+    for module in (qnet, actor):
+        inputs = {k if isinstance(k, str) else k[-1] for k in module.in_keys}
+        assert inputs and not inputs & set(PRIVILEGED_KEYS), inputs & set(PRIVILEGED_KEYS)
