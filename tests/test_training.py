@@ -129,3 +129,27 @@ def test_corrupted_checkpoint_is_detected_and_the_previous_one_used(tmp_path, ca
     resumed = Trainer(load_config(CPU_YAML, SMALL + ["iterations=4", "checkpoint_every=2"]), run, resume=True)
     assert resumed.iteration == 2
     resumed.close()
+
+
+def test_importance_weights_of_prioritized_replays_reach_the_loss(tmp_path):
+    """The replayed samples of a learning step carry TorchRL's importance weights (replay.beta), the
+    newest transition weight 1, and the weights change the gradient."""
+    trainer = Trainer(load_config(CPU_YAML, SMALL + ["iterations=6", "checkpoint_every=100", "replay.batch_size=3",
+                                                     "replay.beta=1.0"]), tmp_path / "run")
+    batches = []
+    trainer.loss.register_forward_pre_hook(lambda module, args: batches.append(args[0].clone()))
+    trainer.run()
+    batch = batches[-1]
+    weights = batch["priority_weight"].reshape(-1)
+    assert weights[0] == 1.0 and len(weights) == 3
+    assert ((weights[1:] > 0) & (weights[1:] <= 1)).all() and (weights[1:] < 1).any()  # unequal priorities
+
+    def gradient(b):
+        trainer.qnet.zero_grad(set_to_none=True)
+        trainer.loss(b.clone())["loss"].backward()
+        return torch.cat([p.grad.flatten() for p in trainer.qnet.parameters() if p.grad is not None])
+
+    unweighted = batch.clone()
+    unweighted["priority_weight"] = torch.ones_like(unweighted["priority_weight"])
+    assert not torch.allclose(gradient(batch), gradient(unweighted))
+    trainer.close()

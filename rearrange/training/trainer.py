@@ -34,6 +34,7 @@ from .config import RESUME_OVERRIDABLE, TrainConfig, config_differences
 from .replay import compress, decompress, make_replay_buffer
 from .tracking import RunLogger
 
+PRIORITY_WEIGHT = "priority_weight"  # TorchRL's key for a prioritized sample's importance weight (the loss reads it)
 SCALARS = ("loss", "loss_push", "loss_grasp", "loss_place", "reward", "epsilon", "grasp_success_rate",
            "grasp_after_push_success_rate", "push_success_rate", "completion_rate", "episode_steps",
            "episodes", "iterations_per_s", "replay_size", "rss_mb")
@@ -183,11 +184,15 @@ class Trainer:
     def learn(self, transition: TensorDict) -> dict:
         """One gradient step on the new transition plus prioritized replays; then store it."""
         stored = compress(transition, with_next_observation=self.cfg.loss.gamma > 0)
-        batch_parts = [stored.unsqueeze(0)]
+        # the newest transition is learned from as it comes (weight 1, the largest of TorchRL's
+        # max-normalised importance weights); replays carry their importance weights (replay.beta)
+        newest = stored.unsqueeze(0).clone(False)
+        newest[PRIORITY_WEIGHT] = torch.ones(1)
+        batch_parts = [newest]
         sampled = None
         if len(self.replay) > 0 and self.cfg.replay.batch_size > 1:
             sampled = self.replay.sample(min(self.cfg.replay.batch_size - 1, len(self.replay)))
-            batch_parts.append(sampled.select(*stored.keys(include_nested=True, leaves_only=True)))
+            batch_parts.append(sampled.select(*newest.keys(include_nested=True, leaves_only=True)))
         batch = torch.cat(batch_parts, 0)
         batch = decompress(batch).to(self.device)
         self.qnet.train()
