@@ -214,8 +214,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="read a checkpoint of an earlier version (format 1, pickled): only for runs you made")
     ev.add_argument("--episodes", type=_int_in(1), default=None, help="episodes (per setting with --protocol; default 20, protocol 50)")
     ev.add_argument("--out", default=None, help="JSON results path")
-    ev.add_argument("--protocol", default=None, choices=["paper"],
-                    help="the paper's settings (general 3/4/6/7, swap, clutter) on novel test shapes")
+    ev.add_argument("--protocol", default=None, choices=["paper", "ablation"],
+                    help="on novel test shapes: 'paper', the paper's settings (general 3/4/6/7, swap, clutter); "
+                         "'ablation', the cheaper protocol of docs/ablations.md (general 4 and 7, swap)")
     ev.add_argument("--out-dir", default=None, help="with --protocol: where protocol.json/.md/.png go")
     ev.add_argument("--with-oracle", action="store_true", help="with --protocol: add the oracle as a reference row")
     ev.add_argument("--video-failures", type=_int_in(0), default=0, metavar="N",

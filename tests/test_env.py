@@ -153,23 +153,46 @@ def test_push_success_signal_both_ways(env):
     # push an object through its centre, from free table behind it (beyond the radius within which
     # the env lifts a push over what it finds), whichever episode the module's env is on
     depth = out["depth_heightmap"].numpy()
-    positions = env.task.object_positions()
-    choice = None
-    for i, spec in enumerate(env.scenario.objects):
-        rotations = env.config.num_rotations
-        for k in range(0, rotations, rotations // 4):
-            d = np.array([np.cos(2 * np.pi * k / rotations), np.sin(2 * np.pi * k / rotations)])
-            start = positions[i, :2] - (spec.footprint_radius + PUSH_SUPPORT_RADIUS + 0.005) * d
-            if env.workspace.contains(*start) and env.max_height_near(depth, start, PUSH_SUPPORT_RADIUS) < 0.004:
-                choice = choice or (i, k, start + PUSH_BACKOFF * d)
-    assert choice is not None, "no object with free table behind it in this scene"
-    i, k, pixel_xy = choice
-    r, c = world_to_pixel(pixel_xy[0], pixel_xy[1], env.workspace)
-    before = positions[i].copy()
-    out = env.step(out.set("action", torch.tensor(encode_action(Primitive.PUSH, k, int(r), int(c)))))["next"]
+    choices = [(i, action) for i in range(env.config.num_objects) if (action := _push_through(env, i, depth))]
+    assert choices, "no object with free table behind it in this scene"
+    i, action = choices[0]
+    before = env.task.object_positions()[i].copy()
+    out = env.step(out.set("action", torch.tensor(action)))["next"]
     moved = np.linalg.norm(env.task.object_positions()[i][:2] - before[:2])
     assert moved > 0.02
     assert out["push_success"].item() and out["reward"].item() == 0.5
+
+
+def _push_through(env, i, depth):
+    """A PUSH action through object i's centre from free table behind it, or None."""
+    positions, spec = env.task.object_positions(), env.scenario.objects[i]
+    rotations = env.config.num_rotations
+    for k in range(0, rotations, rotations // 4):
+        d = np.array([np.cos(2 * np.pi * k / rotations), np.sin(2 * np.pi * k / rotations)])
+        start = positions[i, :2] - (spec.footprint_radius + PUSH_SUPPORT_RADIUS + 0.005) * d
+        if env.workspace.contains(*start) and env.max_height_near(depth, start, PUSH_SUPPORT_RADIUS) < 0.004:
+            r, c = world_to_pixel(*(start + PUSH_BACKOFF * d), env.workspace)
+            return encode_action(Primitive.PUSH, k, int(r), int(c), *env.action_shape[1:])
+    return None
+
+
+def test_a_push_that_knocks_a_placed_object_off_its_goal_earns_push_harmful():
+    threshold = 0.03
+    env = RearrangeEnv(num_objects=3, seed=11, rewards=RewardConfig(push_harmful=-0.25,
+                                                                     completion_threshold=threshold))
+    try:
+        policy = OraclePolicy(env)
+        out = env.step(policy(env.reset()))["next"]  # the oracle grasps a misplaced object
+        held = env.held_object
+        out = env.step(policy(out))["next"]  # ... and places it at its goal
+        assert env.goal_distances()[held] < threshold
+        action = _push_through(env, held, out["depth_heightmap"].numpy())
+        assert action is not None
+        out = env.step(out.set("action", torch.tensor(action)))["next"]
+        assert env.goal_distances()[held] >= threshold and out["push_success"].item()
+        assert out["reward"].item() == -0.25
+    finally:
+        env.close()
 
 
 def test_object_leaving_the_table_terminates_without_exception(env):
@@ -297,3 +320,35 @@ def test_fuzzed_actions_are_refused_cleanly_and_the_env_keeps_stepping():
         td = e.reset() if out["done"].item() else out
     assert refused == 300 - stepped and stepped == 8
     e.close()
+
+
+def test_place_turns_the_held_object_by_its_rotation_and_unreachable_rotations_are_illegal():
+    """PLACE rotation k turns the held object by k * 2 pi / R, measured in the simulator; the
+    rotations the Panda's wrist cannot reach from its grasp are illegal (never clipped)."""
+    e = RearrangeEnv(num_objects=2, seed=11, heightmap_pixels=128, num_rotations=8)
+    try:
+        policy = OraclePolicy(e)
+        td = e.reset()
+        yaws_before_grasp = e.task.object_yaws()  # a yaw change is relative to the object at its grasp
+        td = e.step(policy(td))["next"]  # the oracle grasps
+        assert td["grasp_success"].item()
+        held = e.held_object
+        held_yaws = yaws_before_grasp[held]
+        place = td["rotation_mask"][2]
+        assert td["rotation_mask"][:2].sum() == 0 and 0 < place.sum() < 8  # about half a turn of wrist
+        assert bool(place[0])  # no turn is always possible
+        illegal = int(np.flatnonzero(~place.numpy())[0])
+        snapshot = _snapshot(e)
+        with pytest.raises(ValueError, match=f"rotation k={illegal}"):
+            e.step(td.clone().set("action", torch.tensor(encode_action(Primitive.PLACE, illegal, 64, 64, 8, 128, 128))))
+        assert np.array_equal(_snapshot(e)[0], snapshot[0])
+        flat = e.action_spec.mask.reshape(3, 8, 128, 128)
+        assert torch.equal(flat.any(-1).any(-1), td["rotation_mask"])  # the spec's mask agrees
+        legal = [int(k) for k in np.flatnonzero(place.numpy()) if k != 0]
+        k = max(legal, key=lambda k: abs(np.angle(np.exp(2j * np.pi * k / 8))))  # the largest turn
+        r, c = world_to_pixel(0.0, 0.0, e.workspace)  # the workspace centre
+        e.step(td.clone().set("action", torch.tensor(encode_action(Primitive.PLACE, k, int(r), int(c), 8, 128, 128))))
+        turned = np.angle(np.exp(1j * (e.task.object_yaws()[held] - held_yaws)))
+        assert abs(np.angle(np.exp(1j * (turned - 2 * np.pi * k / 8)))) < np.deg2rad(10), (k, np.rad2deg(turned))
+    finally:
+        e.close()

@@ -72,5 +72,19 @@ def test_actor_runs_the_real_network_on_a_batch():
 
 
 def test_a_sample_with_no_legal_primitive_is_an_error():
-    with pytest.raises(ValueError, match="allows no primitive"):
+    with pytest.raises(ValueError, match="allows no action"):
         mask_action_values(torch.zeros(2, 3, R, SIZE, SIZE), torch.tensor([[True, False, False], [False] * 3]))
+
+
+def test_rotation_mask_makes_single_place_rotations_illegal():
+    q = torch.zeros(1, 3, R, SIZE, SIZE)
+    q[0, 2, 1] = 5.0  # the best PLACE rotation ...
+    q[0, 2, 2] = 1.0
+    holding = torch.tensor([[False, False, True]])
+    rotations = torch.zeros(1, 3, R, dtype=torch.bool)
+    rotations[0, 2, 2] = True  # ... is out of the wrist's reach; only rotation 2 is legal
+    masked, mask = mask_action_values(q, holding, rotations)
+    assert mask.sum() == SIZE * SIZE
+    best = decode_action(masked.argmax(-1), R, SIZE, SIZE)
+    assert int(best.primitive) == 2 and int(best.rotation) == 2
+    assert decode_action(mask_action_values(q, holding)[0].argmax(-1), R, SIZE, SIZE).rotation == 1

@@ -111,28 +111,30 @@ def test_push_moves_an_object(robot):
 
 @pytest.mark.parametrize("robot", ROBOT_NAMES)
 def test_place_puts_the_held_object_at_the_pixel(robot):
-    """GRASP a cuboid, PLACE it 13 cm away with a quarter turn: the point of it that was between the
-    fingers lands within 1 cm of the pixel's world point, and it keeps the yaw the wrist gave it."""
+    """GRASP a cuboid, PLACE it 13 cm away with a legal quarter turn: the point of it that was between
+    the fingers lands within 1 cm of the pixel's world point, turned by the action's yaw change."""
     env = RearrangeEnv(robot=robot, num_objects=1, shapes="cuboid", seed=33)
     policy = OraclePolicy(env, tolerance=-1.0)
-    td = env.step(policy(env.reset()))["next"]
+    td = env.reset()
+    yaw_at_grasp = env.task.object_yaws()[0]  # a PLACE's yaw change is relative to the object as grasped
+    td = env.step(policy(td))["next"]
     assert td["holding"].item()
-    task, primitives = env.task, env.primitives
+    task = env.task
     # the held object's pose relative to the TCP (fixed while it is held)
     origin, yaw = task.object_positions()[0][:2], task.object_yaws()[0]
     tcp = task.agent.tcp.pose.p[0].cpu().numpy()[:2].astype(np.float64)
     held_point = _rotate(tcp - origin, -yaw)  # in the object's frame
-    yaw_in_hand = yaw - env.motion.tcp_yaw()
     towards_centre = -origin / np.linalg.norm(origin) if np.linalg.norm(origin) > 0.05 else np.array([1.0, 0.0])
     target = origin + 0.13 * towards_centre
     row, col = (int(v) for v in world_to_pixel(target[0], target[1], env.workspace))
     pixel_point = np.array([float(v) for v in pixel_to_world(row, col, env.workspace)])
-    quarter_turn = env.config.num_rotations // 4
+    r = env.config.num_rotations
+    quarter_turn = next(k for k in (r // 4, 3 * r // 4) if td["rotation_mask"][2, k])  # +-90 deg: one is in reach
     out = env.step(td.set("action", torch.tensor(encode_action(Primitive.PLACE, quarter_turn, row, col))))["next"]
     new_origin, new_yaw = task.object_positions()[0], task.object_yaws()[0]
     env.close()
     error = float(np.linalg.norm(new_origin[:2] + _rotate(held_point, new_yaw) - pixel_point))
-    expected_yaw = primitives.place_yaw(np.pi / 2) + yaw_in_hand  # the wrist's range may clip the turn
+    expected_yaw = yaw_at_grasp + quarter_turn * 2 * np.pi / r  # exactly what the action names
     yaw_error = abs((new_yaw - expected_yaw + np.pi / 2) % np.pi - np.pi / 2)  # a cuboid: mod half a turn
     assert not out["holding"].item() and new_origin[2] < 0.005  # released, resting on the table
     assert error < 0.01, f"{robot}: placed {error * 1000:.1f} mm from the pixel's world point"

@@ -149,9 +149,22 @@ class Primitives:
         self.spec = motion.spec
         self.grasp_yaw = 0.0  # closing-axis yaw of the last GRASP; PLACE turns relative to it
 
+    def place_rotation_mask(self, num_rotations: int) -> np.ndarray:
+        """[R] bool: PLACE rotation k can turn the held object by exactly k * 2 pi / R, i.e. the
+        wrist reaches ``grasp_yaw + k * 2 pi / R`` (mod 2 pi). The Panda's wrist spans about half a
+        turn, so about half the rotations are out of reach; the env makes them illegal."""
+        return np.array([self.spec.reachable_yaw(self.grasp_yaw + k * 2 * np.pi / num_rotations)
+                         for k in range(num_rotations)])
+
     def place_yaw(self, yaw_change: float) -> float:
-        """Closing-axis yaw the wrist turns to for a PLACE with ``yaw_change``."""
-        return self.spec.feasible_yaw(self.grasp_yaw + yaw_change, symmetric=False)
+        """Closing-axis yaw the wrist turns to for a PLACE with ``yaw_change`` (ValueError when the
+        wrist cannot reach it: a PLACE never turns the object by less than its action says)."""
+        target = self.grasp_yaw + yaw_change
+        if not self.spec.reachable_yaw(target):
+            lo, hi = self.spec.wrist_yaw_range
+            raise ValueError(f"a yaw change of {yaw_change:.3f} rad from the grasp yaw {self.grasp_yaw:.3f} rad is "
+                             f"beyond the {self.spec.name} wrist's range [{lo}, {hi}] rad")
+        return self.spec.feasible_yaw(target, symmetric=False)
 
     def push(self, x: float, y: float, yaw: float, start_height: float) -> PrimitiveOutcome:
         """Closed gripper lowered just behind (x, y), then a straight 10 cm push along ``yaw``.

@@ -17,13 +17,19 @@ class RewardConfig:
     # them as what they are for the task, wasted steps.
     grasp_placed: float = 1.0
     push_success: float = 0.5  # PUSH reward when the depth heightmap changed
+    # ... when that push also knocked an object that lay within completion_threshold of its goal off
+    # it, or pushed an object out of the workspace. The paper's reward does not tell such pushes apart
+    # (0.5, the default); the failure causes show them as the CPU recipe's main loss (docs/reproduction.md),
+    # and with gamma = 0 only the immediate reward can tell the PUSH head that they undo work.
+    push_harmful: float = 0.5
     push_min_pixels: int = 300  # VPG's rule: at least this many 2 mm pixels (12 cm^2) changed ...
     push_min_change: float = 0.01  # ... by more than 1 cm ...
     push_max_change: float = 0.30  # ... and less than 30 cm
     completion_threshold: float = 0.05  # every object within 5 cm of its goal
 
     def __post_init__(self):
-        for name in ("grasp_success", "grasp_placed", "push_success", "push_min_change", "push_max_change",
+        for name in ("grasp_success", "grasp_placed", "push_success", "push_harmful", "push_min_change",
+                     "push_max_change",
                      "completion_threshold"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):

@@ -2,9 +2,11 @@
 
 One step is one primitive, chosen by one integer: the flat index over (primitive, rotation, row,
 col) of ``rearrange.envs.actions``. The env renders the overhead camera after every primitive and
-returns the heightmaps and outcome keys of DESIGN.md. The legal actions (PLACE only while holding;
-PUSH and GRASP only while not) are also kept in the action spec's mask, so TorchRL's random policy
-and ``check_env_specs`` draw legal actions only.
+returns the heightmaps and outcome keys of ``docs/api.md``. The legal actions (PLACE only while
+holding, and only at the rotations whose yaw change the wrist can execute from its grasp: the
+Panda's wrist spans about half a turn; PUSH and GRASP only while not holding) are in
+``primitive_mask`` [3], ``rotation_mask`` [3, R] and the action spec's mask, so TorchRL's random
+policy and ``check_env_specs`` draw legal actions only.
 
 Illegal or malformed actions raise ``ValueError`` before anything moves: the simulation is left
 exactly as it was.
@@ -32,7 +34,7 @@ from .workspace import Workspace, pixel_to_world, world_to_pixel
 
 OBSERVATION_KEYS = (
     "color_heightmap", "depth_heightmap", "goal_color_heightmap", "goal_depth_heightmap",
-    "grasp_color_heightmap", "grasp_depth_heightmap", "grasp_pixel", "holding", "primitive_mask",
+    "grasp_color_heightmap", "grasp_depth_heightmap", "grasp_pixel", "holding", "primitive_mask", "rotation_mask",
 )
 OUTCOME_KEYS = ("grasp_success", "push_success", "completed", "out_of_workspace",
                 "max_goal_error", "mean_goal_error")
@@ -136,6 +138,7 @@ class RearrangeEnv(EnvBase):
             grasp_color_heightmap=color.clone(), grasp_depth_heightmap=depth.clone(),
             grasp_pixel=Bounded(0, max(p, r) - 1, shape=(3,), dtype=torch.int64),
             holding=flag.clone(), primitive_mask=Categorical(2, shape=(3,), dtype=torch.bool),
+            rotation_mask=Categorical(2, shape=(3, r), dtype=torch.bool),
             grasp_success=flag.clone(), push_success=flag.clone(), completed=flag.clone(),
             out_of_workspace=flag.clone(),
             max_goal_error=Unbounded(shape=(1,), dtype=torch.float32),
@@ -149,9 +152,17 @@ class RearrangeEnv(EnvBase):
         self.reward_spec = Unbounded(shape=(1,), dtype=torch.float32)
         self.done_spec = Composite(done=flag.clone(), terminated=flag.clone(), truncated=flag.clone())
 
-    def _update_action_mask(self, primitive_mask: np.ndarray):
-        block = self.config.num_rotations * self.config.heightmap_pixels ** 2
-        self.action_spec.update_mask(torch.as_tensor(primitive_mask).repeat_interleave(block))
+    def _update_action_mask(self, rotation_mask: np.ndarray):
+        """The action spec's flat mask from the legal (primitive, rotation) pairs [3, R]."""
+        pixels = self.config.heightmap_pixels ** 2
+        self.action_spec.update_mask(torch.as_tensor(rotation_mask).flatten().repeat_interleave(pixels))
+
+    def _rotation_mask(self, holding: bool) -> np.ndarray:
+        """[3, R] legal (primitive, rotation) pairs: PUSH and GRASP at any rotation while nothing is
+        held; PLACE, while holding, at the rotations whose yaw change the wrist can execute exactly."""
+        r = self.config.num_rotations
+        place = self.primitives.place_rotation_mask(r) if holding else np.zeros(r, bool)
+        return np.stack([np.full(r, not holding), np.full(r, not holding), place])
 
     # ------------------------------------------------------------------ seeding and reset
     def _set_seed(self, seed: int | None):
@@ -181,13 +192,13 @@ class RearrangeEnv(EnvBase):
             color_heightmap=color, depth_heightmap=depth, goal_color_heightmap=goal_color,
             goal_depth_heightmap=goal_depth, grasp_color_heightmap=zeros_c, grasp_depth_heightmap=zeros_d,
             grasp_pixel=np.zeros(3, np.int64), holding=np.zeros(1, bool),
-            primitive_mask=np.array([True, True, False]),
+            primitive_mask=np.array([True, True, False]), rotation_mask=self._rotation_mask(holding=False),
         )
         distances = self.goal_distances()
         outcome = dict(grasp_success=False, push_success=False, completed=False,
                        out_of_workspace=False, max_goal_error=float(distances.max(initial=0.0)),
                        mean_goal_error=float(distances.mean()) if len(distances) else 0.0)
-        self._update_action_mask(self._obs["primitive_mask"])
+        self._update_action_mask(self._obs["rotation_mask"])
         return self._tensordict(outcome, done=False, terminated=False, truncated=False)
 
     # ------------------------------------------------------------------ stepping
@@ -207,6 +218,11 @@ class RearrangeEnv(EnvBase):
             state = "an object is held" if self._obs["holding"][0] else "nothing is held"
             raise ValueError(f"action={action} is a {Primitive(primitive).name}, which is illegal while "
                              f"{state}; legal primitives now: {', '.join(legal)}")
+        if not self._obs["rotation_mask"][primitive, rotation]:
+            legal = [int(k) for k in np.flatnonzero(self._obs["rotation_mask"][primitive])]
+            raise ValueError(f"action={action} is a PLACE with rotation k={rotation} (a yaw change of "
+                             f"{360 * rotation / self.config.num_rotations:.1f} degrees), beyond the reach of the "
+                             f"wrist from this grasp; legal PLACE rotations now: {legal}")
         return primitive, rotation, row, col
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -240,9 +256,12 @@ class RearrangeEnv(EnvBase):
         color, depth = self.task.heightmaps()
         distances = self.goal_distances()
         holding = bool(self._obs["holding"][0])
+        out_of_workspace = self.object_out_of_workspace()
         if primitive == Primitive.PUSH:
             push_success = depth_changed(before["depth_heightmap"], depth, cfg.rewards, self.workspace.resolution)
-            reward = cfg.rewards.push_success if push_success else 0.0
+            threshold = cfg.rewards.completion_threshold
+            harmful = out_of_workspace or bool(((distances_before < threshold) & (distances >= threshold)).any())
+            reward = (cfg.rewards.push_harmful if harmful else cfg.rewards.push_success) if push_success else 0.0
         elif primitive == Primitive.GRASP:
             if grasp_success:
                 self.grasped_placed_object = bool(self.held_object is not None and
@@ -255,7 +274,8 @@ class RearrangeEnv(EnvBase):
             self.held_object = None
 
         obs = dict(before, color_heightmap=color, depth_heightmap=depth, holding=np.array([holding]),
-                   primitive_mask=np.array([not holding, not holding, holding]))
+                   primitive_mask=np.array([not holding, not holding, holding]),
+                   rotation_mask=self._rotation_mask(holding))
         if primitive == Primitive.GRASP and grasp_success:
             obs.update(grasp_color_heightmap=before["color_heightmap"], grasp_depth_heightmap=before["depth_heightmap"],
                        grasp_pixel=np.array([rotation, row, col], np.int64))
@@ -265,14 +285,13 @@ class RearrangeEnv(EnvBase):
         self._obs = obs
         self.steps += 1
 
-        out_of_workspace = self.object_out_of_workspace()
         completed = (not holding) and is_completed(distances, cfg.rewards.completion_threshold)
         terminated = completed or out_of_workspace
         truncated = (not terminated) and self.steps >= cfg.step_limit
         outcome = dict(grasp_success=grasp_success, push_success=push_success, completed=completed,
                        out_of_workspace=out_of_workspace, max_goal_error=float(distances.max(initial=0.0)),
                        mean_goal_error=float(distances.mean()) if len(distances) else 0.0)
-        self._update_action_mask(obs["primitive_mask"])
+        self._update_action_mask(obs["rotation_mask"])
         return self._tensordict(outcome, done=terminated or truncated, terminated=terminated,
                                 truncated=truncated, reward=reward)
 
@@ -306,7 +325,9 @@ class RearrangeEnv(EnvBase):
         self._pre_grasp_distances = state["pre_grasp_distances"]
         self.primitives.grasp_yaw = state["grasp_yaw"]
         self._obs = {k: v.copy() for k, v in state["obs"].items()}
-        self._update_action_mask(self._obs["primitive_mask"])
+        if "rotation_mask" not in self._obs:  # saved before PLACE rotations had a mask
+            self._obs["rotation_mask"] = self._rotation_mask(bool(self._obs["holding"][0]))
+        self._update_action_mask(self._obs["rotation_mask"])
         distances = self.goal_distances()
         outcome = dict(grasp_success=False, push_success=False, completed=False, out_of_workspace=False,
                        max_goal_error=float(distances.max(initial=0.0)),

@@ -30,7 +30,9 @@ class Setting:
 
 PAPER_SETTINGS = (Setting("general", 3), Setting("general", 4), Setting("general", 6), Setting("general", 7),
                   Setting("swap", 3), Setting("clutter", 5))
-PROTOCOLS = {"paper": PAPER_SETTINGS}
+# the cheaper protocol of the ablation rows (docs/ablations.md): the settings the CPU recipe fails most
+ABLATION_SETTINGS = (Setting("general", 4), Setting("general", 7), Setting("swap", 3))
+PROTOCOLS = {"paper": PAPER_SETTINGS, "ablation": ABLATION_SETTINGS}
 
 # Published numbers (completion %, planning steps), mean +- spread as printed in the paper.
 PAPER_RESULTS = {
@@ -139,7 +141,7 @@ def plot_report(results: dict, path: Path, label: str, reference: dict | None = 
     # a bare Figure (no pyplot) leaves the caller's plotting backend alone, e.g. a notebook's
     from matplotlib.figure import Figure
 
-    names = [s.name for s in PAPER_SETTINGS]
+    names = [s.name for s in PAPER_SETTINGS if s.name in results] or [s.name for s in PAPER_SETTINGS]
     series = [(label, results), ("paper", None), ("NeRP", None)] + ([(reference_label, reference)] if reference else [])
     fig = Figure(figsize=(18, 4))
     axes = fig.subplots(1, 3)

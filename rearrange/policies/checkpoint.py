@@ -44,7 +44,7 @@ class TrainedPolicy:
         self.qnet.load_state_dict(state["qnet"])
         self.qnet.eval()
         p = self.config.env.heightmap_pixels
-        self.actor = RearrangeActor(self.qnet, (p, p), device=self.device)
+        self.actor = RearrangeActor(self.qnet, (p, p), rotation_mask_key="rotation_mask", device=self.device)
         self.checkpoint, self.iteration = path, state["iteration"]
         self._episode = None
 

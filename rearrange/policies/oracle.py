@@ -198,7 +198,9 @@ class OraclePolicy:
         r = env.config.num_rotations
         # the wrist goes from its rest yaw to place_yaw: the object turns by the same amount
         wanted = _wrap(tcp_yaw + goal_yaws[h] - yaws[h] - env.primitives.grasp_yaw)
-        k = int(np.round(wanted / (2 * np.pi / r))) % r
+        # the legal rotation nearest to it (the wrist cannot reach every yaw change from its grasp)
+        legal = np.flatnonzero(env.primitives.place_rotation_mask(r))
+        k = int(legal[np.argmin(np.abs(_wrap(legal * 2 * np.pi / r - wanted)))])
         turn = env.primitives.place_yaw(k * 2 * np.pi / r) - tcp_yaw
         pixel_xy = target - _rotate(positions[h] - tcp, turn)
         return self._encode(Primitive.PLACE, k, pixel_xy)
@@ -259,8 +261,8 @@ class OraclePolicy:
 
 
 class RandomLegalPolicy:
-    """Uniformly random legal action (a primitive allowed by ``primitive_mask``, any rotation and
-    pixel), seeded: a baseline and a smoke-test policy."""
+    """Uniformly random legal action (a primitive allowed by ``primitive_mask``, a rotation allowed
+    for it by ``rotation_mask``, any pixel), seeded: a baseline and a smoke-test policy."""
 
     def __init__(self, env, seed: int = 0):
         self.env = env
@@ -270,7 +272,8 @@ class RandomLegalPolicy:
         mask = td["primitive_mask"].reshape(-1).cpu().numpy()
         p, r, h, w = self.env.action_shape
         primitive = int(self.rng.choice(np.flatnonzero(mask)))
-        action = encode_action(primitive, int(self.rng.integers(r)), int(self.rng.integers(h)),
+        rotations = td["rotation_mask"].reshape(p, r)[primitive].cpu().numpy()
+        action = encode_action(primitive, int(self.rng.choice(np.flatnonzero(rotations))), int(self.rng.integers(h)),
                                int(self.rng.integers(w)), r, h, w)
         td.set("action", torch.tensor(action, dtype=torch.int64))
         return td

@@ -38,6 +38,13 @@ class RobotSpec:
         if self.agent_module is not None:
             importlib.import_module(self.agent_module)
 
+    def reachable_yaw(self, yaw: float, slack: float = 1e-3) -> bool:
+        """Whether the wrist can turn the closing axis to ``yaw`` (mod 2 pi) exactly, unclipped.
+        ``slack`` (rad) absorbs the tracking error of a measured yaw at the edge of the range."""
+        lo, hi = self.wrist_yaw_range
+        candidate = yaw + 2 * np.pi * np.round(((lo + hi) / 2 - yaw) / (2 * np.pi))
+        return bool(lo - slack <= candidate <= hi + slack)
+
     def feasible_yaw(self, yaw: float, symmetric: bool) -> float:
         """A closing-axis yaw equivalent to ``yaw`` (mod pi if ``symmetric``, else mod 2 pi) inside
         the wrist's range, or the nearest edge of the range when there is none."""
