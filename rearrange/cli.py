@@ -1,4 +1,4 @@
-"""Command line: ``rearrange demo | eval | train | sweep | bench``.
+"""Command line: ``rearrange demo | eval | train | export | sweep | bench``.
 
 Bad input (an unknown or out-of-range value, a malformed or missing file, a checkpoint that cannot be
 used) ends with exit status 2 and one line naming the value and what is allowed, before anything
@@ -66,10 +66,11 @@ def cmd_demo(args) -> int:
     from rearrange.evaluation import run_episode
     from rearrange.visualization import EpisodeVideo
 
-    env = RearrangeEnv(**_env_kwargs(args))
+    overrides, make_policy, label = _policy_factory(args)
+    env = RearrangeEnv(**{**_env_kwargs(args), **overrides})
     video = EpisodeVideo(env, motion_every=None if args.no_motion else 8)
-    policy = _make_policy(args.policy, env, args.seed)
-    print(f"demo ({args.policy}, {env.config.scenario}, seed {args.seed}): up to {env.config.step_limit} primitives")
+    policy = make_policy(env)
+    print(f"demo ({label}, {env.config.scenario}, seed {args.seed}): up to {env.config.step_limit} primitives")
     record = run_episode(env, policy, observer=video)
     outcome = _outcome_text(record)
     path = video.write(args.out, f"episode over after {record.primitives} primitives: {outcome}", fps=args.fps)
@@ -85,14 +86,41 @@ def _outcome_text(record) -> str:
 
 
 def _policy_factory(args):
-    """(env overrides, make_policy(env)) for --checkpoint or --policy."""
-    if args.checkpoint:
+    """(env overrides, make_policy(env), label) for --checkpoint, --policy-file or --policy."""
+    if args.checkpoint or args.policy_file:
         from rearrange.policies import TrainedPolicy
 
-        trained = TrainedPolicy(args.checkpoint, device=args.device, trust_checkpoint=args.trust_checkpoint)
+        if args.checkpoint and args.policy_file:
+            raise ValueError("give --checkpoint RUN_DIR or --policy-file FILE, not both")
+        if args.checkpoint:
+            trained = TrainedPolicy(args.checkpoint, device=args.device, trust_checkpoint=args.trust_checkpoint)
+            label = f"checkpoint {Path(args.checkpoint).name}"
+        else:
+            trained = TrainedPolicy.from_policy_file(args.policy_file, device=args.device)
+            label = f"policy file {Path(args.policy_file).name}"
         print(f"policy: {trained.checkpoint} (iteration {trained.iteration})")
-        return trained.env_overrides(), (lambda env: trained), f"checkpoint {Path(args.checkpoint).name}"
+        return trained.env_overrides(), (lambda env: trained), label
     return {}, (lambda env: _make_policy(args.policy, env, args.seed)), args.policy
+
+
+def _add_policy_arguments(p: argparse.ArgumentParser):
+    p.add_argument("--policy", default="oracle", choices=POLICIES)
+    p.add_argument("--checkpoint", default=None, metavar="RUN_DIR", help="a training run's newest checkpoint")
+    p.add_argument("--policy-file", default=None, metavar="FILE", help="a policy file of `rearrange export`")
+    p.add_argument("--device", default="auto", help="for --checkpoint / --policy-file: cpu, cuda or auto")
+    p.add_argument("--trust-checkpoint", action="store_true",
+                   help="read a checkpoint of an earlier version (format 1, pickled): only for runs you made")
+
+
+def cmd_export(args) -> int:
+    from rearrange.policies import TrainedPolicy
+
+    trained = TrainedPolicy(args.run_dir, device="cpu", checkpoint=args.checkpoint,
+                            trust_checkpoint=args.trust_checkpoint)
+    path = trained.export(args.out)
+    print(f"wrote {path} ({path.stat().st_size / 2**20:.1f} MB): the network of {trained.checkpoint} "
+          f"(iteration {trained.iteration}) and its config")
+    return 0
 
 
 def cmd_eval(args) -> int:
@@ -140,7 +168,7 @@ def _eval_protocol(args, overrides: dict, make_policy, label: str) -> int:
     results = run_protocol(make_env, make_policy, settings, args.episodes, args.seed, shapes,
                            video_failures=args.video_failures, video_dir=out_dir)
     reference = None
-    if args.with_oracle and not (not args.checkpoint and args.policy == "oracle"):
+    if args.with_oracle and (args.checkpoint or args.policy_file or args.policy != "oracle"):
         reference = run_protocol(make_env, lambda env: _make_policy("oracle", env, args.seed), settings,
                                  args.episodes, args.seed, shapes)
     paths = write_report(results, out_dir, label, reference)
@@ -199,7 +227,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = sub.add_parser("demo", help="run one episode and write a video of it")
     _add_env_arguments(demo)
-    demo.add_argument("--policy", default="oracle", choices=POLICIES)
+    _add_policy_arguments(demo)
     demo.add_argument("--out", default="outputs/demo.mp4", help="video path (.mp4 or .gif)")
     demo.add_argument("--fps", type=_int_in(1), default=8)
     demo.add_argument("--no-motion", action="store_true", help="one frame per primitive (no robot motion frames)")
@@ -207,11 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser("eval", help="evaluate a policy on seeded scenarios and write JSON")
     _add_env_arguments(ev)
-    ev.add_argument("--policy", default="oracle", choices=POLICIES)
-    ev.add_argument("--checkpoint", default=None, metavar="RUN_DIR", help="evaluate a training run's newest checkpoint")
-    ev.add_argument("--device", default="auto", help="for --checkpoint: cpu, cuda or auto")
-    ev.add_argument("--trust-checkpoint", action="store_true",
-                    help="read a checkpoint of an earlier version (format 1, pickled): only for runs you made")
+    _add_policy_arguments(ev)
     ev.add_argument("--episodes", type=_int_in(1), default=None, help="episodes (per setting with --protocol; default 20, protocol 50)")
     ev.add_argument("--out", default=None, help="JSON results path")
     ev.add_argument("--protocol", default=None, choices=["paper", "ablation"],
@@ -235,6 +259,14 @@ def build_parser() -> argparse.ArgumentParser:
                                                    "with --resume only iterations, num_threads, device, "
                                                    "checkpoint_every, keep_checkpoints and logging.*")
     train.set_defaults(func=cmd_train)
+
+    export = sub.add_parser("export", help="write a trained run's network and config as a small policy file")
+    export.add_argument("run_dir", metavar="RUN_DIR", help="the training run")
+    export.add_argument("--out", required=True, help="the policy file to write (e.g. policy.pt)")
+    export.add_argument("--checkpoint", default=None, help="a checkpoint directory of RUN_DIR (default: the newest)")
+    export.add_argument("--trust-checkpoint", action="store_true",
+                        help="read a checkpoint of an earlier version (format 1, pickled): only for runs you made")
+    export.set_defaults(func=cmd_export)
 
     sweep = sub.add_parser("sweep", help="train a grid of experiment configs sequentially and collect results")
     sweep.add_argument("sweep", help="sweep YAML (see experiments/sweeps/*.yaml)")

@@ -241,3 +241,32 @@ def test_real_cli_process_reports_bad_input_without_a_traceback(tmp_path, args, 
     assert proc.returncode == 2
     assert message in proc.stderr and "Traceback" not in proc.stderr
     assert not (tmp_path / "run").exists()
+
+
+# ---------------------------------------------------------------- a policy file users can take
+def test_export_writes_a_small_policy_file_that_eval_and_demo_use(trained_run, tmp_path, capsys):
+    policy_file = tmp_path / "policy.pt"
+    assert main(["export", str(trained_run), "--out", str(policy_file)]) == 0
+    assert policy_file.stat().st_size < 20 * 2**20  # the network alone, no replay buffer
+    torch.load(policy_file, weights_only=True)  # tensors and plain data only
+    from rearrange.policies import TrainedPolicy
+
+    from_run = TrainedPolicy(trained_run, device="cpu")
+    from_file = TrainedPolicy.from_policy_file(policy_file, device="cpu")
+    for name, value in from_run.qnet.state_dict().items():
+        assert torch.equal(value, from_file.qnet.state_dict()[name]), name
+    assert from_file.env_overrides() == from_run.env_overrides() and from_file.iteration == 4
+    runs = {}
+    for flag, source in (("--checkpoint", trained_run), ("--policy-file", policy_file)):
+        out = tmp_path / f"{flag.strip('-')}.json"
+        assert main(["eval", flag, str(source), "--num-objects", "2", "--episodes", "1", "--seed", "7",
+                     "--max-steps", "2", "--out", str(out)]) == 0
+        runs[flag] = json.loads(out.read_text())["records"][0]["actions"]
+    assert runs["--checkpoint"] == runs["--policy-file"]  # the same network acts the same
+    video = tmp_path / "demo.gif"
+    assert main(["demo", "--policy-file", str(policy_file), "--num-objects", "2", "--max-steps", "1",
+                 "--no-motion", "--fps", "2", "--out", str(video)]) == 0
+    assert video.stat().st_size > 0
+    torch.save({"format": "something else"}, tmp_path / "other.pt")
+    assert main(["eval", "--policy-file", str(tmp_path / "other.pt"), "--episodes", "1"]) == 2
+    assert "not a rearrange policy file" in capsys.readouterr().err

@@ -1,4 +1,12 @@
-"""Load a trained run as a greedy policy that acts through the env's flat action index."""
+"""Load a trained run, or a policy file exported from one, as a greedy policy that acts through the
+env's flat action index.
+
+A policy file (``rearrange export RUN --out policy.pt``) holds the trained network alone: its
+weights, the run's config (which fixes the network and the env settings it was trained with), the
+iteration and where it came from, as tensors and plain data, read with
+``torch.load(weights_only=True)`` (loading one runs no code). A few MB, against hundreds for a
+checkpoint with its replay buffer.
+"""
 
 from __future__ import annotations
 
@@ -10,15 +18,18 @@ import torch
 from tensordict import TensorDictBase
 
 
+POLICY_FORMAT = "rearrange-policy-1"
+
+
 class TrainedPolicy:
-    """Greedy (epsilon = 0) actor of a training run's newest good checkpoint."""
+    """Greedy (epsilon = 0) actor of a training run's newest good checkpoint (or of a policy file:
+    ``TrainedPolicy.from_policy_file``)."""
 
     def __init__(self, run_dir: str | Path, device: str = "auto", checkpoint: str | Path | None = None,
                  trust_checkpoint: bool = False):
-        from rearrange.modules import RearrangeActor
         from rearrange.training.checkpoint import CheckpointManager
         from rearrange.training.config import RESUME_OVERRIDABLE, config_differences, config_from_dict
-        from rearrange.training.trainer import build_qnet, resolve_device
+        from rearrange.training.trainer import resolve_device
 
         run_dir = Path(run_dir)
         config_file = run_dir / "config.json"
@@ -39,14 +50,49 @@ class TrainedPolicy:
         if differences:
             raise ValueError(f"{config_file} disagrees with its checkpoint {path}: "
                              + "; ".join(d.replace(" now", f" in {config_file.name}") for d in differences))
-        # its weights come from the checkpoint: no ImageNet file is needed to rebuild it
+        self._build(state["qnet"], path, state["iteration"])
+
+    def _build(self, qnet_state: dict, source, iteration: int) -> None:
+        from rearrange.modules import RearrangeActor
+        from rearrange.training.trainer import build_qnet
+
+        # its weights come from the file: no ImageNet file is needed to rebuild it
         self.qnet = build_qnet(replace(self.config.model, weights=None), self.device)
-        self.qnet.load_state_dict(state["qnet"])
+        self.qnet.load_state_dict(qnet_state)
         self.qnet.eval()
         p = self.config.env.heightmap_pixels
         self.actor = RearrangeActor(self.qnet, (p, p), rotation_mask_key="rotation_mask", device=self.device)
-        self.checkpoint, self.iteration = path, state["iteration"]
+        self.checkpoint, self.iteration = source, iteration
         self._episode = None
+
+    @classmethod
+    def from_policy_file(cls, path: str | Path, device: str = "auto") -> "TrainedPolicy":
+        """The policy of a file written by ``export_policy``."""
+        from rearrange.training.checkpoint import CheckpointError, load_tensors
+        from rearrange.training.config import config_from_dict
+        from rearrange.training.trainer import resolve_device
+
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"policy file {str(path)!r} does not exist")
+        blob = load_tensors(path)
+        if not isinstance(blob, dict) or blob.get("format") != POLICY_FORMAT:
+            raise CheckpointError(f"{path} is not a rearrange policy file (write one with `rearrange export RUN --out "
+                                  f"{path.name}`)")
+        policy = cls.__new__(cls)
+        policy.device = resolve_device(device)
+        policy.config = config_from_dict(blob["config"])
+        policy._build(blob["qnet"], path, blob["iteration"])
+        return policy
+
+    def export(self, path: str | Path) -> Path:
+        """Write this policy's network and config as a policy file (see the module doc)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        state = {k: v.detach().cpu() for k, v in self.qnet.state_dict().items()}
+        torch.save({"format": POLICY_FORMAT, "config": self.config.to_dict(), "qnet": state,
+                    "iteration": int(self.iteration), "source": str(self.checkpoint)}, path)
+        return path
 
     def env_overrides(self) -> dict:
         """Env settings the network was trained with, which evaluation must keep."""
