@@ -69,10 +69,11 @@ def assert_same_grads(full, executed):
 
 
 @pytest.mark.parametrize("settings", MODES, ids=MODE_IDS)
-@pytest.mark.parametrize("grasp_correlation", [True, False])
-def test_executed_values_equal_the_full_maps(settings, grasp_correlation):
+@pytest.mark.parametrize("grasp_correlation,push_correlation", [(True, False), (False, False), (True, True)])
+def test_executed_values_equal_the_full_maps(settings, grasp_correlation, push_correlation):
     size, num_rotations = 32, 8
-    net = with_bn_statistics(qnet(num_rotations, grasp_correlation=grasp_correlation, **settings))
+    net = with_bn_statistics(qnet(num_rotations, grasp_correlation=grasp_correlation,
+                                  push_correlation=push_correlation, **settings))
     executed = [(PUSH, 3, 5, 30), (GRASP, 5, 16, 17), (PLACE, 6, 12, 20), (GRASP, 0, 31, 0)]
     td = transitions(executed, size, num_rotations)
     # K = 3 actions per sample: the executed one, its mirror k + R/2 and another primitive elsewhere

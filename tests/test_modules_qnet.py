@@ -252,3 +252,23 @@ def test_frozen_place_trunks_are_cached_and_untouched_by_training():
         misses = network.place_goal_cache.misses
         net(observation())
     assert network.place_goal_cache.misses == misses and network.place_goal_cache.hits >= 2
+
+
+@pytest.mark.parametrize("mode", ["faithful", "fast"])
+def test_push_correlation_makes_push_q_depend_on_the_goal(mode):
+    """Eq. 3 before the PUSH head (push_correlation): a new goal changes PUSH Q; off (the paper's
+    PUSH head), it cannot."""
+    td = observation()
+    other_goal = td.clone()
+    other_goal["goal_color_heightmap"] = td["goal_color_heightmap"].flip(-1)
+    other_goal["goal_depth_heightmap"] = td["goal_depth_heightmap"].flip(-1)
+    for on in (False, True):
+        net = qnet(mode=mode, push_correlation=on, feature_stride=8)
+        with torch.no_grad():
+            push = net(td.clone())["action_value"][:, 0]
+            push_other = net(other_goal.clone())["action_value"][:, 0]
+        difference = (push - push_other).abs().max() / push.abs().max()
+        if on:
+            assert difference > 1e-3
+        else:
+            assert difference == 0

@@ -95,6 +95,9 @@ class QNetConfig:
         grasp_correlation: Eq. 3 on/off (the ablation switch).
         grasp_similarity_window: odd window, in feature cells, over which Eq. 3 looks for the best
             goal match of each location (its tolerance to small offsets).
+        push_correlation: Eq. 3's subtraction before the PUSH head too (off: the paper's PUSH head
+            does not see the goal). On, the PUSH head can tell objects already at their goals, which
+            a push would knock away, from the rest (this project's lever; docs/ablations.md).
         place_depth_correlation: the occupancy term of Eq. 4 on/off (the ablation switch).
         centre_correlations: compare centred features (each map minus its per-channel spatial mean) in
             Eq. 3's similarity and Eq. 4's template match, as zero-mean normalised cross-correlation;
@@ -120,6 +123,7 @@ class QNetConfig:
     head_kernel_size: Union[int, None] = None
     grasp_correlation: Switch = True
     grasp_similarity_window: int = 3
+    push_correlation: Switch = False
     place_depth_correlation: Switch = True
     centre_correlations: bool = True
     place_crop_cells: int = 3
@@ -163,6 +167,7 @@ class QNetConfig:
                     "or None"
                 )
         self.grasp_correlation = _switch("grasp_correlation", self.grasp_correlation)
+        self.push_correlation = _switch("push_correlation", self.push_correlation)
         self.place_depth_correlation = _switch("place_depth_correlation", self.place_depth_correlation)
         _odd_positive("grasp_similarity_window", self.grasp_similarity_window)
         if not isinstance(self.centre_correlations, bool):

@@ -53,9 +53,27 @@ class _PixelQHead(nn.Module):
 
 
 class PushHead(_PixelQHead):
-    """PUSH Q: features [N, C, h, w] -> [N, 1, h, w], or [N, 1, *output_size] upsampled bilinearly."""
+    """PUSH Q: features [N, C, h, w] -> [N, 1, h, w], or [N, 1, *output_size] upsampled bilinearly.
 
-    def forward(self, features: torch.Tensor, output_size=None) -> torch.Tensor:
+    ``goal_correlation`` (off by default: the paper's PUSH head does not see the goal) applies Eq. 3's
+    ``grasp_correlation_subtraction`` to PUSH too, so that the PUSH head can tell objects already at
+    their goals (which a push would knock away) from the rest; ``forward`` then takes the goal
+    features [N, C, h, w] as its second argument.
+    """
+
+    def __init__(self, in_channels: int, hidden: int = 64, kernel_size: int = 1, device=None, *,
+                 goal_correlation: bool = False, similarity_window: int = 3, centred: bool = True):
+        super().__init__(in_channels, hidden, kernel_size, device)
+        self.goal_correlation = goal_correlation
+        self.similarity_window = similarity_window
+        self.centred = centred
+
+    def forward(self, features: torch.Tensor, goal_features: torch.Tensor | None = None,
+                output_size=None) -> torch.Tensor:
+        if self.goal_correlation:
+            if goal_features is None:
+                raise ValueError("PushHead(goal_correlation=True) needs the goal features")
+            features = grasp_correlation_subtraction(features, goal_features, self.similarity_window, self.centred)
         return self._upsample(self.fcn(features), output_size)
 
 

@@ -86,7 +86,10 @@ class RearrangeQNetwork(nn.Module):
         self.features = FeatureExtractor(config.backbone, config.weights, config.freeze_trunks, self.device_,
                                          config.feature_stride)
         channels = self.features.out_channels
-        self.push_head = PushHead(channels, config.head_hidden, config.kernel_size, self.device_)
+        self.push_head = PushHead(channels, config.head_hidden, config.kernel_size, self.device_,
+                                  goal_correlation=config.push_correlation,
+                                  similarity_window=config.grasp_similarity_window,
+                                  centred=config.centre_correlations)
         self.grasp_head = GraspHead(channels, config.head_hidden, config.kernel_size, config.grasp_correlation,
                                     config.grasp_similarity_window, self.device_, config.centre_correlations)
         self.place_head = PlaceHead(config.num_rotations, config.place_crop_cells, config.place_depth_correlation,
@@ -163,7 +166,8 @@ class RearrangeQNetwork(nn.Module):
 
         canvas = frames.canvas
         flat_current, flat_goal = current.flatten(0, 1), goal.flatten(0, 1)
-        push = evaluate_rotated(self.push_head, [flat_current], frames.step_angles, canvas)
+        push_inputs = [flat_current, flat_goal] if self.push_head.goal_correlation else [flat_current]
+        push = evaluate_rotated(self.push_head, push_inputs, frames.step_angles, canvas)
         grasp = evaluate_rotated(self.grasp_head, [flat_current, flat_goal], frames.step_angles, canvas)
         # [N*F, steps, Hc, Wc] -> heightmap frame; k = f * steps + s is the row-major (f, s) order
         push = frames.from_frames(push.view(n, num_frames, steps, *canvas)).reshape(n, -1, height, width)
@@ -250,6 +254,8 @@ class RearrangeQNetwork(nn.Module):
         current_views = {(s, k // steps) for p in wanted for s, k in wanted[p]}
         place_views = {(s, a) for s in place for a in range(num_frames)}  # goal and pre-grasp, for Eq. 4
         goal_views = {(s, k // steps) for s, k in wanted[Primitive.GRASP]} if correlate else set()
+        if self.push_head.goal_correlation:
+            goal_views |= {(s, k // steps) for s, k in wanted[Primitive.PUSH]}
         if self.place_trunks is None:
             goal_views |= place_views
 
@@ -276,6 +282,8 @@ class RearrangeQNetwork(nn.Module):
                 inputs = [current[self._rows(current_row, views)]]
                 if p == Primitive.PUSH:
                     fn = head
+                    if head.goal_correlation:
+                        inputs.append(goal[self._rows(goal_row, views)])
                 elif correlate:
                     fn = head
                     inputs.append(goal[self._rows(goal_row, views)])
