@@ -72,3 +72,17 @@ def test_a_cross_reference_to_a_missing_name_breaks_the_build(tmp_path):
     output = result.stdout + result.stderr
     assert result.returncode != 0, "a cross-reference to a missing name did not break the build"
     assert "rearrange.modules.correlation.no_such_function" in output, output
+
+
+def test_learning_curve_script_plots_committed_metrics(tmp_path):
+    """docs/figures/make_learning_curves.py draws any metrics.csv the trainer writes."""
+    csv_path = tmp_path / "run_a.csv"
+    csv_path.write_text("iteration,grasp_success_rate,completion_rate\n10,0.1,\n20,0.5,0.25\n30,0.75,0.5\n")
+    out = tmp_path / "curves.png"
+    result = subprocess.run([sys.executable, str(ROOT / "docs" / "figures" / "make_learning_curves.py"),
+                             str(csv_path), "--out", str(out)], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert out.stat().st_size > 5_000
+    missing = subprocess.run([sys.executable, str(ROOT / "docs" / "figures" / "make_learning_curves.py"),
+                              str(tmp_path / "none.csv")], capture_output=True, text=True, timeout=120)
+    assert missing.returncode == 2 and "none.csv" in missing.stderr

@@ -191,7 +191,10 @@ def _plot_failure_causes(ax, results: dict, names: list[str], label: str):
     ax.set_ylim(0, 105)
     ax.set_title(f"failed episodes by cause, {label} (%)")
     ax.grid(axis="y", alpha=0.3)
-    ax.legend(fontsize=7, loc="upper left")
+    if bottom.any():
+        ax.legend(fontsize=7, loc="upper left")
+    else:
+        ax.text(0.5, 0.5, "no failed episodes", ha="center", va="center", transform=ax.transAxes)
 
 
 def write_report(results: dict, out_dir: Path, label: str, reference: dict | None = None) -> dict[str, Path]:
