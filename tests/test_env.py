@@ -352,3 +352,17 @@ def test_place_turns_the_held_object_by_its_rotation_and_unreachable_rotations_a
         assert abs(np.angle(np.exp(1j * (turned - 2 * np.pi * k / 8)))) < np.deg2rad(10), (k, np.rad2deg(turned))
     finally:
         e.close()
+
+
+def test_num_objects_max_gives_each_seed_its_own_object_count():
+    e = RearrangeEnv(num_objects=2, num_objects_max=3, seed=10, heightmap_pixels=64, num_rotations=4)
+    try:
+        counts = [int(e.reset()["object_mask"].sum()) for _ in range(3)]  # seeds 10, 11, 12
+        assert counts == [2, 3, 2] and len(e.scenario.objects) == 2
+        assert [e.config.episode_step_limit(s) for s in (10, 11)] == [12, 18] and e.config.step_limit == 18
+    finally:
+        e.close()
+    for bad in (dict(num_objects=3, num_objects_max=2), dict(scenario="swap", num_objects=3, num_objects_max=4),
+                dict(num_objects=3, num_objects_max=11)):
+        with pytest.raises(ValueError, match="num_objects_max"):
+            RearrangeEnv(**bad)

@@ -9,7 +9,8 @@ from rearrange.training.config import load_config
 EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
 
 
-@pytest.mark.parametrize("path", sorted(EXPERIMENTS.glob("*.yaml")), ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", sorted([*EXPERIMENTS.glob("*.yaml"), *EXPERIMENTS.glob("levers/*.yaml")]),
+                         ids=lambda p: p.stem)
 def test_every_experiment_config_loads(path):
     cfg = load_config(path)
     assert cfg.iterations >= 1 and cfg.name

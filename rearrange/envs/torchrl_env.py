@@ -52,6 +52,10 @@ class EnvConfig:
     robot: str = "panda"
     scenario: str = "general"
     num_objects: int = 5
+    # general scenes only: episodes with scenario seed s have num_objects + s % (num_objects_max -
+    # num_objects + 1) objects, so a training run sees every count from num_objects to num_objects_max
+    # (None: always num_objects)
+    num_objects_max: int | None = None
     seed: int = 0
     shapes: str = "train"  # 'train' (training families), 'test' (novel families) or 'all'
     num_rotations: int = 16
@@ -74,6 +78,14 @@ class EnvConfig:
             raise ValueError(f"scenario={self.scenario!r} has exactly {required} objects, got num_objects={self.num_objects}")
         if self.num_objects > MAX_OBJECTS:
             raise ValueError(f"num_objects={self.num_objects} must be at most {MAX_OBJECTS}")
+        if self.num_objects_max is not None:
+            if self.scenario != "general":
+                raise ValueError(f"num_objects_max={self.num_objects_max!r} is for general scenes only, not "
+                                 f"scenario={self.scenario!r}")
+            if (isinstance(self.num_objects_max, bool) or not isinstance(self.num_objects_max, (int, np.integer))
+                    or not self.num_objects <= self.num_objects_max <= MAX_OBJECTS):
+                raise ValueError(f"num_objects_max={self.num_objects_max!r} must be an integer in "
+                                 f"[num_objects={self.num_objects}, {MAX_OBJECTS}] or None")
         if self.shapes not in SHAPE_SETS and self.shapes not in FAMILIES:
             raise ValueError(f"shapes={self.shapes!r}; allowed: {', '.join(SHAPE_SETS)} or one family of {', '.join(FAMILIES)}")
         if self.num_rotations % 2:
@@ -83,9 +95,21 @@ class EnvConfig:
         if not isinstance(self.seed, (int, np.integer)):
             raise ValueError(f"seed={self.seed!r} must be an integer")
 
+    def objects_in_episode(self, scenario_seed: int) -> int:
+        """How many objects the scenario with seed ``scenario_seed`` has."""
+        if self.num_objects_max is None:
+            return self.num_objects
+        return self.num_objects + int(scenario_seed) % (self.num_objects_max - self.num_objects + 1)
+
+    def episode_step_limit(self, scenario_seed: int) -> int:
+        """Primitives before truncation in that episode: ``max_steps``, or 6 per object."""
+        return self.max_steps if self.max_steps is not None else 6 * self.objects_in_episode(scenario_seed)
+
     @property
     def step_limit(self) -> int:
-        return self.max_steps if self.max_steps is not None else 6 * self.num_objects
+        """The largest step limit of any episode."""
+        most = self.num_objects if self.num_objects_max is None else self.num_objects_max
+        return self.max_steps if self.max_steps is not None else 6 * most
 
 
 class RearrangeEnv(EnvBase):
@@ -177,7 +201,7 @@ class RearrangeEnv(EnvBase):
         cfg = self.config
         seed = self.next_scenario_seed
         self._episode += 1
-        self.scenario = make_scenario(cfg.scenario, cfg.num_objects, seed, cfg.shapes, self.workspace)
+        self.scenario = make_scenario(cfg.scenario, cfg.objects_in_episode(seed), seed, cfg.shapes, self.workspace)
         self._gym.reset(seed=seed, options=dict(scenario=self.scenario))
         goal_color, goal_depth = self.task.heightmaps(self.task.goal_rgbd)
         color, depth = self.task.heightmaps()
@@ -287,7 +311,7 @@ class RearrangeEnv(EnvBase):
 
         completed = (not holding) and is_completed(distances, cfg.rewards.completion_threshold)
         terminated = completed or out_of_workspace
-        truncated = (not terminated) and self.steps >= cfg.step_limit
+        truncated = (not terminated) and self.steps >= cfg.episode_step_limit(self.scenario.seed)
         outcome = dict(grasp_success=grasp_success, push_success=push_success, completed=completed,
                        out_of_workspace=out_of_workspace, max_goal_error=float(distances.max(initial=0.0)),
                        mean_goal_error=float(distances.mean()) if len(distances) else 0.0)
@@ -313,7 +337,8 @@ class RearrangeEnv(EnvBase):
         if state["scenario_seed"] is None:
             return None
         cfg = self.config
-        self.scenario = make_scenario(cfg.scenario, cfg.num_objects, state["scenario_seed"], cfg.shapes, self.workspace)
+        self.scenario = make_scenario(cfg.scenario, cfg.objects_in_episode(state["scenario_seed"]),
+                                      state["scenario_seed"], cfg.shapes, self.workspace)
         self._gym.reset(seed=state["scenario_seed"], options=dict(scenario=self.scenario))
         self.task.set_state_dict(state["sim"])
         self.task.hold_robot_still()
@@ -348,7 +373,7 @@ class RearrangeEnv(EnvBase):
 
     def _privileged(self) -> dict[str, torch.Tensor]:
         """The ``PRIVILEGED_KEYS`` of the current state."""
-        n = self.config.num_objects
+        n = len(self.scenario.objects)
         positions, goals = torch.zeros(MAX_OBJECTS, 3), torch.zeros(MAX_OBJECTS, 3)
         positions[:n] = torch.as_tensor(self.task.object_positions(), dtype=torch.float32)
         goals[:n] = torch.as_tensor(self.task.goal_positions, dtype=torch.float32)

@@ -48,6 +48,7 @@ class EnvSection:
     robot: str = "panda"
     scenario: str = "general"
     num_objects: int = 5
+    num_objects_max: Union[int, None] = None  # general scenes with num_objects ... num_objects_max objects
     shapes: str = "train"
     heightmap_pixels: int = 224
     workspace_size: float = 0.448
@@ -164,7 +165,8 @@ class TrainConfig:
         from rearrange.envs.torchrl_env import EnvConfig
 
         e = self.env
-        kwargs = dict(robot=e.robot, scenario=e.scenario, num_objects=e.num_objects, shapes=e.shapes, seed=seed,
+        kwargs = dict(robot=e.robot, scenario=e.scenario, num_objects=e.num_objects,
+                      num_objects_max=e.num_objects_max, shapes=e.shapes, seed=seed,
                       num_rotations=self.model.num_rotations, heightmap_pixels=e.heightmap_pixels,
                       workspace_size=e.workspace_size, camera_pixels=e.camera_pixels, max_steps=e.max_steps,
                       rewards=e.rewards)

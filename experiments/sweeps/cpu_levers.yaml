@@ -1,0 +1,9 @@
+# The levers of docs/ablations.md, each a cpu.yaml run of the same budget, for the ablation protocol:
+#   rearrange sweep experiments/sweeps/cpu_levers.yaml
+#   rearrange eval --checkpoint runs/sweep_cpu_levers/<run> --protocol ablation --episodes 10 --seed 5000
+name: cpu_levers
+runs:
+  - config: ../cpu.yaml
+  - config: ../levers/push_harmful.yaml
+  - config: ../levers/push_correlation.yaml
+  - config: ../levers/objects_3to5.yaml
