@@ -148,6 +148,9 @@ def cmd_eval(args) -> int:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps(result, indent=2))
     print(json.dumps(summary, indent=2))
+    if summary["unreached_motions"]:
+        print(f"warning: {summary['unreached_motions']} primitive motions stopped short of a target "
+              f"(records: unreached_motions)", file=sys.stderr)
     if out:
         print(f"wrote {out}")
     return 0

@@ -37,7 +37,7 @@ def episode(goals, positions, steps, completed=False, out_of_workspace=False):
 
     stack = lambda idx: {k: torch.stack([state(i)[k] for i in idx]) for k in state(0)}  # noqa: E731
     nxt = dict(stack(range(1, T + 1)), grasp_success=torch.tensor([[ok] for _, ok, _ in steps]),
-               push_success=flags.clone(), completed=last & completed, out_of_workspace=last & out_of_workspace,
+               push_success=flags.clone(), motion_unreached=flags.clone(), completed=last & completed, out_of_workspace=last & out_of_workspace,
                reward=torch.zeros(T, 1), done=last.clone(), terminated=last & (completed or out_of_workspace),
                truncated=last & (not (completed or out_of_workspace)),
                max_goal_error=torch.zeros(T, 1), mean_goal_error=torch.zeros(T, 1))

@@ -36,7 +36,7 @@ OBSERVATION_KEYS = (
     "color_heightmap", "depth_heightmap", "goal_color_heightmap", "goal_depth_heightmap",
     "grasp_color_heightmap", "grasp_depth_heightmap", "grasp_pixel", "holding", "primitive_mask", "rotation_mask",
 )
-OUTCOME_KEYS = ("grasp_success", "push_success", "completed", "out_of_workspace",
+OUTCOME_KEYS = ("grasp_success", "push_success", "completed", "motion_unreached", "out_of_workspace",
                 "max_goal_error", "mean_goal_error")
 # The simulator's ground truth, for rewards, metrics and failure causes; never an input of a policy
 # (the network's in_keys exclude them, and a test checks it). Per-object rows are padded to
@@ -164,6 +164,7 @@ class RearrangeEnv(EnvBase):
             holding=flag.clone(), primitive_mask=Categorical(2, shape=(3,), dtype=torch.bool),
             rotation_mask=Categorical(2, shape=(3, r), dtype=torch.bool),
             grasp_success=flag.clone(), push_success=flag.clone(), completed=flag.clone(),
+            motion_unreached=flag.clone(),  # a segment of the primitive's motion stopped short of its target
             out_of_workspace=flag.clone(),
             max_goal_error=Unbounded(shape=(1,), dtype=torch.float32),
             mean_goal_error=Unbounded(shape=(1,), dtype=torch.float32),
@@ -219,7 +220,7 @@ class RearrangeEnv(EnvBase):
             primitive_mask=np.array([True, True, False]), rotation_mask=self._rotation_mask(holding=False),
         )
         distances = self.goal_distances()
-        outcome = dict(grasp_success=False, push_success=False, completed=False,
+        outcome = dict(grasp_success=False, push_success=False, completed=False, motion_unreached=False,
                        out_of_workspace=False, max_goal_error=float(distances.max(initial=0.0)),
                        mean_goal_error=float(distances.mean()) if len(distances) else 0.0)
         self._update_action_mask(self._obs["rotation_mask"])
@@ -263,7 +264,8 @@ class RearrangeEnv(EnvBase):
         if primitive == Primitive.PUSH:
             direction = np.array([np.cos(yaw), np.sin(yaw)])
             start = np.array([x, y]) - PUSH_BACKOFF * direction
-            self.primitives.push(x, y, yaw, self.max_height_near(before["depth_heightmap"], start, PUSH_SUPPORT_RADIUS))
+            outcome = self.primitives.push(x, y, yaw, self.max_height_near(before["depth_heightmap"], start,
+                                                                           PUSH_SUPPORT_RADIUS))
         elif primitive == Primitive.GRASP:
             height = float(before["depth_heightmap"][0, row, col])
             outcome = self.primitives.grasp(x, y, yaw, height)
@@ -274,7 +276,7 @@ class RearrangeEnv(EnvBase):
                 self.held_object = self._lifted_object()
         else:
             support = self.max_height_near(before["depth_heightmap"], np.array([x, y]), PLACE_SUPPORT_RADIUS)
-            self.primitives.place(x, y, yaw, support, self._hang)
+            outcome = self.primitives.place(x, y, yaw, support, self._hang)
         self.task.settle(3)
 
         color, depth = self.task.heightmaps()
@@ -313,6 +315,7 @@ class RearrangeEnv(EnvBase):
         terminated = completed or out_of_workspace
         truncated = (not terminated) and self.steps >= cfg.episode_step_limit(self.scenario.seed)
         outcome = dict(grasp_success=grasp_success, push_success=push_success, completed=completed,
+                       motion_unreached=not outcome.reached,
                        out_of_workspace=out_of_workspace, max_goal_error=float(distances.max(initial=0.0)),
                        mean_goal_error=float(distances.mean()) if len(distances) else 0.0)
         self._update_action_mask(obs["rotation_mask"])
@@ -354,7 +357,7 @@ class RearrangeEnv(EnvBase):
             self._obs["rotation_mask"] = self._rotation_mask(bool(self._obs["holding"][0]))
         self._update_action_mask(self._obs["rotation_mask"])
         distances = self.goal_distances()
-        outcome = dict(grasp_success=False, push_success=False, completed=False, out_of_workspace=False,
+        outcome = dict(grasp_success=False, push_success=False, completed=False, motion_unreached=False, out_of_workspace=False,
                        max_goal_error=float(distances.max(initial=0.0)),
                        mean_goal_error=float(distances.mean()) if len(distances) else 0.0)
         return self._tensordict(outcome, done=False, terminated=False, truncated=False)

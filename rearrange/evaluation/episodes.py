@@ -43,6 +43,7 @@ class EpisodeRecord:
     grasps_after_push: int
     grasp_successes_after_push: int
     placed_regrasps: int
+    unreached_motions: int  # primitives whose motion stopped short of a target (reported, not ignored)
     completion_threshold: float
     final_max_goal_error: float
     final_mean_goal_error: float
@@ -61,6 +62,7 @@ class EpisodeRecord:
 _STATE_KEYS = ("object_positions", "goal_positions", "object_mask", "held_object")
 EPISODE_KEYS = ("action", *_STATE_KEYS, *(("next", k) for k in (
     *_STATE_KEYS, "reward", "done", "terminated", "truncated", "grasp_success", "push_success", "completed",
+    "motion_unreached",
     "out_of_workspace", "max_goal_error", "mean_goal_error")))
 
 
@@ -100,6 +102,7 @@ def record_from_episode(episode: TensorDictBase, action_shape: tuple[int, int, i
         scenario=scenario, scenario_seed=scenario_seed, num_objects=int(episode[0]["object_mask"].sum()),
         completed=reason == "completed", terminated_reason=reason, primitives=len(actions),
         placed_regrasps=facts["placed_regrasps"], completion_threshold=threshold,
+        unreached_motions=int(episode["next", "motion_unreached"].sum()),
         final_max_goal_error=float(last["max_goal_error"].item()),
         final_mean_goal_error=float(last["mean_goal_error"].item()),
         total_reward=float(episode["next", "reward"].sum()), wall_time_s=wall_time_s,
@@ -202,6 +205,7 @@ def summarize(records: list[EpisodeRecord]) -> dict:
         "median_place_error_m": float(np.median(place_errors)) if len(place_errors) else None,
         "place_within_threshold_rate": float(np.mean(place_errors < threshold)) if len(place_errors) else None,
         "out_of_workspace_episodes": sum(r.terminated_reason == "out_of_workspace" for r in records),
+        "unreached_motions": sum(r.unreached_motions for r in records),
         "failure_causes": count_causes([r.failure_cause for r in records]),
         "mean_wall_time_s": float(np.mean([r.wall_time_s for r in records])) if n else 0.0,
     }

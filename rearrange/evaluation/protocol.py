@@ -113,14 +113,15 @@ def markdown_report(results: dict, label: str, reference: dict | None = None, re
     rows += ["", "## Diagnostics (ours)", "",
              "Re-grasps = successful GRASPs of an object already within the completion threshold of its goal; "
              "PLACE error = the placed object's goal distance after each PLACE.", "",
-             "| setting | re-grasps of placed objects | median PLACE error | PLACEs within threshold |",
-             "|---|---|---|---|"]
+             "| setting | re-grasps of placed objects | median PLACE error | PLACEs within threshold | "
+             "motions short of their target |",
+             "|---|---|---|---|---|"]
     for name, r in results.items():
         regrasp, error, within = (r.get(k) for k in ("placed_regrasp_rate", "median_place_error_m",
                                                      "place_within_threshold_rate"))
         rows.append(f"| {name} | {'–' if regrasp is None else f'{100 * regrasp:.1f}%'} | "
                     f"{'–' if error is None else f'{100 * error:.1f} cm'} | "
-                    f"{'–' if within is None else f'{100 * within:.1f}%'} |")
+                    f"{'–' if within is None else f'{100 * within:.1f}%'} | {r.get('unreached_motions', 0)} |")
     rows += ["", "## Failure causes (ours)", "",
              "Each failed episode gets the first cause, in this order, whose condition holds "
              "(`rearrange.evaluation.failures`), decided from the simulator's privileged state.", "",
