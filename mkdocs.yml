@@ -21,6 +21,7 @@ theme:
 
 nav:
   - Home: index.md
+  - Conventions: conventions.md
   - Architecture: architecture.md
   - API: api.md
   - Paper to code: paper-to-code.md

@@ -13,7 +13,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGES = ("index", "architecture", "api", "paper-to-code", "reproduction", "ablations", "reuse", "troubleshooting")
+PAGES = ("index", "conventions", "architecture", "api", "paper-to-code", "reproduction", "ablations", "reuse", "troubleshooting")
 
 
 def build(config: Path, site_dir: Path) -> subprocess.CompletedProcess:

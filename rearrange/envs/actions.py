@@ -1,7 +1,7 @@
 """The flat action index over (primitive, rotation, row, col).
 
 One integer names one action: ``index = ((primitive * R + rotation) * H + row) * W + col`` with the
-primitive order PUSH = 0, GRASP = 1, PLACE = 2 (DESIGN.md). ``encode_action`` and ``decode_action``
+primitive order PUSH = 0, GRASP = 1, PLACE = 2 (docs/conventions.md). ``encode_action`` and ``decode_action``
 are the only places that know this layout; both accept Python ints, NumPy integer arrays and
 integer torch tensors (element-wise).
 """

@@ -1,4 +1,4 @@
-"""Rewards, success signals and completion (DESIGN.md "Rewards and labels"; every number is a
+"""Rewards, success signals and completion (docs/conventions.md, "Rewards and labels"; every number is a
 ``RewardConfig`` field)."""
 
 from __future__ import annotations

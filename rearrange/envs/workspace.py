@@ -1,6 +1,6 @@
 """The workspace square on the table and the pixel <-> world maps of its heightmaps.
 
-Conventions (DESIGN.md): the table top is z = 0; column j <-> world x, row i <-> world y; a pixel's
+Conventions (docs/conventions.md): the table top is z = 0; column j <-> world x, row i <-> world y; a pixel's
 world point is its cell centre, ``x = x_min + (j + 0.5) * res`` and ``y = y_min + (i + 0.5) * res``.
 """
 

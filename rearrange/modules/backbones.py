@@ -10,7 +10,7 @@ it is shared by the PUSH, GRASP and PLACE heads and by the current, goal and pre
 * Every trunk ends in a ReLU (DenseNet's ``features`` end in a BatchNorm; torchvision applies the
   ReLU in ``forward``), so features are non-negative, and has stride 32.
 
-Weights (DESIGN.md): ``None`` is random initialisation; ``"imagenet"`` loads torchvision's ImageNet
+Weights (docs/conventions.md): ``None`` is random initialisation; ``"imagenet"`` loads torchvision's ImageNet
 weights from the torch hub cache (``$TORCH_HOME/hub/checkpoints/<file>``, never downloading); a path
 loads that state dict of the torchvision classification model. A missing file raises a
 ``FileNotFoundError`` that names the file and where to put it.

@@ -3,7 +3,7 @@
 The scenes are smooth blobs (round objects) of random colour and height on an empty table, so that
 interpolation in rotations behaves as it would on real heightmaps. ``primitive_mask`` follows the
 environment's rule (PLACE only while holding, PUSH and GRASP only while not) and the pre-grasp maps
-are zeros when nothing is held, as DESIGN.md specifies.
+are zeros when nothing is held, as docs/conventions.md specifies.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def random_scene(num: int, size: int, num_objects: int = 3, generator: torch.Gen
 
 def random_observation(batch_size: Sequence[int] | int = (), size: int = 64, holding: bool | None = None,
                        generator: torch.Generator | None = None) -> TensorDict:
-    """A TensorDict with every observation key of DESIGN.md, of batch shape ``batch_size``.
+    """A TensorDict with every observation key of docs/conventions.md, of batch shape ``batch_size``.
 
     ``holding=None`` draws it per sample; True/False fixes it.
     """

@@ -1,7 +1,7 @@
 """The Q network: the environment's observation keys -> ``action_value`` [3, R, H, W] (before masking).
 
 ``RearrangeQNetwork`` is the tensor-level ``nn.Module``; ``RearrangeQNet`` wraps it as a TorchRL
-``TensorDictModule`` reading the DESIGN.md keys (renameable with ``set_keys``). Layout of the output:
+``TensorDictModule`` reading the keys of docs/conventions.md (renameable with ``set_keys``). Layout of the output:
 ``action_value[..., p, k, i, j]`` is the Q value of primitive p (PUSH, GRASP, PLACE) at rotation k and
 pixel (row i, col j), the same layout as ``rearrange.envs.actions.encode_action`` flattens.
 

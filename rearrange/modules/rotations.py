@@ -1,6 +1,6 @@
 """Image-plane rotations and the frames in which the R orientations are evaluated.
 
-Conventions (DESIGN.md): column j <-> world x, row i <-> world y, and a direction at angle theta is
+Conventions (docs/conventions.md): column j <-> world x, row i <-> world y, and a direction at angle theta is
 the vector (cos theta, sin theta) in (x, y) = (col, row). ``rotate(x, a)`` turns the *content* of a
 map by +a about the map's centre in those coordinates: what was at centred position p is afterwards
 at R(a) p. Multiples of 90 degrees on square maps use ``torch.rot90`` (exact); other angles use
