@@ -18,6 +18,7 @@ POLICIES = ("oracle", "random")
 
 def _int_in(minimum: int, maximum: int | None = None):
     """argparse type: an integer in [minimum, maximum]; anything else is a usage error (exit 2)."""
+
     def parse(text: str) -> int:
         try:
             value = int(text)
@@ -27,6 +28,7 @@ def _int_in(minimum: int, maximum: int | None = None):
             allowed = f"in [{minimum}, {maximum}]" if maximum is not None else f">= {minimum}"
             raise argparse.ArgumentTypeError(f"{value} is out of range: allowed {allowed}")
         return value
+
     parse.__name__ = "integer"
     return parse
 
@@ -38,21 +40,36 @@ def _add_env_arguments(p: argparse.ArgumentParser, num_objects: int = 5):
 
     p.add_argument("--robot", default="panda", choices=sorted(ROBOTS))
     p.add_argument("--scenario", default="general", choices=SCENARIO_KINDS)
-    p.add_argument("--num-objects", type=_int_in(1, MAX_OBJECTS), default=None,
-                   help=f"objects per scene (default {num_objects}; swap has 3, clutter 5)")
-    p.add_argument("--shapes", default="train", choices=sorted(SHAPE_SETS),
-                   help="shape families: 'train', the novel 'test' families, or 'all'")
+    p.add_argument(
+        "--num-objects",
+        type=_int_in(1, MAX_OBJECTS),
+        default=None,
+        help=f"objects per scene (default {num_objects}; swap has 3, clutter 5)",
+    )
+    p.add_argument(
+        "--shapes",
+        default="train",
+        choices=sorted(SHAPE_SETS),
+        help="shape families: 'train', the novel 'test' families, or 'all'",
+    )
     p.add_argument("--seed", type=_int_in(0), default=0, help="scenario seed of the first episode")
-    p.add_argument("--max-steps", type=_int_in(1), default=None,
-                   help="primitives before truncation (default 6 per object)")
+    p.add_argument(
+        "--max-steps", type=_int_in(1), default=None, help="primitives before truncation (default 6 per object)"
+    )
 
 
 def _env_kwargs(args) -> dict:
     n = args.num_objects
     if n is None:
         n = {"swap": 3, "clutter": 5}.get(args.scenario, 5)
-    return dict(robot=args.robot, scenario=args.scenario, num_objects=n, shapes=args.shapes,
-                seed=args.seed, max_steps=args.max_steps)
+    return dict(
+        robot=args.robot,
+        scenario=args.scenario,
+        num_objects=n,
+        shapes=args.shapes,
+        seed=args.seed,
+        max_steps=args.max_steps,
+    )
 
 
 def _make_policy(name: str, env, seed: int):
@@ -80,8 +97,9 @@ def cmd_demo(args) -> int:
 
 
 def _outcome_text(record) -> str:
-    text = {"completed": "completed", "out_of_workspace": "object out of workspace",
-            "step_limit": "step limit"}[record.terminated_reason]
+    text = {"completed": "completed", "out_of_workspace": "object out of workspace", "step_limit": "step limit"}[
+        record.terminated_reason
+    ]
     return text if record.failure_cause is None else f"{text} (failure cause: {record.failure_cause})"
 
 
@@ -108,18 +126,24 @@ def _add_policy_arguments(p: argparse.ArgumentParser):
     p.add_argument("--checkpoint", default=None, metavar="RUN_DIR", help="a training run's newest checkpoint")
     p.add_argument("--policy-file", default=None, metavar="FILE", help="a policy file of `rearrange export`")
     p.add_argument("--device", default="auto", help="for --checkpoint / --policy-file: cpu, cuda or auto")
-    p.add_argument("--trust-checkpoint", action="store_true",
-                   help="read a checkpoint of an earlier version (format 1, pickled): only for runs you made")
+    p.add_argument(
+        "--trust-checkpoint",
+        action="store_true",
+        help="read a checkpoint of an earlier version (format 1, pickled): only for runs you made",
+    )
 
 
 def cmd_export(args) -> int:
     from rearrange.policies import TrainedPolicy
 
-    trained = TrainedPolicy(args.run_dir, device="cpu", checkpoint=args.checkpoint,
-                            trust_checkpoint=args.trust_checkpoint)
+    trained = TrainedPolicy(
+        args.run_dir, device="cpu", checkpoint=args.checkpoint, trust_checkpoint=args.trust_checkpoint
+    )
     path = trained.export(args.out)
-    print(f"wrote {path} ({path.stat().st_size / 2**20:.1f} MB): the network of {trained.checkpoint} "
-          f"(iteration {trained.iteration}) and its config")
+    print(
+        f"wrote {path} ({path.stat().st_size / 2**20:.1f} MB): the network of {trained.checkpoint} "
+        f"(iteration {trained.iteration}) and its config"
+    )
     return 0
 
 
@@ -128,8 +152,9 @@ def cmd_eval(args) -> int:
     from rearrange.evaluation import run_episodes, summarize
 
     if args.video_failures and not (args.out or args.protocol):
-        raise ValueError("--video-failures writes its videos beside --out (or into --out-dir with --protocol): "
-                         "give --out")
+        raise ValueError(
+            "--video-failures writes its videos beside --out (or into --out-dir with --protocol): give --out"
+        )
     overrides, make_policy, label = _policy_factory(args)
     if args.protocol:
         return _eval_protocol(args, overrides, make_policy, label)
@@ -138,9 +163,13 @@ def cmd_eval(args) -> int:
     policy = make_policy(env)
     out = Path(args.out) if args.out else None
     records = run_episodes(
-        env, policy, args.episodes, video_failures=args.video_failures,
+        env,
+        policy,
+        args.episodes,
+        video_failures=args.video_failures,
         video_path=lambda r: out.with_name(f"{out.stem}_failure_seed{r.scenario_seed}.mp4"),
-        progress=f"eval {label} on {kwargs['scenario']}-{kwargs['num_objects']}")
+        progress=f"eval {label} on {kwargs['scenario']}-{kwargs['num_objects']}",
+    )
     env.close()
     summary = summarize(records)
     result = {"policy": label, "config": kwargs, **summary, "records": [r.to_dict() for r in records]}
@@ -149,8 +178,11 @@ def cmd_eval(args) -> int:
         out.write_text(json.dumps(result, indent=2))
     print(json.dumps(summary, indent=2))
     if summary["unreached_motions"]:
-        print(f"warning: {summary['unreached_motions']} primitive motions stopped short of a target "
-              f"(records: unreached_motions)", file=sys.stderr)
+        print(
+            f"warning: {summary['unreached_motions']} primitive motions stopped short of a target "
+            f"(records: unreached_motions)",
+            file=sys.stderr,
+        )
     if out:
         print(f"wrote {out}")
     return 0
@@ -165,15 +197,35 @@ def _eval_protocol(args, overrides: dict, make_policy, label: str) -> int:
     out_dir = Path(args.out_dir or (Path(args.checkpoint) / "eval" if args.checkpoint else Path("outputs") / "eval"))
 
     def make_env(scenario, num_objects, seed, shapes):
-        return RearrangeEnv(**{**dict(robot=args.robot, scenario=scenario, num_objects=num_objects, seed=seed,
-                                      shapes=shapes, max_steps=args.max_steps), **overrides})
+        return RearrangeEnv(
+            **{
+                **dict(
+                    robot=args.robot,
+                    scenario=scenario,
+                    num_objects=num_objects,
+                    seed=seed,
+                    shapes=shapes,
+                    max_steps=args.max_steps,
+                ),
+                **overrides,
+            }
+        )
 
-    results = run_protocol(make_env, make_policy, settings, args.episodes, args.seed, shapes,
-                           video_failures=args.video_failures, video_dir=out_dir)
+    results = run_protocol(
+        make_env,
+        make_policy,
+        settings,
+        args.episodes,
+        args.seed,
+        shapes,
+        video_failures=args.video_failures,
+        video_dir=out_dir,
+    )
     reference = None
     if args.with_oracle and (args.checkpoint or args.policy_file or args.policy != "oracle"):
-        reference = run_protocol(make_env, lambda env: _make_policy("oracle", env, args.seed), settings,
-                                 args.episodes, args.seed, shapes)
+        reference = run_protocol(
+            make_env, lambda env: _make_policy("oracle", env, args.seed), settings, args.episodes, args.seed, shapes
+        )
     paths = write_report(results, out_dir, label, reference)
     print(paths["markdown"].read_text())
     print("wrote " + ", ".join(str(p) for p in paths.values()))
@@ -200,8 +252,10 @@ def cmd_train(args) -> int:
         cfg = load_config(args.config, args.override)
         run_dir = Path(args.run_dir) if args.run_dir else Path("runs") / cfg.name
         if (run_dir / "checkpoints").is_dir() and any((run_dir / "checkpoints").iterdir()):
-            raise ValueError(f"run directory {str(run_dir)!r} already has checkpoints: use --resume {run_dir} "
-                             f"to continue it, or --run-dir for a new run")
+            raise ValueError(
+                f"run directory {str(run_dir)!r} already has checkpoints: use --resume {run_dir} "
+                f"to continue it, or --run-dir for a new run"
+            )
     trainer = Trainer(cfg, run_dir, resume=bool(args.resume), trust_checkpoint=args.trust_checkpoint)
     try:
         trainer.run()
@@ -239,36 +293,59 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser("eval", help="evaluate a policy on seeded scenarios and write JSON")
     _add_env_arguments(ev)
     _add_policy_arguments(ev)
-    ev.add_argument("--episodes", type=_int_in(1), default=None, help="episodes (per setting with --protocol; default 20, protocol 50)")
+    ev.add_argument(
+        "--episodes",
+        type=_int_in(1),
+        default=None,
+        help="episodes (per setting with --protocol; default 20, protocol 50)",
+    )
     ev.add_argument("--out", default=None, help="JSON results path")
-    ev.add_argument("--protocol", default=None, choices=["paper", "ablation"],
-                    help="on novel test shapes: 'paper', the paper's settings (general 3/4/6/7, swap, clutter); "
-                         "'ablation', the cheaper protocol of docs/ablations.md (general 4 and 7, swap)")
+    ev.add_argument(
+        "--protocol",
+        default=None,
+        choices=["paper", "ablation"],
+        help="on novel test shapes: 'paper', the paper's settings (general 3/4/6/7, swap, clutter); "
+        "'ablation', the cheaper protocol of docs/ablations.md (general 4 and 7, swap)",
+    )
     ev.add_argument("--out-dir", default=None, help="with --protocol: where protocol.json/.md/.png go")
     ev.add_argument("--with-oracle", action="store_true", help="with --protocol: add the oracle as a reference row")
-    ev.add_argument("--video-failures", type=_int_in(0), default=0, metavar="N",
-                    help="write the first N failed episodes (of each setting, with --protocol) as videos in the "
-                         "demo's layout, beside --out or into --out-dir")
+    ev.add_argument(
+        "--video-failures",
+        type=_int_in(0),
+        default=0,
+        metavar="N",
+        help="write the first N failed episodes (of each setting, with --protocol) as videos in the "
+        "demo's layout, beside --out or into --out-dir",
+    )
     ev.set_defaults(func=cmd_eval)
 
     train = sub.add_parser("train", help="train the Q network by self-supervised trial and error")
     train.add_argument("--config", default="experiments/cpu.yaml", help="experiment YAML (see experiments/)")
     train.add_argument("--run-dir", default=None, help="where checkpoints and logs go (default runs/NAME)")
     train.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue RUN_DIR from its last checkpoint")
-    train.add_argument("--trust-checkpoint", action="store_true",
-                       help="with --resume: read a checkpoint of an earlier version (format 1, pickled); only for "
-                            "runs you made")
-    train.add_argument("override", nargs="*", help="config overrides, e.g. iterations=200 model.backbone=resnet50; "
-                                                   "with --resume only iterations, num_threads, device, "
-                                                   "checkpoint_every, keep_checkpoints and logging.*")
+    train.add_argument(
+        "--trust-checkpoint",
+        action="store_true",
+        help="with --resume: read a checkpoint of an earlier version (format 1, pickled); only for runs you made",
+    )
+    train.add_argument(
+        "override",
+        nargs="*",
+        help="config overrides, e.g. iterations=200 model.backbone=resnet50; "
+        "with --resume only iterations, num_threads, device, "
+        "checkpoint_every, keep_checkpoints and logging.*",
+    )
     train.set_defaults(func=cmd_train)
 
     export = sub.add_parser("export", help="write a trained run's network and config as a small policy file")
     export.add_argument("run_dir", metavar="RUN_DIR", help="the training run")
     export.add_argument("--out", required=True, help="the policy file to write (e.g. policy.pt)")
     export.add_argument("--checkpoint", default=None, help="a checkpoint directory of RUN_DIR (default: the newest)")
-    export.add_argument("--trust-checkpoint", action="store_true",
-                        help="read a checkpoint of an earlier version (format 1, pickled): only for runs you made")
+    export.add_argument(
+        "--trust-checkpoint",
+        action="store_true",
+        help="read a checkpoint of an earlier version (format 1, pickled): only for runs you made",
+    )
     export.set_defaults(func=cmd_export)
 
     sweep = sub.add_parser("sweep", help="train a grid of experiment configs sequentially and collect results")

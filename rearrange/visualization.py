@@ -38,8 +38,9 @@ def _panel(img: np.ndarray, title: str) -> np.ndarray:
     return out
 
 
-def mark_action(img: np.ndarray, primitive: int, rotation: int, row: int, col: int, num_rotations: int,
-                heightmap_pixels: int = 224) -> np.ndarray:
+def mark_action(
+    img: np.ndarray, primitive: int, rotation: int, row: int, col: int, num_rotations: int, heightmap_pixels: int = 224
+) -> np.ndarray:
     """Draw the action on a heightmap-frame image: a circle at the pixel and an arrow along angle k
     (image x = column = world x, image y = row = world y). ``img`` may be the heightmap resized;
     (row, col) are pixels of the ``heightmap_pixels``-sized heightmap."""
@@ -74,8 +75,12 @@ class DemoFrames:
         task = self.env.task
         current = to_uint8_image(td["color_heightmap"].cpu().numpy())
         if action is not None:
-            current = mark_action(cv2.resize(current, (PANEL, PANEL), interpolation=cv2.INTER_NEAREST),
-                                  *action, self.env.config.num_rotations, self.env.config.heightmap_pixels)
+            current = mark_action(
+                cv2.resize(current, (PANEL, PANEL), interpolation=cv2.INTER_NEAREST),
+                *action,
+                self.env.config.num_rotations,
+                self.env.config.heightmap_pixels,
+            )
         self._obs_panels = [
             _panel(task.capture_rgbd().rgb, "overhead camera"),
             _panel(task.goal_rgbd.rgb, "goal image"),
@@ -125,8 +130,9 @@ class EpisodeVideo:
 
     def on_step(self, td):
         nxt = td["next"]
-        self.demo.caption += (f"  reward {float(nxt['reward']):+.3f}  max goal error "
-                              f"{float(nxt['max_goal_error']) * 100:.1f} cm")
+        self.demo.caption += (
+            f"  reward {float(nxt['reward']):+.3f}  max goal error {float(nxt['max_goal_error']) * 100:.1f} cm"
+        )
         self.demo.observe(nxt, self._action)
 
     def write(self, path: str | Path, summary: str, fps: int = 8) -> Path:
@@ -172,8 +178,10 @@ def q_maps_panel(td, action_value) -> np.ndarray:
     """Current and goal colour heightmaps beside the PUSH / GRASP / PLACE Q maps (max over
     rotations, each on its own scale, the argmax circled): one image for logs and notebooks."""
     q = np.asarray(action_value.reshape(action_value.shape[-4:]))  # [3, R, H, W]
-    panels = [_panel(to_uint8_image(td["color_heightmap"].cpu().numpy()), "current"),
-              _panel(to_uint8_image(td["goal_color_heightmap"].cpu().numpy()), "goal")]
+    panels = [
+        _panel(to_uint8_image(td["color_heightmap"].cpu().numpy()), "current"),
+        _panel(to_uint8_image(td["goal_color_heightmap"].cpu().numpy()), "goal"),
+    ]
     for p in Primitive:
         best = q[p].max(axis=0)
         img = cv2.resize(q_map_to_rgb(best), (PANEL, PANEL), interpolation=cv2.INTER_NEAREST)

@@ -22,8 +22,26 @@ def test_eval_writes_json_with_metrics_and_records(tmp_path, capsys):
     # the oracle completes these seeded 2-object scenes (it completes every general scene it is
     # tested on): the file must say so, record by record and in the summary
     out = tmp_path / "results.json"
-    assert main(["eval", "--policy", "oracle", "--scenario", "general", "--num-objects", "2",
-                 "--episodes", "2", "--seed", "40", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                "--policy",
+                "oracle",
+                "--scenario",
+                "general",
+                "--num-objects",
+                "2",
+                "--episodes",
+                "2",
+                "--seed",
+                "40",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     result = json.loads(out.read_text())
     assert result["episodes"] == 2 and len(result["records"]) == 2
     assert [r["scenario_seed"] for r in result["records"]] == [40, 41]
@@ -41,8 +59,23 @@ def test_eval_writes_json_with_metrics_and_records(tmp_path, capsys):
 def test_eval_is_reproducible(tmp_path):
     a, b = tmp_path / "a.json", tmp_path / "b.json"
     for path in (a, b):
-        main(["eval", "--policy", "random", "--num-objects", "1", "--episodes", "1", "--seed", "3",
-              "--max-steps", "2", "--out", str(path)])
+        main(
+            [
+                "eval",
+                "--policy",
+                "random",
+                "--num-objects",
+                "1",
+                "--episodes",
+                "1",
+                "--seed",
+                "3",
+                "--max-steps",
+                "2",
+                "--out",
+                str(path),
+            ]
+        )
     ra, rb = json.loads(a.read_text())["records"], json.loads(b.read_text())["records"]
     assert [r["actions"] for r in ra] == [r["actions"] for r in rb]
     assert [r["final_max_goal_error"] for r in ra] == pytest.approx([r["final_max_goal_error"] for r in rb], abs=1e-4)
@@ -51,8 +84,25 @@ def test_eval_is_reproducible(tmp_path):
 @pytest.mark.parametrize("suffix", [".gif", ".mp4"])
 def test_demo_writes_a_video(tmp_path, suffix):
     out = tmp_path / f"demo{suffix}"
-    assert main(["demo", "--num-objects", "1", "--seed", "2", "--max-steps", "2", "--no-motion",
-                 "--fps", "2", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "demo",
+                "--num-objects",
+                "1",
+                "--seed",
+                "2",
+                "--max-steps",
+                "2",
+                "--no-motion",
+                "--fps",
+                "2",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     frames = _read_mp4(out) if suffix == ".mp4" else imageio.mimread(out)
     assert len(frames) >= 3  # reset + at least one step + the held last frame
     assert frames[0].shape[0] > 400 and frames[0].shape[1] > 700  # camera, goal and heightmaps side by side

@@ -13,15 +13,40 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGES = ("index", "conventions", "architecture", "api", "paper-to-code", "reproduction", "ablations", "reuse", "troubleshooting")
+PAGES = (
+    "index",
+    "conventions",
+    "architecture",
+    "api",
+    "paper-to-code",
+    "reproduction",
+    "ablations",
+    "reuse",
+    "troubleshooting",
+)
 
 
 def build(config: Path, site_dir: Path) -> subprocess.CompletedProcess:
     """``python -m mkdocs build --strict`` with the interpreter running the tests (the venv's)."""
     env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONDONTWRITEBYTECODE="1")
-    return subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--config-file", str(config),
-                           "--site-dir", str(site_dir)], cwd=config.parent, env=env, capture_output=True,
-                          text=True, timeout=600)
+    return subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mkdocs",
+            "build",
+            "--strict",
+            "--config-file",
+            str(config),
+            "--site-dir",
+            str(site_dir),
+        ],
+        cwd=config.parent,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
 
 
 def test_docs_build_strict_without_warnings(tmp_path):
@@ -34,10 +59,17 @@ def test_docs_build_strict_without_warnings(tmp_path):
     for page in PAGES:
         assert (site / f"{page}.html").is_file(), f"{page}.html missing from the site:\n{output}"
     api = (site / "api.html").read_text()
-    for identifier in ("envs.torchrl_env.RearrangeEnv", "modules.qnet.RearrangeQNet", "modules.actor.RearrangeActor",
-                       "objectives.loss.RearrangementLoss", "modules.correlation.grasp_correlation_subtraction",
-                       "modules.heads.PlaceHead", "training.trainer.Trainer", "evaluation.protocol.run_protocol",
-                       "policies.oracle.OraclePolicy"):
+    for identifier in (
+        "envs.torchrl_env.RearrangeEnv",
+        "modules.qnet.RearrangeQNet",
+        "modules.actor.RearrangeActor",
+        "objectives.loss.RearrangementLoss",
+        "modules.correlation.grasp_correlation_subtraction",
+        "modules.heads.PlaceHead",
+        "training.trainer.Trainer",
+        "evaluation.protocol.run_protocol",
+        "policies.oracle.OraclePolicy",
+    ):
         assert f'id="rearrange.{identifier}"' in api, f"rearrange.{identifier} is not rendered on the API page"
     svg = site / "figures" / "architecture.svg"
     assert svg.is_file()
@@ -79,10 +111,18 @@ def test_learning_curve_script_plots_committed_metrics(tmp_path):
     csv_path = tmp_path / "run_a.csv"
     csv_path.write_text("iteration,grasp_success_rate,completion_rate\n10,0.1,\n20,0.5,0.25\n30,0.75,0.5\n")
     out = tmp_path / "curves.png"
-    result = subprocess.run([sys.executable, str(ROOT / "docs" / "figures" / "make_learning_curves.py"),
-                             str(csv_path), "--out", str(out)], capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "docs" / "figures" / "make_learning_curves.py"), str(csv_path), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stderr
     assert out.stat().st_size > 5_000
-    missing = subprocess.run([sys.executable, str(ROOT / "docs" / "figures" / "make_learning_curves.py"),
-                              str(tmp_path / "none.csv")], capture_output=True, text=True, timeout=120)
+    missing = subprocess.run(
+        [sys.executable, str(ROOT / "docs" / "figures" / "make_learning_curves.py"), str(tmp_path / "none.csv")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert missing.returncode == 2 and "none.csv" in missing.stderr

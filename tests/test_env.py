@@ -8,13 +8,22 @@ from torchrl.envs.utils import check_env_specs
 
 from rearrange.envs import RearrangeEnv
 from rearrange.envs.actions import Primitive, decode_action, encode_action
-from rearrange.envs.rewards import RewardConfig
 from rearrange.envs.primitives import PUSH_BACKOFF, PUSH_SUPPORT_RADIUS
+from rearrange.envs.rewards import RewardConfig
 from rearrange.envs.workspace import world_to_pixel
 from rearrange.policies import OraclePolicy, RandomLegalPolicy
 
-KEYS = ("color_heightmap", "depth_heightmap", "goal_color_heightmap", "goal_depth_heightmap",
-        "grasp_color_heightmap", "grasp_depth_heightmap", "grasp_pixel", "holding", "primitive_mask")
+KEYS = (
+    "color_heightmap",
+    "depth_heightmap",
+    "goal_color_heightmap",
+    "goal_depth_heightmap",
+    "grasp_color_heightmap",
+    "grasp_depth_heightmap",
+    "grasp_pixel",
+    "holding",
+    "primitive_mask",
+)
 
 
 @pytest.fixture(scope="module")
@@ -25,8 +34,12 @@ def env():
 
 
 def _snapshot(env):
-    return (env.task.object_positions().copy(), env.task.agent.robot.get_qpos().clone(),
-            {k: v.copy() for k, v in env._obs.items()}, env.steps)
+    return (
+        env.task.object_positions().copy(),
+        env.task.agent.robot.get_qpos().clone(),
+        {k: v.copy() for k, v in env._obs.items()},
+        env.steps,
+    )
 
 
 def _empty_pixel(td):
@@ -78,12 +91,18 @@ def test_initial_arrangement_has_no_interpenetration(env):
         assert np.max(np.linalg.norm(laid - settled, axis=1)) < 0.003
 
 
-@pytest.mark.parametrize("make_action,match", [
-    (lambda env: torch.tensor(3 * 16 * 224 * 224), "out of range"),
-    (lambda env: torch.tensor(-1), "out of range"),
-    (lambda env: torch.tensor(1.0), "dtype torch.float32"),
-    (lambda env: torch.tensor(encode_action(Primitive.PLACE, 0, 100, 100)), "PLACE, which is illegal while nothing is held"),
-])
+@pytest.mark.parametrize(
+    "make_action,match",
+    [
+        (lambda env: torch.tensor(3 * 16 * 224 * 224), "out of range"),
+        (lambda env: torch.tensor(-1), "out of range"),
+        (lambda env: torch.tensor(1.0), "dtype torch.float32"),
+        (
+            lambda env: torch.tensor(encode_action(Primitive.PLACE, 0, 100, 100)),
+            "PLACE, which is illegal while nothing is held",
+        ),
+    ],
+)
 def test_bad_actions_raise_and_leave_the_simulation_untouched(env, make_action, match):
     td = env.reset()
     before = _snapshot(env)
@@ -178,8 +197,7 @@ def _push_through(env, i, depth):
 
 def test_a_push_that_knocks_a_placed_object_off_its_goal_earns_push_harmful():
     threshold = 0.03
-    env = RearrangeEnv(num_objects=3, seed=11, rewards=RewardConfig(push_harmful=-0.25,
-                                                                     completion_threshold=threshold))
+    env = RearrangeEnv(num_objects=3, seed=11, rewards=RewardConfig(push_harmful=-0.25, completion_threshold=threshold))
     try:
         policy = OraclePolicy(env)
         out = env.step(policy(env.reset()))["next"]  # the oracle grasps a misplaced object
@@ -278,6 +296,27 @@ def test_oracle_completes_an_episode(scenario, n):
     assert record.steps <= n + 3
 
 
+def _fuzzed_action(kind, td, index, n, i):
+    """One action of ``kind``; ``index`` (in [0, n / 3)) picks a rotation and a pixel."""
+    block, pixels = n // 3, n // 3 // td["rotation_mask"].shape[-1]
+    if kind == "legal":  # a legal (primitive, rotation) pair, any pixel
+        pairs = td["rotation_mask"].nonzero().tolist()
+        primitive, rotation = pairs[i % len(pairs)]
+        return torch.tensor((primitive * td["rotation_mask"].shape[-1] + rotation) * pixels + index % pixels)
+    if kind == "illegal_primitive":
+        illegal = [p for p in range(3) if not td["primitive_mask"][p]]
+        return torch.tensor(illegal[i % len(illegal)] * block + index)
+    return {
+        "too_large": lambda: torch.tensor(n + index),
+        "negative": lambda: torch.tensor(-1 - index),
+        "float": lambda: torch.tensor(float(index)),
+        "nan": lambda: torch.tensor(float("nan")),
+        "bool": lambda: torch.tensor(True),
+        "batched": lambda: torch.tensor([index, index]),
+        "empty": lambda: torch.zeros(0, dtype=torch.int64),
+    }[kind]()
+
+
 def test_fuzzed_actions_are_refused_cleanly_and_the_env_keeps_stepping():
     """Hundreds of seeded random actions of every kind: each refused one raises ValueError and
     leaves the simulation exactly as it was; legal ones step; nothing else is ever raised."""
@@ -289,21 +328,8 @@ def test_fuzzed_actions_are_refused_cleanly_and_the_env_keeps_stepping():
     refused = stepped = 0
     for i in range(300):
         kind = kinds[0] if i % 40 == 0 else kinds[1 + int(torch.randint(len(kinds) - 1, (), generator=generator))]
-        index = int(torch.randint(n // 3, (), generator=generator))  # a pixel and rotation of one primitive
-        mask = td["primitive_mask"]
-        legal = [p for p in range(3) if mask[p]]
-        illegal = [p for p in range(3) if not mask[p]]
-        action = {
-            "legal": lambda: torch.tensor(legal[i % len(legal)] * (n // 3) + index),
-            "illegal_primitive": lambda: torch.tensor(illegal[i % len(illegal)] * (n // 3) + index),
-            "too_large": lambda: torch.tensor(n + index),
-            "negative": lambda: torch.tensor(-1 - index),
-            "float": lambda: torch.tensor(float(index)),
-            "nan": lambda: torch.tensor(float("nan")),
-            "bool": lambda: torch.tensor(True),
-            "batched": lambda: torch.tensor([index, index]),
-            "empty": lambda: torch.zeros(0, dtype=torch.int64),
-        }[kind]()
+        index = int(torch.randint(n // 3, (), generator=generator))  # a rotation and pixel of one primitive
+        action = _fuzzed_action(kind, td, index, n, i)
         before = _snapshot(e)
         try:
             out = e.step(td.clone().set("action", action))["next"]
@@ -362,7 +388,10 @@ def test_num_objects_max_gives_each_seed_its_own_object_count():
         assert [e.config.episode_step_limit(s) for s in (10, 11)] == [12, 18] and e.config.step_limit == 18
     finally:
         e.close()
-    for bad in (dict(num_objects=3, num_objects_max=2), dict(scenario="swap", num_objects=3, num_objects_max=4),
-                dict(num_objects=3, num_objects_max=11)):
+    for bad in (
+        dict(num_objects=3, num_objects_max=2),
+        dict(scenario="swap", num_objects=3, num_objects_max=4),
+        dict(num_objects=3, num_objects_max=11),
+    ):
         with pytest.raises(ValueError, match="num_objects_max"):
             RearrangeEnv(**bad)

@@ -32,17 +32,32 @@ def episode(goals, positions, steps, completed=False, out_of_workspace=False):
     last[-1] = True
 
     def state(i):
-        return dict(object_positions=_pad(positions[i]), goal_positions=_pad(goals),
-                    object_mask=torch.arange(MAX_OBJECTS) < n, held_object=torch.tensor([held[i]]))
+        return dict(
+            object_positions=_pad(positions[i]),
+            goal_positions=_pad(goals),
+            object_mask=torch.arange(MAX_OBJECTS) < n,
+            held_object=torch.tensor([held[i]]),
+        )
 
     stack = lambda idx: {k: torch.stack([state(i)[k] for i in idx]) for k in state(0)}  # noqa: E731
-    nxt = dict(stack(range(1, T + 1)), grasp_success=torch.tensor([[ok] for _, ok, _ in steps]),
-               push_success=flags.clone(), motion_unreached=flags.clone(), completed=last & completed, out_of_workspace=last & out_of_workspace,
-               reward=torch.zeros(T, 1), done=last.clone(), terminated=last & (completed or out_of_workspace),
-               truncated=last & (not (completed or out_of_workspace)),
-               max_goal_error=torch.zeros(T, 1), mean_goal_error=torch.zeros(T, 1))
-    return TensorDict(dict(stack(range(T)), action=torch.tensor([encode_action(p, 0, 0, 0, R, P, P) for p, _, _ in steps]),
-                           next=nxt), batch_size=[T])
+    nxt = dict(
+        stack(range(1, T + 1)),
+        grasp_success=torch.tensor([[ok] for _, ok, _ in steps]),
+        push_success=flags.clone(),
+        motion_unreached=flags.clone(),
+        completed=last & completed,
+        out_of_workspace=last & out_of_workspace,
+        reward=torch.zeros(T, 1),
+        done=last.clone(),
+        terminated=last & (completed or out_of_workspace),
+        truncated=last & (not (completed or out_of_workspace)),
+        max_goal_error=torch.zeros(T, 1),
+        mean_goal_error=torch.zeros(T, 1),
+    )
+    return TensorDict(
+        dict(stack(range(T)), action=torch.tensor([encode_action(p, 0, 0, 0, R, P, P) for p, _, _ in steps]), next=nxt),
+        batch_size=[T],
+    )
 
 
 def cause(ep):
@@ -54,8 +69,12 @@ AT_GOALS = [[0.0, 0.0, 0.0], [0.2, 0.0, 0.0]]
 
 
 def test_completed_episode_has_no_cause():
-    ep = episode(GOALS, [[[0.1, 0.1, 0], [0.2, 0, 0]], [[0.0, 0.1, UP], [0.2, 0, 0]], AT_GOALS],
-                 [(GRASP, True, 0), (PLACE, False, -1)], completed=True)
+    ep = episode(
+        GOALS,
+        [[[0.1, 0.1, 0], [0.2, 0, 0]], [[0.0, 0.1, UP], [0.2, 0, 0]], AT_GOALS],
+        [(GRASP, True, 0), (PLACE, False, -1)],
+        completed=True,
+    )
     assert cause(ep) is None
 
 
@@ -102,37 +121,51 @@ def test_push_no_progress():
 
 def test_wrong_place():
     start = [[0.1, 0.1, 0], [0.2, 0.0, 0]]
-    ep = episode(GOALS, [start, [[0.1, 0.1, UP], [0.2, 0, 0]], [[-0.15, 0.0, 0], [0.2, 0, 0]]],
-                 [(GRASP, True, 0), (PLACE, False, -1)])
+    ep = episode(
+        GOALS,
+        [start, [[0.1, 0.1, UP], [0.2, 0, 0]], [[-0.15, 0.0, 0], [0.2, 0, 0]]],
+        [(GRASP, True, 0), (PLACE, False, -1)],
+    )
     assert cause(ep) == "wrong_place"
 
 
 def test_near_miss():
     start = [[0.1, 0.1, 0], [0.2, 0.0, 0]]
-    ep = episode(GOALS, [start, [[0.1, 0.1, UP], [0.2, 0, 0]], [[0.07, 0.0, 0], [0.2, 0, 0]]],
-                 [(GRASP, True, 0), (PLACE, False, -1)])
+    ep = episode(
+        GOALS,
+        [start, [[0.1, 0.1, UP], [0.2, 0, 0]], [[0.07, 0.0, 0], [0.2, 0, 0]]],
+        [(GRASP, True, 0), (PLACE, False, -1)],
+    )
     assert cause(ep) == "near_miss"
 
 
 def test_never_grasped():
     start = [[0.1, 0.1, 0], [0.3, 0.1, 0]]
-    ep = episode(GOALS, [start, [[0.1, 0.1, 0], [0.3, 0.1, UP]], [[0.1, 0.1, 0], [0.2, 0, 0]]],
-                 [(GRASP, True, 1), (PLACE, False, -1)])
+    ep = episode(
+        GOALS,
+        [start, [[0.1, 0.1, 0], [0.3, 0.1, UP]], [[0.1, 0.1, 0], [0.2, 0, 0]]],
+        [(GRASP, True, 1), (PLACE, False, -1)],
+    )
     assert cause(ep) == "never_grasped"
 
 
 def test_the_catch_all():
     # placed well, then knocked far by a single push: no listed behaviour repeats
     start = [[0.1, 0.1, 0], [0.2, 0.0, 0]]
-    ep = episode(GOALS, [start, [[0.1, 0.1, UP], [0.2, 0, 0]], AT_GOALS, [[0.0, -0.2, 0], [0.2, 0, 0]]],
-                 [(GRASP, True, 0), (PLACE, False, -1), (PUSH, True, -1)])
+    ep = episode(
+        GOALS,
+        [start, [[0.1, 0.1, UP], [0.2, 0, 0]], AT_GOALS, [[0.0, -0.2, 0], [0.2, 0, 0]]],
+        [(GRASP, True, 0), (PLACE, False, -1), (PUSH, True, -1)],
+    )
     assert cause(ep) == "other"
 
 
 def test_summary_counts_every_failure_once():
     far = [[0.1, 0.1, 0], [0.3, 0.1, 0]]
-    episodes = [episode(GOALS, [far] * 4, [(GRASP, False, -1)] * 3),
-                episode(GOALS, [far] * 4, [(GRASP, False, -1)] * 3, out_of_workspace=True)]
+    episodes = [
+        episode(GOALS, [far] * 4, [(GRASP, False, -1)] * 3),
+        episode(GOALS, [far] * 4, [(GRASP, False, -1)] * 3, out_of_workspace=True),
+    ]
     records = [record_from_episode(ep, (R, P, P), THRESHOLD, "general", seed) for seed, ep in enumerate(episodes)]
     causes = summarize(records)["failure_causes"]
     assert list(causes) == list(FAILURE_CAUSES)

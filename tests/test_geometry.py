@@ -52,12 +52,16 @@ def test_pixel_world_round_trip():
 
 def test_points_to_heightmaps_keeps_highest_point_per_cell():
     ws = Workspace(size=0.02, pixels=2)  # 1 cm cells, x,y in [-0.01, 0.01]
-    points = np.array([
-        [-0.005, -0.005, 0.01], [-0.005, -0.005, 0.03], [-0.005, -0.005, 0.02],  # row 0, col 0
-        [0.005, -0.005, 0.04],  # row 0, col 1
-        [-0.005, 0.005, -0.01],  # row 1, col 0: below the table clips to 0
-        [0.5, 0.5, 1.0],  # outside the workspace: dropped
-    ])
+    points = np.array(
+        [
+            [-0.005, -0.005, 0.01],
+            [-0.005, -0.005, 0.03],
+            [-0.005, -0.005, 0.02],  # row 0, col 0
+            [0.005, -0.005, 0.04],  # row 0, col 1
+            [-0.005, 0.005, -0.01],  # row 1, col 0: below the table clips to 0
+            [0.5, 0.5, 1.0],  # outside the workspace: dropped
+        ]
+    )
     colors = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0], [0, 1, 1], [1, 1, 1]], float)
     color, height = points_to_heightmaps(points, colors, ws)
     assert height.shape == (1, 2, 2) and color.shape == (3, 2, 2)

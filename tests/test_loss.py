@@ -13,7 +13,6 @@ from rearrange.envs.actions import encode_action
 from rearrange.modules import QNetConfig, RearrangeQNet
 from rearrange.objectives import RearrangementLoss, huber_loss
 
-
 R, SIZE = 4, 4
 
 
@@ -44,19 +43,26 @@ def batch(table_fill=0.0):
     for n, ((p, k, i, j), value) in enumerate(zip(EXECUTED, Q_EXECUTED)):
         table[n, p, k, i, j] = value
         actions.append(encode_action(p, k, i, j, R, SIZE, SIZE))
-    td = TensorDict({
-        "color_heightmap": torch.zeros(5, 3, SIZE, SIZE),
-        "action": torch.tensor(actions),
-        "next": {"color_heightmap": torch.zeros(5, 3, SIZE, SIZE), "reward": torch.tensor(REWARD).unsqueeze(-1),
-                 "done": torch.zeros(5, 1, dtype=torch.bool), "terminated": torch.zeros(5, 1, dtype=torch.bool),
-                 "primitive_mask": torch.ones(5, 3, dtype=torch.bool)},
-    }, [5])
+    td = TensorDict(
+        {
+            "color_heightmap": torch.zeros(5, 3, SIZE, SIZE),
+            "action": torch.tensor(actions),
+            "next": {
+                "color_heightmap": torch.zeros(5, 3, SIZE, SIZE),
+                "reward": torch.tensor(REWARD).unsqueeze(-1),
+                "done": torch.zeros(5, 1, dtype=torch.bool),
+                "terminated": torch.zeros(5, 1, dtype=torch.bool),
+                "primitive_mask": torch.ones(5, 3, dtype=torch.bool),
+            },
+        },
+        [5],
+    )
     return table, td
 
 
 def test_eq2_huber():
     error = torch.tensor([0.0, 0.5, 0.999, 1.0, 3.0])
-    torch.testing.assert_close(huber_loss(error, torch.zeros(5)), torch.tensor([0.0, 0.125, 0.999 ** 2 / 2, 0.5, 2.5]))
+    torch.testing.assert_close(huber_loss(error, torch.zeros(5)), torch.tensor([0.0, 0.125, 0.999**2 / 2, 0.5, 2.5]))
 
 
 def test_loss_equals_hand_computed_huber_per_primitive():
@@ -147,6 +153,7 @@ def test_ablation_switches_pass_through_to_the_network():
     assert qnet.grasp_correlation is False and qnet.place_depth_correlation is False
     with pytest.raises(ValueError, match="backbone='vgg16' cannot be changed on a built network"):
         RearrangementLoss(qnet, backbone="vgg16")
-    built = RearrangementLoss(QNetConfig(backbone="densenet121", mode="fast", num_rotations=R), backbone="resnet18",
-                              grasp_correlation=False)
+    built = RearrangementLoss(
+        QNetConfig(backbone="densenet121", mode="fast", num_rotations=R), backbone="resnet18", grasp_correlation=False
+    )
     assert built.value_network.config.backbone == "resnet18" and built.value_network.config.grasp_correlation is False

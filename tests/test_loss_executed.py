@@ -16,12 +16,24 @@ from rearrange.modules import RearrangeQNet, random_transition
 from rearrange.objectives import RearrangementLoss
 
 PUSH, GRASP, PLACE = Primitive.PUSH, Primitive.GRASP, Primitive.PLACE
-MODES = [dict(mode="faithful"), dict(mode="fast", fast_frames=4), dict(mode="fast", fast_frames=1),
-         dict(mode="fast", fast_frames=4, feature_stride=8),
-         dict(mode="faithful", place_features="frozen"), dict(mode="fast", fast_frames=4, place_features="frozen"),
-         dict(mode="fast", fast_frames=4, place_features="pixels")]
-MODE_IDS = ["faithful", "fast-F4", "fast-F1", "fast-F4-stride8", "faithful-frozen-place", "fast-F4-frozen-place",
-            "fast-F4-pixel-place"]
+MODES = [
+    dict(mode="faithful"),
+    dict(mode="fast", fast_frames=4),
+    dict(mode="fast", fast_frames=1),
+    dict(mode="fast", fast_frames=4, feature_stride=8),
+    dict(mode="faithful", place_features="frozen"),
+    dict(mode="fast", fast_frames=4, place_features="frozen"),
+    dict(mode="fast", fast_frames=4, place_features="pixels"),
+]
+MODE_IDS = [
+    "faithful",
+    "fast-F4",
+    "fast-F1",
+    "fast-F4-stride8",
+    "faithful-frozen-place",
+    "fast-F4-frozen-place",
+    "fast-F4-pixel-place",
+]
 
 
 def qnet(size_rotations=8, **overrides):
@@ -72,17 +84,20 @@ def assert_same_grads(full, executed):
 @pytest.mark.parametrize("grasp_correlation,push_correlation", [(True, False), (False, False), (True, True)])
 def test_executed_values_equal_the_full_maps(settings, grasp_correlation, push_correlation):
     size, num_rotations = 32, 8
-    net = with_bn_statistics(qnet(num_rotations, grasp_correlation=grasp_correlation,
-                                  push_correlation=push_correlation, **settings))
+    net = with_bn_statistics(
+        qnet(num_rotations, grasp_correlation=grasp_correlation, push_correlation=push_correlation, **settings)
+    )
     executed = [(PUSH, 3, 5, 30), (GRASP, 5, 16, 17), (PLACE, 6, 12, 20), (GRASP, 0, 31, 0)]
     td = transitions(executed, size, num_rotations)
+
     # K = 3 actions per sample: the executed one, its mirror k + R/2 and another primitive elsewhere
     def flat(p, k, i, j):
         return encode_action(p, k % num_rotations, i, j, num_rotations, size, size)
 
     half = num_rotations // 2
-    actions = torch.tensor([[flat(p, k, i, j), flat(p, k + half, i, j), flat((p + 1) % 3, 3 * k + 1, j, i)]
-                            for p, k, i, j in executed])
+    actions = torch.tensor(
+        [[flat(p, k, i, j), flat(p, k + half, i, j), flat((p + 1) % 3, 3 * k + 1, j, i)] for p, k, i, j in executed]
+    )
     with torch.no_grad():
         full = net(td.clone())["action_value"].flatten(1).gather(1, actions)
         values = net.executed_values(td, actions)

@@ -11,7 +11,6 @@ from rearrange.envs.actions import Primitive, encode_action
 from rearrange.modules import RearrangeQNet, random_transition
 from rearrange.objectives import RearrangementLoss
 
-
 R = 4
 # 2 x 2 feature cells at least: executed-only in train mode needs > 1 value per BatchNorm channel (see
 # executed_values), and a 1 x 1 map centred for Eq. 3/4 (correlation.centre) is all zeros
@@ -20,8 +19,9 @@ SIZES = {False: 64, True: 64}
 
 def transitions(primitives, size, seed=0):
     td = random_transition(len(primitives), size, R, generator=torch.Generator().manual_seed(seed))
-    td["action"] = torch.tensor([encode_action(int(p), (n + 1) % R, 7 + n, 20 - n, R, size, size)
-                                for n, p in enumerate(primitives)])
+    td["action"] = torch.tensor(
+        [encode_action(int(p), (n + 1) % R, 7 + n, 20 - n, R, size, size) for n, p in enumerate(primitives)]
+    )
     return td
 
 

@@ -9,7 +9,6 @@ from torch import nn
 from rearrange.envs.actions import Primitive, decode_action, encode_action
 from rearrange.modules import RearrangeActor, RearrangeQNet, add_exploration, mask_action_values, random_observation
 
-
 R, SIZE = 4, 8
 
 
@@ -25,8 +24,11 @@ class FixedQ(nn.Module):
 
 
 def fixed_actor(q):
-    return RearrangeActor(TensorDictModule(FixedQ(q), in_keys=["color_heightmap"], out_keys=["action_value"]),
-                          heightmap_size=(SIZE, SIZE), num_rotations=R)
+    return RearrangeActor(
+        TensorDictModule(FixedQ(q), in_keys=["color_heightmap"], out_keys=["action_value"]),
+        heightmap_size=(SIZE, SIZE),
+        num_rotations=R,
+    )
 
 
 def test_greedy_action_is_the_best_legal_one():
@@ -34,13 +36,20 @@ def test_greedy_action_is_the_best_legal_one():
     q[Primitive.PLACE, 2, 5, 6] = 9.0  # the global best, but PLACE is illegal when not holding
     q[Primitive.GRASP, 1, 3, 4] = 5.0
     q[Primitive.PUSH, 3, 0, 7] = 2.0
-    td = TensorDict({"color_heightmap": torch.zeros(3, 3, SIZE, SIZE),
-                     "primitive_mask": torch.tensor([[True, True, False], [True, False, False],
-                                                     [False, False, True]])}, [3])
+    td = TensorDict(
+        {
+            "color_heightmap": torch.zeros(3, 3, SIZE, SIZE),
+            "primitive_mask": torch.tensor([[True, True, False], [True, False, False], [False, False, True]]),
+        },
+        [3],
+    )
     out = fixed_actor(q)(td)
     assert out["action"].dtype == torch.int64 and out["action"].shape == (3,)
-    expected = [encode_action(1, 1, 3, 4, R, SIZE, SIZE), encode_action(0, 3, 0, 7, R, SIZE, SIZE),
-                encode_action(2, 2, 5, 6, R, SIZE, SIZE)]
+    expected = [
+        encode_action(1, 1, 3, 4, R, SIZE, SIZE),
+        encode_action(0, 3, 0, 7, R, SIZE, SIZE),
+        encode_action(2, 2, 5, 6, R, SIZE, SIZE),
+    ]
     assert out["action"].tolist() == expected
     assert out["chosen_action_value"].squeeze(-1).tolist() == [5.0, 2.0, 9.0]
     masked = out["masked_action_value"].view(3, 3, R, SIZE, SIZE)

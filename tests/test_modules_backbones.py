@@ -7,8 +7,9 @@ import torchvision
 from rearrange.modules import FeatureExtractor, backbone_channels, build_backbone, imagenet_weights_file
 
 
-@pytest.mark.parametrize("name, channels", [("densenet121", 1024), ("resnet50", 2048), ("vgg16", 512),
-                                            ("resnet18", 512)])
+@pytest.mark.parametrize(
+    "name, channels", [("densenet121", 1024), ("resnet50", 2048), ("vgg16", 512), ("resnet18", 512)]
+)
 def test_each_backbone_gives_non_negative_stride_32_features(name, channels):
     extractor = FeatureExtractor(name).eval()
     with torch.no_grad():
@@ -18,9 +19,17 @@ def test_each_backbone_gives_non_negative_stride_32_features(name, channels):
     assert features.min() >= 0  # every trunk ends in a ReLU
 
 
-@pytest.mark.parametrize("name, stride, channels", [
-    ("densenet121", 8, 128), ("densenet121", 16, 256), ("resnet50", 8, 512), ("vgg16", 16, 512),
-    ("resnet18", 8, 128), ("resnet18", 16, 256)])
+@pytest.mark.parametrize(
+    "name, stride, channels",
+    [
+        ("densenet121", 8, 128),
+        ("densenet121", 16, 256),
+        ("resnet50", 8, 512),
+        ("vgg16", 16, 512),
+        ("resnet18", 8, 128),
+        ("resnet18", 16, 256),
+    ],
+)
 def test_a_smaller_feature_stride_cuts_the_backbone_earlier(name, stride, channels):
     extractor = FeatureExtractor(name, stride=stride).eval()
     with torch.no_grad():
@@ -60,13 +69,16 @@ def test_imagenet_weights_load_from_the_hub_cache(tmp_path, monkeypatch):
 
 def test_weights_from_a_file_including_old_densenet_key_names(tmp_path):
     reference = torchvision.models.densenet121()
-    old_style = {key.replace("norm1.", "norm.1.").replace("conv2.", "conv.2."): value
-                 for key, value in reference.state_dict().items()}
+    old_style = {
+        key.replace("norm1.", "norm.1.").replace("conv2.", "conv.2."): value
+        for key, value in reference.state_dict().items()
+    }
     path = tmp_path / "densenet.pth"
     torch.save(old_style, path)
     body = build_backbone("densenet121", path)
-    torch.testing.assert_close(body[0].denseblock1.denselayer1.norm1.weight,
-                               reference.features.denseblock1.denselayer1.norm1.weight)
+    torch.testing.assert_close(
+        body[0].denseblock1.denselayer1.norm1.weight, reference.features.denseblock1.denselayer1.norm1.weight
+    )
     with pytest.raises(FileNotFoundError, match="does not exist"):
         build_backbone("resnet18", tmp_path / "missing.pth")
     with pytest.raises(ValueError, match="backbone='foo' is not supported"):

@@ -10,8 +10,9 @@ from rearrange.bench import decide
 
 def test_decide_prints_a_table_and_a_json_last_line(capsys):
     parser = decide.add_arguments(argparse.ArgumentParser())
-    args = parser.parse_args(["--backbones", "resnet18", "--size", "32", "--rotations", "4", "--repeats", "2",
-                              "--threads", "1", "--json"])
+    args = parser.parse_args(
+        ["--backbones", "resnet18", "--size", "32", "--rotations", "4", "--repeats", "2", "--threads", "1", "--json"]
+    )
     assert decide.run(args) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     rows = json.loads(lines[-1])
@@ -31,9 +32,28 @@ def test_decide_rejects_unknown_backbones_and_bad_sizes():
 
 def test_decide_train_step_times_the_full_and_the_executed_only_loss(capsys):
     parser = decide.add_arguments(argparse.ArgumentParser())
-    args = parser.parse_args(["--backbones", "resnet18", "--modes", "fast", "--size", "64", "--rotations", "4",
-                              "--repeats", "1", "--warmup", "0", "--threads", "1", "--train-step", "--batch", "3",
-                              "--json"])
+    args = parser.parse_args(
+        [
+            "--backbones",
+            "resnet18",
+            "--modes",
+            "fast",
+            "--size",
+            "64",
+            "--rotations",
+            "4",
+            "--repeats",
+            "1",
+            "--warmup",
+            "0",
+            "--threads",
+            "1",
+            "--train-step",
+            "--batch",
+            "3",
+            "--json",
+        ]
+    )
     assert decide.run(args) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     (row,) = json.loads(lines[-1])

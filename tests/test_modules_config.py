@@ -7,24 +7,27 @@ import pytest
 from rearrange.modules import QNetConfig, RearrangeQNet
 
 
-@pytest.mark.parametrize("field, value, allowed", [
-    ("backbone", "foo", "densenet121"),
-    ("mode", "slow", "faithful"),
-    ("fast_frames", 3, "[1, 2, 4]"),
-    ("grasp_correlation", "maybe", "'on'/'off'"),
-    ("place_depth_correlation", 2, "'on'/'off'"),
-    ("num_rotations", 0, ">= 1"),
-    ("head_kernel_size", 2, "odd"),
-    ("place_crop_cells", 4, "odd"),
-    ("grasp_similarity_window", 0, "odd"),
-    ("occupancy_height", -0.1, ">= 0"),
-    ("goal_match_temperature", 0.0, "> 0"),
-    ("device", "gpu0", "torch device"),
-    ("weights", 3, "'imagenet'"),
-    ("feature_stride", 4, "[8, 16, 32]"),
-    ("centre_correlations", "yes", "True or False"),
-    ("place_features", "trained", "['shared', 'frozen', 'pixels']"),
-])
+@pytest.mark.parametrize(
+    "field, value, allowed",
+    [
+        ("backbone", "foo", "densenet121"),
+        ("mode", "slow", "faithful"),
+        ("fast_frames", 3, "[1, 2, 4]"),
+        ("grasp_correlation", "maybe", "'on'/'off'"),
+        ("place_depth_correlation", 2, "'on'/'off'"),
+        ("num_rotations", 0, ">= 1"),
+        ("head_kernel_size", 2, "odd"),
+        ("place_crop_cells", 4, "odd"),
+        ("grasp_similarity_window", 0, "odd"),
+        ("occupancy_height", -0.1, ">= 0"),
+        ("goal_match_temperature", 0.0, "> 0"),
+        ("device", "gpu0", "torch device"),
+        ("weights", 3, "'imagenet'"),
+        ("feature_stride", 4, "[8, 16, 32]"),
+        ("centre_correlations", "yes", "True or False"),
+        ("place_features", "trained", "['shared', 'frozen', 'pixels']"),
+    ],
+)
 def test_bad_value_raises_naming_value_and_allowed(field, value, allowed):
     with pytest.raises(ValueError) as err:
         QNetConfig(**{field: value})

@@ -12,7 +12,6 @@ from rearrange.modules import (
     template_similarity,
 )
 
-
 E = torch.eye(4)
 
 
@@ -92,7 +91,7 @@ SIZE, CELLS = 80, 16
 
 def cell_box(depth, cells, height=0.03):
     for row, col in cells:
-        depth[..., 5 * row:5 * row + 5, 5 * col:5 * col + 5] = height
+        depth[..., 5 * row : 5 * row + 5, 5 * col : 5 * col + 5] = height
 
 
 def eq4_scene(goal_spot_taken: bool):
@@ -130,7 +129,7 @@ def test_eq4_template_similarity_finds_the_turned_object():
     sim = template_similarity(torch.cat([template, turned], 1), goal_features)
     assert sim.shape == (1, 2, CELLS, CELLS)
     assert abs(sim[0, 1, 10, 10].item() - 1.0) < 1e-5 and sim[0, 0, 10, 10] < 0.8
-    assert abs(sim[0, 1, 12, 12].item() - 2 ** -0.5) < 1e-5  # e0 alone: cosine 1/sqrt(2)
+    assert abs(sim[0, 1, 12, 12].item() - 2**-0.5) < 1e-5  # e0 alone: cosine 1/sqrt(2)
 
 
 def test_eq4_depth_term_is_the_overlap_fraction_and_subtracts():

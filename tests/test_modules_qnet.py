@@ -8,10 +8,15 @@ import torch
 from rearrange.modules import QNetConfig, RearrangeQNet, random_observation
 from rearrange.modules.rotations import rotate, rotate_points
 
-
 SIZE = 64
-MAPS = ["color_heightmap", "depth_heightmap", "goal_color_heightmap", "goal_depth_heightmap",
-        "grasp_color_heightmap", "grasp_depth_heightmap"]
+MAPS = [
+    "color_heightmap",
+    "depth_heightmap",
+    "goal_color_heightmap",
+    "goal_depth_heightmap",
+    "grasp_color_heightmap",
+    "grasp_depth_heightmap",
+]
 
 
 def qnet(**overrides):
@@ -52,7 +57,7 @@ def expected_after_rotation(q, steps, angle):
 def central_disc(fraction=0.35):
     coords = torch.arange(SIZE).float() - (SIZE - 1) / 2
     rows, cols = torch.meshgrid(coords, coords, indexing="ij")
-    return rows ** 2 + cols ** 2 < (fraction * SIZE) ** 2
+    return rows**2 + cols**2 < (fraction * SIZE) ** 2
 
 
 @pytest.mark.parametrize("mode", ["faithful", "fast"])
@@ -230,8 +235,8 @@ def test_pixel_features_are_the_normalised_heightmaps_averaged_over_cells():
 
 
 def test_frozen_place_trunks_are_cached_and_untouched_by_training():
-    from rearrange.objectives import RearrangementLoss
     from rearrange.modules import random_transition
+    from rearrange.objectives import RearrangementLoss
 
     net = qnet(mode="fast", place_features="frozen")
     network = net.network

@@ -41,23 +41,34 @@ def test_notebook_is_committed_clean(path: Path):
 
     first = cells[0]
     assert "parameters" in first.metadata.get("tags", []), (
-        f"{path.name}: the first code cell must be tagged 'parameters' (cell metadata {{\"tags\": [\"parameters\"]}})")
+        f'{path.name}: the first code cell must be tagged \'parameters\' (cell metadata {{"tags": ["parameters"]}})'
+    )
     for node in ast.parse(first.source).body:
         plain = (isinstance(node, ast.Assign) and all(isinstance(t, ast.Name) for t in node.targets)) or (
-            isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name))
-        assert plain, (f"{path.name}: the parameters cell may only hold plain assignments (NAME = value), "
-                       f"found {ast.unparse(node)!r}")
+            isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+        )
+        assert plain, (
+            f"{path.name}: the parameters cell may only hold plain assignments (NAME = value), "
+            f"found {ast.unparse(node)!r}"
+        )
 
     dirty = [i for i, cell in enumerate(cells) if cell.get("outputs") or cell.get("execution_count") is not None]
-    assert not dirty, (f"{path.name}: code cells {dirty} carry outputs or an execution count; clear them "
-                       f"(jupyter nbconvert --clear-output --inplace {path.relative_to(ROOT)})")
+    assert not dirty, (
+        f"{path.name}: code cells {dirty} carry outputs or an execution count; clear them "
+        f"(jupyter nbconvert --clear-output --inplace {path.relative_to(ROOT)})"
+    )
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_runs(path: Path, tmp_path: Path):
     nb = nbformat.read(path, as_version=4)
-    client = NotebookClient(nb, timeout=CELL_TIMEOUT_S, startup_timeout=KERNEL_STARTUP_TIMEOUT_S,
-                            kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}})
+    client = NotebookClient(
+        nb,
+        timeout=CELL_TIMEOUT_S,
+        startup_timeout=KERNEL_STARTUP_TIMEOUT_S,
+        kernel_name="python3",
+        resources={"metadata": {"path": str(tmp_path)}},
+    )
     try:
         client.execute()
     except CellExecutionError as err:

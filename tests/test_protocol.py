@@ -8,11 +8,27 @@ from rearrange.evaluation.protocol import NERP_RESULTS, PAPER_RESULTS, PAPER_SET
 
 def test_oracle_protocol_writes_report_matching_plain_eval(tmp_path, capsys):
     out = tmp_path / "eval"
-    assert main(["eval", "--policy", "oracle", "--protocol", "paper", "--episodes", "1", "--seed", "21",
-                 "--out-dir", str(out)]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                "--policy",
+                "oracle",
+                "--protocol",
+                "paper",
+                "--episodes",
+                "1",
+                "--seed",
+                "21",
+                "--out-dir",
+                str(out),
+            ]
+        )
+        == 0
+    )
     report = json.loads((out / "protocol.json").read_text())["results"]
     assert set(report) == {s.name for s in PAPER_SETTINGS}
-    for name, r in report.items():
+    for r in report.values():
         assert r["episodes"] == 1 and r["shapes"] == "test" and "completion_rate_stderr" in r
         assert "grasp_after_push_success_rate" in r and "std_steps" in r
         failed = sum(not e["completed"] for e in r["records"])
@@ -25,8 +41,26 @@ def test_oracle_protocol_writes_report_matching_plain_eval(tmp_path, capsys):
     assert (out / "protocol.png").stat().st_size > 10_000
 
     single = tmp_path / "swap.json"
-    assert main(["eval", "--policy", "oracle", "--scenario", "swap", "--shapes", "test", "--episodes", "1",
-                 "--seed", "21", "--out", str(single)]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                "--policy",
+                "oracle",
+                "--scenario",
+                "swap",
+                "--shapes",
+                "test",
+                "--episodes",
+                "1",
+                "--seed",
+                "21",
+                "--out",
+                str(single),
+            ]
+        )
+        == 0
+    )
     plain = json.loads(single.read_text())
     assert plain["records"][0]["actions"] == report["swap-3"]["records"][0]["actions"]
     assert plain["completion_rate"] == report["swap-3"]["completion_rate"]

@@ -12,7 +12,6 @@ from rearrange.envs.actions import decode_action
 from rearrange.modules import RearrangeActor, RearrangeQNet, add_exploration, random_observation
 from rearrange.objectives import RearrangementLoss
 
-
 R, SIZE = 4, 64  # not 32: the train-mode loss needs > 1 value per BatchNorm channel (1 x 1 maps at 32)
 
 
@@ -29,8 +28,9 @@ def collect(policy, steps, generator):
 
 
 def largest_difference(params, other) -> float:
-    return max((a.float() - b.float()).abs().max().item()
-               for a, b in zip(params.values(True, True), other.values(True, True)))
+    return max(
+        (a.float() - b.float()).abs().max().item() for a, b in zip(params.values(True, True), other.values(True, True))
+    )
 
 
 def test_dqn_style_training_with_prioritized_replay_and_soft_updates():

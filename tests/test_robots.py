@@ -77,7 +77,8 @@ def test_top_down_poses_reached_over_the_workspace(bare_task):
                 error = motion.move_to([x, y, z], yaw, speed=speed).error
                 tilt = _rotation_error_deg(bare_task, yaw)
                 assert error < REACH_TOLERANCE and tilt < TILT_TOLERANCE, (
-                    f"{spec.name}: ({x:.3f}, {y:.3f}, {z:.3f}) yaw {yaw:.2f}: {error * 1000:.1f} mm, {tilt:.1f} deg")
+                    f"{spec.name}: ({x:.3f}, {y:.3f}, {z:.3f}) yaw {yaw:.2f}: {error * 1000:.1f} mm, {tilt:.1f} deg"
+                )
             motion.go_rest()
 
 

@@ -76,13 +76,16 @@ def test_test_shapes_are_the_novel_families():
     assert all(o.family in TEST_FAMILIES for o in sc.objects)
 
 
-@pytest.mark.parametrize("kwargs,match", [
-    (dict(kind="stack"), "scenario='stack'"),
-    (dict(kind="swap", num_objects=4), "exactly 3"),
-    (dict(num_objects=0), "num_objects=0"),
-    (dict(num_objects=11), "num_objects=11"),
-    (dict(shapes="weird"), "shapes='weird'"),
-])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        (dict(kind="stack"), "scenario='stack'"),
+        (dict(kind="swap", num_objects=4), "exactly 3"),
+        (dict(num_objects=0), "num_objects=0"),
+        (dict(num_objects=11), "num_objects=11"),
+        (dict(shapes="weird"), "shapes='weird'"),
+    ],
+)
 def test_bad_scenario_arguments(kwargs, match):
     with pytest.raises(ValueError, match=match):
         make_scenario(**kwargs)

@@ -18,8 +18,15 @@ from rearrange.training.checkpoint import CheckpointManager
 ROOT = Path(__file__).resolve().parents[1]
 CPU_YAML = ROOT / "experiments" / "cpu.yaml"
 # the kill/corruption tests need many checkpoints, not a good policy: shrink what costs time
-SMALL = ["env.num_objects=2", "env.heightmap_pixels=64", "model.num_rotations=4", "model.fast_frames=1",
-         "replay.batch_size=2", "logging.wandb=disabled", "logging.log_every=1"]
+SMALL = [
+    "env.num_objects=2",
+    "env.heightmap_pixels=64",
+    "model.num_rotations=4",
+    "model.fast_frames=1",
+    "replay.batch_size=2",
+    "logging.wandb=disabled",
+    "logging.log_every=1",
+]
 
 
 def _storage(trainer):
@@ -47,6 +54,7 @@ def test_cpu_yaml_200_iterations_smoke(tmp_path):
 def test_resume_is_exact_against_an_uninterrupted_run(tmp_path):
     """Stop at a checkpoint, resume in a new Trainer: parameters, optimizer state, the losses and
     the actions after the resume equal those of one uninterrupted run of the same seed."""
+
     def config(iterations):
         return load_config(CPU_YAML, SMALL + [f"iterations={iterations}", "checkpoint_every=4"])
 
@@ -65,8 +73,9 @@ def test_resume_is_exact_against_an_uninterrupted_run(tmp_path):
     for index, moments in a["state"].items():
         for key, value in moments.items():
             assert torch.equal(value, b["state"][index][key]), (index, key)
-    losses = [[float(r["loss"]) for r in csv.DictReader(open(tmp_path / run / "metrics.csv"))]
-              for run in ("whole", "split")]
+    losses = [
+        [float(r["loss"]) for r in csv.DictReader(open(tmp_path / run / "metrics.csv"))] for run in ("whole", "split")
+    ]
     assert losses[0] == losses[1] and len(losses[0]) == 10  # iterations 5-10 ran after the resume
     assert torch.equal(_storage(whole)["action"], _storage(second)["action"])  # every action, 1-10
     assert (_storage(whole) == _storage(second)).all()
@@ -75,15 +84,30 @@ def test_resume_is_exact_against_an_uninterrupted_run(tmp_path):
 
 
 def _train_cmd(run, *overrides):
-    return [sys.executable, "-m", "rearrange.cli", "train", "--config", str(CPU_YAML), "--run-dir", str(run),
-            *SMALL, *overrides]
+    return [
+        sys.executable,
+        "-m",
+        "rearrange.cli",
+        "train",
+        "--config",
+        str(CPU_YAML),
+        "--run-dir",
+        str(run),
+        *SMALL,
+        *overrides,
+    ]
 
 
 def test_sigkill_then_resume_loses_nothing_before_the_checkpoint(tmp_path):
     run = tmp_path / "run"
     env = dict(os.environ, WANDB_MODE="offline")
-    proc = subprocess.Popen(_train_cmd(run, "iterations=60", "checkpoint_every=10", "keep_checkpoints=10"),
-                            cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        _train_cmd(run, "iterations=60", "checkpoint_every=10", "keep_checkpoints=10"),
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.time() + 600
     target = run / "checkpoints" / "iter_0000020"
     while not (target / "manifest.json").exists():
@@ -98,8 +122,14 @@ def test_sigkill_then_resume_loses_nothing_before_the_checkpoint(tmp_path):
     saved = _storage(before).clone()
     before.close()
 
-    resume = subprocess.run([sys.executable, "-m", "rearrange.cli", "train", "--resume", str(run)],
-                            cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
+    resume = subprocess.run(
+        [sys.executable, "-m", "rearrange.cli", "train", "--resume", str(run)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert resume.returncode == 0, resume.stderr[-2000:]
     assert f"resumed from {killed_at}" in resume.stdout
     final = CheckpointManager(run).latest()
@@ -134,8 +164,12 @@ def test_corrupted_checkpoint_is_detected_and_the_previous_one_used(tmp_path, ca
 def test_importance_weights_of_prioritized_replays_reach_the_loss(tmp_path):
     """The replayed samples of a learning step carry TorchRL's importance weights (replay.beta), the
     newest transition weight 1, and the weights change the gradient."""
-    trainer = Trainer(load_config(CPU_YAML, SMALL + ["iterations=6", "checkpoint_every=100", "replay.batch_size=3",
-                                                     "replay.beta=1.0"]), tmp_path / "run")
+    trainer = Trainer(
+        load_config(
+            CPU_YAML, SMALL + ["iterations=6", "checkpoint_every=100", "replay.batch_size=3", "replay.beta=1.0"]
+        ),
+        tmp_path / "run",
+    )
     batches = []
     trainer.loss.register_forward_pre_hook(lambda module, args: batches.append(args[0].clone()))
     trainer.run()

@@ -9,8 +9,9 @@ from rearrange.training.config import load_config
 EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
 
 
-@pytest.mark.parametrize("path", sorted([*EXPERIMENTS.glob("*.yaml"), *EXPERIMENTS.glob("levers/*.yaml")]),
-                         ids=lambda p: p.stem)
+@pytest.mark.parametrize(
+    "path", sorted([*EXPERIMENTS.glob("*.yaml"), *EXPERIMENTS.glob("levers/*.yaml")]), ids=lambda p: p.stem
+)
 def test_every_experiment_config_loads(path):
     cfg = load_config(path)
     assert cfg.iterations >= 1 and cfg.name
@@ -18,8 +19,12 @@ def test_every_experiment_config_loads(path):
 
 def test_paper_and_ablation_settings():
     paper = load_config(EXPERIMENTS / "paper.yaml")
-    assert (paper.model.backbone, paper.model.num_rotations, paper.env.heightmap_pixels, paper.iterations) == \
-        ("densenet121", 16, 224, 3000)
+    assert (paper.model.backbone, paper.model.num_rotations, paper.env.heightmap_pixels, paper.iterations) == (
+        "densenet121",
+        16,
+        224,
+        3000,
+    )
     assert paper.model.grasp_correlation and paper.model.place_depth_correlation and paper.env.num_objects == 5
     assert load_config(EXPERIMENTS / "ablation_resnet50.yaml").model.backbone == "resnet50"
     assert load_config(EXPERIMENTS / "ablation_vgg16.yaml").model.backbone == "vgg16"
@@ -29,22 +34,27 @@ def test_paper_and_ablation_settings():
 
 
 def test_overrides_apply_with_yaml_types():
-    cfg = load_config(EXPERIMENTS / "cpu.yaml", ["iterations=7", "model.backbone=resnet50", "optim.lr=0.01",
-                                                 "model.grasp_correlation=off"])
+    cfg = load_config(
+        EXPERIMENTS / "cpu.yaml",
+        ["iterations=7", "model.backbone=resnet50", "optim.lr=0.01", "model.grasp_correlation=off"],
+    )
     assert cfg.iterations == 7 and cfg.model.backbone == "resnet50" and cfg.optim.lr == 0.01
     assert cfg.model.grasp_correlation is False
 
 
-@pytest.mark.parametrize("override,match", [
-    (["iteratons=5"], r"unknown key\(s\) \['iteratons'\]"),
-    (["optim.momentun=0.5"], r"unknown key\(s\) \['momentun'\] in optim"),
-    (["iterations=many"], "iterations='many' must be an integer"),
-    (["optim.name=rmsprop"], "optim.name='rmsprop' is not allowed"),
-    (["model.backbone=alexnet"], "backbone='alexnet' is not supported"),
-    (["loss.gamma=1.5"], r"loss.gamma=1.5 must be in \[0, 1\)"),
-    (["logging.wandb=sometimes"], "logging.wandb='sometimes'"),
-    (["iterations"], "must look like section.key=value"),
-])
+@pytest.mark.parametrize(
+    "override,match",
+    [
+        (["iteratons=5"], r"unknown key\(s\) \['iteratons'\]"),
+        (["optim.momentun=0.5"], r"unknown key\(s\) \['momentun'\] in optim"),
+        (["iterations=many"], "iterations='many' must be an integer"),
+        (["optim.name=rmsprop"], "optim.name='rmsprop' is not allowed"),
+        (["model.backbone=alexnet"], "backbone='alexnet' is not supported"),
+        (["loss.gamma=1.5"], r"loss.gamma=1.5 must be in \[0, 1\)"),
+        (["logging.wandb=sometimes"], "logging.wandb='sometimes'"),
+        (["iterations"], "must look like section.key=value"),
+    ],
+)
 def test_bad_keys_and_values_are_errors(override, match):
     with pytest.raises(ValueError, match=match):
         load_config(EXPERIMENTS / "cpu.yaml", override)

@@ -18,8 +18,15 @@ from rearrange.training.checkpoint import CheckpointManager, _sha256
 
 ROOT = Path(__file__).resolve().parents[1]
 CPU_YAML = ROOT / "experiments" / "cpu.yaml"
-SMALL = ["env.num_objects=2", "env.heightmap_pixels=64", "model.num_rotations=4", "model.fast_frames=1",
-         "replay.batch_size=2", "logging.wandb=disabled", "logging.log_every=1"]
+SMALL = [
+    "env.num_objects=2",
+    "env.heightmap_pixels=64",
+    "model.num_rotations=4",
+    "model.fast_frames=1",
+    "replay.batch_size=2",
+    "logging.wandb=disabled",
+    "logging.log_every=1",
+]
 
 
 @pytest.fixture(scope="module")
@@ -40,8 +47,11 @@ def run_copy(trained_run, tmp_path):
 
 
 def _tree_digest(root: Path) -> dict:
-    return {str(p.relative_to(root)): (hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_mtime_ns)
-            for p in sorted(root.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(root)): (hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_mtime_ns)
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
 
 
 def _rewrite_manifest(checkpoint: Path):
@@ -51,9 +61,14 @@ def _rewrite_manifest(checkpoint: Path):
 
 
 # ---------------------------------------------------------------- a refused command changes nothing
-@pytest.mark.parametrize("override,key", [("model.backbone=resnet50", "model.backbone"),
-                                          ("env.num_objects=3", "env.num_objects"),
-                                          ("optim.lr=0.5", "optim.lr")])
+@pytest.mark.parametrize(
+    "override,key",
+    [
+        ("model.backbone=resnet50", "model.backbone"),
+        ("env.num_objects=3", "env.num_objects"),
+        ("optim.lr=0.5", "optim.lr"),
+    ],
+)
 def test_refused_resume_leaves_the_run_byte_identical(run_copy, capsys, override, key):
     before = _tree_digest(run_copy)
     assert main(["train", "--resume", str(run_copy), override]) == 2
@@ -90,11 +105,14 @@ class _Payload:
         return os.system, (f"touch {self.marker}",)
 
 
-@pytest.mark.parametrize("victim,command", [
-    ("state.pt", ["eval", "--checkpoint", "{run}", "--episodes", "1", "--max-steps", "1"]),
-    ("state.pt", ["train", "--resume", "{run}", "iterations=6"]),
-    ("replay/storage.pt", ["train", "--resume", "{run}", "iterations=6"]),  # a resume reads the replay
-])
+@pytest.mark.parametrize(
+    "victim,command",
+    [
+        ("state.pt", ["eval", "--checkpoint", "{run}", "--episodes", "1", "--max-steps", "1"]),
+        ("state.pt", ["train", "--resume", "{run}", "iterations=6"]),
+        ("replay/storage.pt", ["train", "--resume", "{run}", "iterations=6"]),  # a resume reads the replay
+    ],
+)
 def test_a_hostile_checkpoint_is_refused_and_runs_nothing(run_copy, tmp_path, capsys, victim, command):
     marker = tmp_path / "pwned"
     newest = CheckpointManager(run_copy).latest()
@@ -117,8 +135,9 @@ def _write_format1_checkpoint(trainer, path: Path):
     torch.save(trainer.state(), path / "state.pt")
     trainer.replay.dumps(path / "replay")
     files = sorted(p for p in path.rglob("*") if p.is_file())
-    (path / "manifest.json").write_text(json.dumps(
-        {"iteration": trainer.iteration, "files": {str(p.relative_to(path)): _sha256(p) for p in files}}))
+    (path / "manifest.json").write_text(
+        json.dumps({"iteration": trainer.iteration, "files": {str(p.relative_to(path)): _sha256(p) for p in files}})
+    )
 
 
 def test_format1_checkpoints_load_only_with_the_opt_in(tmp_path, capsys):
@@ -132,8 +151,9 @@ def test_format1_checkpoints_load_only_with_the_opt_in(tmp_path, capsys):
 
     assert main(["eval", "--checkpoint", str(run), "--episodes", "1", "--max-steps", "1"]) == 2
     assert "--trust-checkpoint" in capsys.readouterr().err
-    resumed = Trainer(load_config(CPU_YAML, SMALL + ["iterations=4", "checkpoint_every=100"]), run, resume=True,
-                      trust_checkpoint=True)
+    resumed = Trainer(
+        load_config(CPU_YAML, SMALL + ["iterations=4", "checkpoint_every=100"]), run, resume=True, trust_checkpoint=True
+    )
     assert resumed.iteration == 3
     for k, v in resumed.qnet.state_dict().items():
         assert torch.equal(v, params[k]), k
@@ -203,15 +223,18 @@ def test_bad_config_files_exit_2_with_file_and_line(tmp_path, capsys):
     assert not run.exists() and not (tmp_path / "sweep").exists()
 
 
-@pytest.mark.parametrize("argv,message", [
-    (["eval", "--episodes", "0"], "--episodes"),
-    (["eval", "--seed", "-1"], "--seed"),
-    (["eval", "--num-objects", "0"], "--num-objects"),
-    (["eval", "--num-objects", "11"], "--num-objects"),
-    (["eval", "--max-steps", "0"], "--max-steps"),
-    (["demo", "--fps", "0"], "--fps"),
-    (["eval", "--episodes", "two"], "--episodes"),
-])
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["eval", "--episodes", "0"], "--episodes"),
+        (["eval", "--seed", "-1"], "--seed"),
+        (["eval", "--num-objects", "0"], "--num-objects"),
+        (["eval", "--num-objects", "11"], "--num-objects"),
+        (["eval", "--max-steps", "0"], "--max-steps"),
+        (["demo", "--fps", "0"], "--fps"),
+        (["eval", "--episodes", "two"], "--episodes"),
+    ],
+)
 def test_bad_command_line_values_exit_2(tmp_path, capsys, argv, message):
     out = tmp_path / "out.json"
     assert main(argv + ["--out", str(out)] if argv[0] == "eval" else argv + ["--out", str(tmp_path / "d.gif")]) == 2
@@ -228,16 +251,20 @@ def test_paper_yaml_offline_stops_at_once_naming_the_weights_file(tmp_path, caps
     assert not run.exists()
 
 
-@pytest.mark.parametrize("args,message", [
-    (["train", "--config", "{tmp}/bad.yaml", "--run-dir", "{tmp}/run"], "malformed YAML at line 2"),
-    (["eval", "--episodes", "0"], "--episodes"),
-    (["train", "--config", str(CPU_YAML), "--run-dir", "{tmp}/run", "logging.log_every=0"], "logging.log_every=0"),
-])
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["train", "--config", "{tmp}/bad.yaml", "--run-dir", "{tmp}/run"], "malformed YAML at line 2"),
+        (["eval", "--episodes", "0"], "--episodes"),
+        (["train", "--config", str(CPU_YAML), "--run-dir", "{tmp}/run", "logging.log_every=0"], "logging.log_every=0"),
+    ],
+)
 def test_real_cli_process_reports_bad_input_without_a_traceback(tmp_path, args, message):
     _write(tmp_path / "bad.yaml", "iterations: 10\nname: a: b\n")  # "mapping values are not allowed" on line 2
     argv = [a.replace("{tmp}", str(tmp_path)) for a in args]
-    proc = subprocess.run([sys.executable, "-m", "rearrange.cli", *argv], cwd=ROOT, capture_output=True,
-                          text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "rearrange.cli", *argv], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
     assert proc.returncode == 2
     assert message in proc.stderr and "Traceback" not in proc.stderr
     assert not (tmp_path / "run").exists()
@@ -259,13 +286,48 @@ def test_export_writes_a_small_policy_file_that_eval_and_demo_use(trained_run, t
     runs = {}
     for flag, source in (("--checkpoint", trained_run), ("--policy-file", policy_file)):
         out = tmp_path / f"{flag.strip('-')}.json"
-        assert main(["eval", flag, str(source), "--num-objects", "2", "--episodes", "1", "--seed", "7",
-                     "--max-steps", "2", "--out", str(out)]) == 0
+        assert (
+            main(
+                [
+                    "eval",
+                    flag,
+                    str(source),
+                    "--num-objects",
+                    "2",
+                    "--episodes",
+                    "1",
+                    "--seed",
+                    "7",
+                    "--max-steps",
+                    "2",
+                    "--out",
+                    str(out),
+                ]
+            )
+            == 0
+        )
         runs[flag] = json.loads(out.read_text())["records"][0]["actions"]
     assert runs["--checkpoint"] == runs["--policy-file"]  # the same network acts the same
     video = tmp_path / "demo.gif"
-    assert main(["demo", "--policy-file", str(policy_file), "--num-objects", "2", "--max-steps", "1",
-                 "--no-motion", "--fps", "2", "--out", str(video)]) == 0
+    assert (
+        main(
+            [
+                "demo",
+                "--policy-file",
+                str(policy_file),
+                "--num-objects",
+                "2",
+                "--max-steps",
+                "1",
+                "--no-motion",
+                "--fps",
+                "2",
+                "--out",
+                str(video),
+            ]
+        )
+        == 0
+    )
     assert video.stat().st_size > 0
     torch.save({"format": "something else"}, tmp_path / "other.pt")
     assert main(["eval", "--policy-file", str(tmp_path / "other.pt"), "--episodes", "1"]) == 2

@@ -18,31 +18,46 @@ from matplotlib.patches import FancyArrowPatch, FancyBboxPatch  # noqa: E402
 OUT = Path(__file__).with_name("architecture.svg")
 
 # colours by kind of step
-SIM = "#dbeafe"      # simulation / environment (ManiSkill3, RearrangeEnv)
+SIM = "#dbeafe"  # simulation / environment (ManiSkill3, RearrangeEnv)
 PERCEPT = "#e0f2fe"  # observations
-TRUNK = "#fef3c7"    # feature extraction
-HEAD = "#dcfce7"     # heads and correlation terms
-ACT = "#fce7f3"      # action selection
-LEARN = "#ede9fe"    # replay and loss
+TRUNK = "#fef3c7"  # feature extraction
+HEAD = "#dcfce7"  # heads and correlation terms
+ACT = "#fce7f3"  # action selection
+LEARN = "#ede9fe"  # replay and loss
 EDGE = "#334155"
 
 
 def box(ax, x, y, w, h, title, body="", color="white", title_size=8.6, body_size=7.4):
     """A rounded box with a bold title line and a body; (x, y) is the lower-left corner."""
-    ax.add_patch(FancyBboxPatch((x, y), w, h, boxstyle="round,pad=0.25,rounding_size=0.8",
-                                linewidth=1.0, edgecolor=EDGE, facecolor=color))
+    ax.add_patch(
+        FancyBboxPatch(
+            (x, y), w, h, boxstyle="round,pad=0.25,rounding_size=0.8", linewidth=1.0, edgecolor=EDGE, facecolor=color
+        )
+    )
     top = y + h - 0.9
     ax.text(x + w / 2, top, title, ha="center", va="top", fontsize=title_size, fontweight="bold", color="#0f172a")
     if body:
-        ax.text(x + w / 2, top - 2.2, body, ha="center", va="top", fontsize=body_size, color="#1e293b",
-                linespacing=1.35)
+        ax.text(
+            x + w / 2, top - 2.2, body, ha="center", va="top", fontsize=body_size, color="#1e293b", linespacing=1.35
+        )
     return dict(l=x, r=x + w, b=y, t=y + h, cx=x + w / 2, cy=y + h / 2)
 
 
 def arrow(ax, start, end, label=None, label_xy=None, style="-|>", dashed=False, connection="arc3"):
-    ax.add_patch(FancyArrowPatch(start, end, arrowstyle=style, mutation_scale=11, linewidth=1.1,
-                                 color=EDGE, linestyle="--" if dashed else "-", connectionstyle=connection,
-                                 shrinkA=1, shrinkB=1))
+    ax.add_patch(
+        FancyArrowPatch(
+            start,
+            end,
+            arrowstyle=style,
+            mutation_scale=11,
+            linewidth=1.1,
+            color=EDGE,
+            linestyle="--" if dashed else "-",
+            connectionstyle=connection,
+            shrinkA=1,
+            shrinkB=1,
+        )
+    )
     if label:
         lx, ly = label_xy if label_xy else ((start[0] + end[0]) / 2, (start[1] + end[1]) / 2 + 0.8)
         ax.text(lx, ly, label, ha="center", va="bottom", fontsize=6.8, color="#475569", style="italic")
@@ -65,54 +80,126 @@ def draw() -> plt.Figure:
     ax.axis("off")
 
     # ------------------------------------------------------------------ acting: camera -> action
-    ax.text(1, 98.6, "Acting: one decision per primitive  (RearrangeActor on RearrangeEnv's TensorDict)",
-            fontsize=11, fontweight="bold", va="top", color="#0f172a")
+    ax.text(
+        1,
+        98.6,
+        "Acting: one decision per primitive  (RearrangeActor on RearrangeEnv's TensorDict)",
+        fontsize=11,
+        fontweight="bold",
+        va="top",
+        color="#0f172a",
+    )
 
-    cam = box(ax, 1, 70, 19, 17, "Overhead RGB-D camera",
-              "ManiSkill3 / SAPIEN task\nTabletopRearrange-v1\ncapture_rgbd(): RGB + metric\ndepth, intrinsics, extrinsics",
-              SIM)
-    hm = box(ax, 24, 62, 24, 29, "Heightmaps",
-             "rgbd_to_heightmaps: back-project,\nz-buffer per cell (VPG)\n\n"
-             "color_heightmap   [3, H, W]\ndepth_heightmap   [1, H, W]\n"
-             "goal_*  (goal scene, robot away)\ngrasp_*, grasp_pixel\n(view before the last GRASP)\n"
-             "primitive_mask [3], holding [1]",
-             PERCEPT)
-    trunks = box(ax, 52, 60, 26, 31, "Two trunks: FeatureExtractor",
-                 "colour trunk  +  depth trunk\ndensenet121 | resnet50 |\nvgg16 | resnet18\n\n"
-                 "φ(o) = cat(colour, depth features)\n[N, 2C, H/s, W/s], s = feature_stride (32; 8 or 16)\n\n"
-                 "for o_t, goal o_g, pre-grasp o_t-1,\nin R rotations (RotationFrames:\nfaithful = rotate input R times,\nfast = quarter-turn frames)",
-                 TRUNK)
-    push = box(ax, 82, 81, 28, 10, "PUSH head: PushHead",
-               "FCN on φ(o_t), bilinear upsample\n→ Q_push [R, H, W]", HEAD)
-    grasp = box(ax, 82, 66.5, 28, 12.5, "GRASP: Eq. 3 + GraspHead",
-                "φ'(o_t) = φ(o_t) − s·φ(o_t),\ns = goal_similarity(φ(o_t), φ(o_g))\n→ FCN → Q_grasp [R, H, W]", HEAD)
-    place = box(ax, 82, 50, 28, 14.5, "PLACE: Eq. 4, PlaceHead",
-                "similarity: crop of φ(o_t-1) at\ngrasp_pixel, turned by θ_k, vs φ(o_g)\n− depth occupancy (current, goal,\npre-grasp depth) → Q_place [R, H, W]",
-                HEAD)
+    cam = box(
+        ax,
+        1,
+        70,
+        19,
+        17,
+        "Overhead RGB-D camera",
+        "ManiSkill3 / SAPIEN task\nTabletopRearrange-v1\ncapture_rgbd(): RGB + metric\ndepth, intrinsics, extrinsics",
+        SIM,
+    )
+    hm = box(
+        ax,
+        24,
+        62,
+        24,
+        29,
+        "Heightmaps",
+        "rgbd_to_heightmaps: back-project,\nz-buffer per cell (VPG)\n\n"
+        "color_heightmap   [3, H, W]\ndepth_heightmap   [1, H, W]\n"
+        "goal_*  (goal scene, robot away)\ngrasp_*, grasp_pixel\n(view before the last GRASP)\n"
+        "primitive_mask [3], holding [1]",
+        PERCEPT,
+    )
+    trunks = box(
+        ax,
+        52,
+        60,
+        26,
+        31,
+        "Two trunks: FeatureExtractor",
+        "colour trunk  +  depth trunk\ndensenet121 | resnet50 |\nvgg16 | resnet18\n\n"
+        "φ(o) = cat(colour, depth features)\n[N, 2C, H/s, W/s], s = feature_stride (32; 8 or 16)\n\n"
+        "for o_t, goal o_g, pre-grasp o_t-1,\nin R rotations (RotationFrames:\nfaithful = rotate input R times,\nfast = quarter-turn frames)",
+        TRUNK,
+    )
+    push = box(ax, 82, 81, 28, 10, "PUSH head: PushHead", "FCN on φ(o_t), bilinear upsample\n→ Q_push [R, H, W]", HEAD)
+    grasp = box(
+        ax,
+        82,
+        66.5,
+        28,
+        12.5,
+        "GRASP: Eq. 3 + GraspHead",
+        "φ'(o_t) = φ(o_t) − s·φ(o_t),\ns = goal_similarity(φ(o_t), φ(o_g))\n→ FCN → Q_grasp [R, H, W]",
+        HEAD,
+    )
+    place = box(
+        ax,
+        82,
+        50,
+        28,
+        14.5,
+        "PLACE: Eq. 4, PlaceHead",
+        "similarity: crop of φ(o_t-1) at\ngrasp_pixel, turned by θ_k, vs φ(o_g)\n− depth occupancy (current, goal,\npre-grasp depth) → Q_place [R, H, W]",
+        HEAD,
+    )
     # the Q network: trunks and heads
-    ax.add_patch(FancyBboxPatch((50.5, 48), 61, 46.2, boxstyle="round,pad=0.2,rounding_size=1.2", linewidth=1.0,
-                                edgecolor="#64748b", facecolor="none", linestyle="--"))
-    ax.text(51.5, 93.4, "RearrangeQNet  (TensorDictModule around RearrangeQNetwork)", fontsize=7.4,
-            color="#475569", fontweight="bold", va="top")
+    ax.add_patch(
+        FancyBboxPatch(
+            (50.5, 48),
+            61,
+            46.2,
+            boxstyle="round,pad=0.2,rounding_size=1.2",
+            linewidth=1.0,
+            edgecolor="#64748b",
+            facecolor="none",
+            linestyle="--",
+        )
+    )
+    ax.text(
+        51.5,
+        93.4,
+        "RearrangeQNet  (TensorDictModule around RearrangeQNetwork)",
+        fontsize=7.4,
+        color="#475569",
+        fontweight="bold",
+        va="top",
+    )
     qnet_bottom_x, qnet_bottom_y = 70.5, 47.8
-    av = box(ax, 114, 80, 19, 11, "action_value",
-             "float32 [3, R, H, W]\n(RearrangeQNet)", ACT)
-    mask = box(ax, 114, 65, 19, 11, "PrimitiveMask",
-               "primitive_mask → −inf\nmasked_action_value [3RHW]", ACT)
-    amax = box(ax, 114, 50, 19, 11, "argmax",
-               "QValueModule (+ EGreedy-\nModule over legal actions)\n→ action int64 []", ACT)
-    env = box(ax, 137, 50, 22, 41, "RearrangeEnv.step",
-              "decode_action(action)\n→ (primitive, k, row, col)\n\npixel_to_world: (x, y)\nyaw θ_k = 2πk / R\n\n"
-              "Primitives.push / grasp /\nplace: Cartesian waypoints\nthrough ManiSkill's\npd_ee_pose controller,\nphysics, re-render\n\n"
-              "→ next: heightmaps, reward,\ngrasp_success, push_success,\ncompleted, done", SIM)
+    av = box(ax, 114, 80, 19, 11, "action_value", "float32 [3, R, H, W]\n(RearrangeQNet)", ACT)
+    mask = box(ax, 114, 65, 19, 11, "PrimitiveMask", "primitive_mask → −inf\nmasked_action_value [3RHW]", ACT)
+    amax = box(
+        ax, 114, 50, 19, 11, "argmax", "QValueModule (+ EGreedy-\nModule over legal actions)\n→ action int64 []", ACT
+    )
+    env = box(
+        ax,
+        137,
+        50,
+        22,
+        41,
+        "RearrangeEnv.step",
+        "decode_action(action)\n→ (primitive, k, row, col)\n\npixel_to_world: (x, y)\nyaw θ_k = 2πk / R\n\n"
+        "Primitives.push / grasp /\nplace: Cartesian waypoints\nthrough ManiSkill's\npd_ee_pose controller,\nphysics, re-render\n\n"
+        "→ next: heightmaps, reward,\ngrasp_success, push_success,\ncompleted, done",
+        SIM,
+    )
 
     arrow(ax, (cam["r"], cam["cy"]), (hm["l"], cam["cy"]), "RGB-D")
     arrow(ax, (hm["r"], 76), (trunks["l"], 76))
     arrow(ax, (trunks["r"], 87), (push["l"], push["cy"]))
     arrow(ax, (trunks["r"], 76), (grasp["l"], grasp["cy"]))
     arrow(ax, (trunks["r"], 65), (place["l"], place["cy"] + 2))
-    arrow(ax, (hm["cx"], hm["b"]), (place["l"], place["b"] + 3.5), "depth maps, grasp_pixel",
-          label_xy=(66, 52.2), connection="angle,angleA=-90,angleB=180,rad=3")
+    arrow(
+        ax,
+        (hm["cx"], hm["b"]),
+        (place["l"], place["b"] + 3.5),
+        "depth maps, grasp_pixel",
+        label_xy=(66, 52.2),
+        connection="angle,angleA=-90,angleB=180,rad=3",
+    )
     arrow(ax, (push["r"], push["cy"]), (av["l"], av["cy"] + 2.5))
     arrow(ax, (grasp["r"], grasp["cy"]), (av["l"], av["cy"] - 1))
     arrow(ax, (place["r"], place["cy"]), (av["l"], av["b"] + 1))
@@ -120,54 +207,127 @@ def draw() -> plt.Figure:
     arrow(ax, (mask["cx"], mask["b"]), (amax["cx"], amax["t"]))
     arrow(ax, (amax["r"], amax["cy"]), (env["l"], amax["cy"]), "action")
     # the next observation closes the loop
-    polyline(ax, [(env["cx"], env["t"]), (env["cx"], 95.5), (cam["cx"], 95.5), (cam["cx"], cam["t"])],
-             "next observation (one primitive per step, until completed or the step limit)", (80, 95.8))
+    polyline(
+        ax,
+        [(env["cx"], env["t"]), (env["cx"], 95.5), (cam["cx"], 95.5), (cam["cx"], cam["t"])],
+        "next observation (one primitive per step, until completed or the step limit)",
+        (80, 95.8),
+    )
 
     # ------------------------------------------------------------------ learning: transition -> loss
     ax.plot([1, 159], [44.5, 44.5], color="#94a3b8", linewidth=0.8, linestyle=":")
-    ax.text(1, 42.8, "Learning: one update per iteration  (Trainer.learn, RearrangementLoss)",
-            fontsize=11, fontweight="bold", va="top", color="#0f172a")
+    ax.text(
+        1,
+        42.8,
+        "Learning: one update per iteration  (Trainer.learn, RearrangementLoss)",
+        fontsize=11,
+        fontweight="bold",
+        va="top",
+        color="#0f172a",
+    )
 
-    trans = box(ax, 1, 12, 21, 22, "Transition",
-                "obs, action,\nnext: reward, done,\nterminated, grasp_success,\npush_success\n(compress: uint8 colour,\nfloat16 depth)",
-                LEARN)
-    replay = box(ax, 26, 12, 25, 22, "Prioritized replay",
-                 "TensorDictPrioritized-\nReplayBuffer, priority =\ntd_error (as VPG)\n\nbatch = the new transition\n+ (batch_size − 1) sampled",
-                 LEARN)
-    executed = box(ax, 55, 23, 31, 14, "Q at the executed action only",
-                   "RearrangeQNet.executed_values(td, action)\n(+ GRASP mirror k + R/2 if symmetric_grasp):\nonly the trunk views and head that need",
-                   HEAD)
-    label = box(ax, 55, 5, 31, 14, "Label y",
-                "γ = 0 (default, the paper): y = reward\nγ > 0: y = r + γ·(1 − terminated)·\nmax over legal a' of Q_target(s', a')",
-                LEARN)
-    huber = box(ax, 90, 12, 32, 22, "Huber TD per primitive (Eq. 2)",
-                "huber_loss(Q − y), δ = 1\n× priority_weight\n\nloss_push, loss_grasp, loss_place:\nmean over the samples of\nthat primitive (0 if none)\nloss = their sum",
-                LEARN)
-    step = box(ax, 126, 12, 33, 22, "Update",
-               "loss.backward(): gradient only at the\nexecuted (primitive, rotation, pixel)\n\nSGD / Adam step\nSoftUpdate / HardUpdate if γ > 0\n\ntd_error = |Q − y| → new priorities",
-               LEARN)
+    trans = box(
+        ax,
+        1,
+        12,
+        21,
+        22,
+        "Transition",
+        "obs, action,\nnext: reward, done,\nterminated, grasp_success,\npush_success\n(compress: uint8 colour,\nfloat16 depth)",
+        LEARN,
+    )
+    replay = box(
+        ax,
+        26,
+        12,
+        25,
+        22,
+        "Prioritized replay",
+        "TensorDictPrioritized-\nReplayBuffer, priority =\ntd_error (as VPG)\n\nbatch = the new transition\n+ (batch_size − 1) sampled",
+        LEARN,
+    )
+    executed = box(
+        ax,
+        55,
+        23,
+        31,
+        14,
+        "Q at the executed action only",
+        "RearrangeQNet.executed_values(td, action)\n(+ GRASP mirror k + R/2 if symmetric_grasp):\nonly the trunk views and head that need",
+        HEAD,
+    )
+    label = box(
+        ax,
+        55,
+        5,
+        31,
+        14,
+        "Label y",
+        "γ = 0 (default, the paper): y = reward\nγ > 0: y = r + γ·(1 − terminated)·\nmax over legal a' of Q_target(s', a')",
+        LEARN,
+    )
+    huber = box(
+        ax,
+        90,
+        12,
+        32,
+        22,
+        "Huber TD per primitive (Eq. 2)",
+        "huber_loss(Q − y), δ = 1\n× priority_weight\n\nloss_push, loss_grasp, loss_place:\nmean over the samples of\nthat primitive (0 if none)\nloss = their sum",
+        LEARN,
+    )
+    step = box(
+        ax,
+        126,
+        12,
+        33,
+        22,
+        "Update",
+        "loss.backward(): gradient only at the\nexecuted (primitive, rotation, pixel)\n\nSGD / Adam step\nSoftUpdate / HardUpdate if γ > 0\n\ntd_error = |Q − y| → new priorities",
+        LEARN,
+    )
 
-    polyline(ax, [(env["cx"], env["b"]), (env["cx"], 39.5), (trans["cx"], 39.5), (trans["cx"], trans["t"])],
-             "the executed transition (TensorDict)", (36, 39.8))
+    polyline(
+        ax,
+        [(env["cx"], env["b"]), (env["cx"], 39.5), (trans["cx"], 39.5), (trans["cx"], trans["t"])],
+        "the executed transition (TensorDict)",
+        (36, 39.8),
+    )
     arrow(ax, (trans["r"], trans["cy"]), (replay["l"], replay["cy"]))
     arrow(ax, (replay["r"], 27), (executed["l"], executed["cy"]), "batch")
     arrow(ax, (replay["r"], 17), (label["l"], label["cy"]))
     arrow(ax, (executed["r"], executed["cy"]), (huber["l"], 27), "Q")
     arrow(ax, (label["r"], label["cy"]), (huber["l"], 17), "y")
     arrow(ax, (huber["r"], huber["cy"]), (step["l"], step["cy"]), "loss")
-    polyline(ax, [(step["cx"], step["b"]), (step["cx"], 2.2), (replay["cx"], 2.2), (replay["cx"], replay["b"])],
-             "update_tensordict_priority(td_error)", (100, 2.5))
+    polyline(
+        ax,
+        [(step["cx"], step["b"]), (step["cx"], 2.2), (replay["cx"], 2.2), (replay["cx"], replay["b"])],
+        "update_tensordict_priority(td_error)",
+        (100, 2.5),
+    )
     # the network is shared between acting and learning
     arrow(ax, (qnet_bottom_x, qnet_bottom_y), (qnet_bottom_x, executed["t"]), dashed=True, style="-")
-    ax.text(qnet_bottom_x + 1, 41.0, "the same RearrangeQNet, in train mode", fontsize=6.8, color="#475569",
-            style="italic", ha="left")
+    ax.text(
+        qnet_bottom_x + 1,
+        41.0,
+        "the same RearrangeQNet, in train mode",
+        fontsize=6.8,
+        color="#475569",
+        style="italic",
+        ha="left",
+    )
     return fig
 
 
 def main() -> None:
-    plt.rcParams.update({"svg.fonttype": "none", "svg.hashsalt": "rearrange-architecture",
-                         "font.family": "sans-serif",
-                         "font.sans-serif": ["DejaVu Sans", "Arial", "Helvetica", "Liberation Sans"]})
+    plt.rcParams.update(
+        {
+            "svg.fonttype": "none",
+            "svg.hashsalt": "rearrange-architecture",
+            "font.family": "sans-serif",
+            "font.sans-serif": ["DejaVu Sans", "Arial", "Helvetica", "Liberation Sans"],
+        }
+    )
     fig = draw()
     fig.savefig(OUT, format="svg", metadata={"Date": None})
     plt.close(fig)

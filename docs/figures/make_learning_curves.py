@@ -15,8 +15,10 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-PANELS = (("completion_rate", "completion (training episodes, last 20)"),
-          ("grasp_success_rate", "GRASP success (last 100 GRASPs)"))
+PANELS = (
+    ("completion_rate", "completion (training episodes, last 20)"),
+    ("grasp_success_rate", "GRASP success (last 100 GRASPs)"),
+)
 
 
 def read(path: Path) -> dict[str, list[float]]:

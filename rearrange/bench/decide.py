@@ -39,6 +39,7 @@ def _csv(allowed):
         if bad or not values:
             raise argparse.ArgumentTypeError(f"{text!r}: allowed a comma-separated subset of {list(allowed)}")
         return values
+
     return parse
 
 
@@ -51,10 +52,22 @@ class _Flatten(argparse.Action):
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Options of ``rearrange bench decide`` (the CLI mounts this; ``main`` uses it too)."""
-    parser.add_argument("--backbones", type=_csv(BACKBONES), nargs="+", action=_Flatten, default=list(BACKBONES),
-                        help=f"comma- or space-separated, from {','.join(BACKBONES)} (default: all)")
-    parser.add_argument("--modes", type=_csv(MODES), nargs="+", action=_Flatten, default=list(MODES),
-                        help="comma- or space-separated: faithful,fast")
+    parser.add_argument(
+        "--backbones",
+        type=_csv(BACKBONES),
+        nargs="+",
+        action=_Flatten,
+        default=list(BACKBONES),
+        help=f"comma- or space-separated, from {','.join(BACKBONES)} (default: all)",
+    )
+    parser.add_argument(
+        "--modes",
+        type=_csv(MODES),
+        nargs="+",
+        action=_Flatten,
+        default=list(MODES),
+        help="comma- or space-separated: faithful,fast",
+    )
     parser.add_argument("--repeats", type=int, default=3, help="timed decisions per row (median reported)")
     parser.add_argument("--warmup", type=int, default=1, help="untimed decisions first (fills the goal cache)")
     parser.add_argument("--size", type=int, default=224, help="heightmap side in pixels (multiple of 32)")
@@ -63,8 +76,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--device", default="cpu", help="cpu, cuda, cuda:1, ...")
     parser.add_argument("--threads", type=int, default=None, help="torch.set_num_threads (default: torch's)")
     parser.add_argument("--json", action="store_true", help="print the rows as one JSON list on the last line")
-    parser.add_argument("--train-step", action="store_true",
-                        help="time one loss forward+backward, full maps vs executed-only, instead of a decision")
+    parser.add_argument(
+        "--train-step",
+        action="store_true",
+        help="time one loss forward+backward, full maps vs executed-only, instead of a decision",
+    )
     parser.add_argument("--batch", type=int, default=4, help="transitions per training step (--train-step)")
     return parser
 
@@ -89,9 +105,17 @@ def run(args: argparse.Namespace) -> int:
     rows = []
     for backbone in args.backbones:
         for mode in args.modes:
-            job = dict(backbone=backbone, mode=mode, size=args.size, rotations=args.rotations,
-                       fast_frames=args.fast_frames, device=args.device, repeats=args.repeats,
-                       warmup=args.warmup, threads=args.threads)
+            job = dict(
+                backbone=backbone,
+                mode=mode,
+                size=args.size,
+                rotations=args.rotations,
+                fast_frames=args.fast_frames,
+                device=args.device,
+                repeats=args.repeats,
+                warmup=args.warmup,
+                threads=args.threads,
+            )
             if train_step:
                 job.update(train_step=True, batch=batch)
             rows.append(_in_fresh_process(context, job))
@@ -136,8 +160,7 @@ def _measure(backbone, mode, size, rotations, fast_frames, device, repeats, warm
         torch.set_num_threads(threads)
     base_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # runtime, before any model
     torch.manual_seed(0)
-    config = QNetConfig(backbone=backbone, mode=mode, num_rotations=rotations, fast_frames=fast_frames,
-                        device=device)
+    config = QNetConfig(backbone=backbone, mode=mode, num_rotations=rotations, fast_frames=fast_frames, device=device)
     network = RearrangeQNetwork(config).eval()
     goal = _scene(size, device)
     calls = warmup + repeats
@@ -170,12 +193,11 @@ def _measure(backbone, mode, size, rotations, fast_frames, device, repeats, warm
         "threads": torch.get_num_threads(),
     }
     if str(device).startswith("cuda"):
-        row["peak_cuda_mb"] = round(torch.cuda.max_memory_allocated() / 2 ** 20)
+        row["peak_cuda_mb"] = round(torch.cuda.max_memory_allocated() / 2**20)
     return row
 
 
-def _measure_train_step(backbone, mode, size, rotations, fast_frames, device, repeats, warmup, threads,
-                        batch) -> dict:
+def _measure_train_step(backbone, mode, size, rotations, fast_frames, device, repeats, warmup, threads, batch) -> dict:
     """Median ms of one loss forward + backward, full maps vs executed-only, on the same network and batch."""
     import torch
 
@@ -189,8 +211,7 @@ def _measure_train_step(backbone, mode, size, rotations, fast_frames, device, re
         torch.set_num_threads(threads)
     base_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     torch.manual_seed(0)
-    config = QNetConfig(backbone=backbone, mode=mode, num_rotations=rotations, fast_frames=fast_frames,
-                        device=device)
+    config = QNetConfig(backbone=backbone, mode=mode, num_rotations=rotations, fast_frames=fast_frames, device=device)
     qnet = RearrangeQNet(config).train()
     generator = torch.Generator().manual_seed(0)
     td = random_transition(batch, size, rotations, generator=generator)
@@ -203,11 +224,14 @@ def _measure_train_step(backbone, mode, size, rotations, fast_frames, device, re
     td["action"] = encode_action(primitives, rotation, row, col, rotations, size, size)
     td = td.to(device)
     symmetric = rotations % 2 == 0
-    losses = {name: RearrangementLoss(qnet, symmetric_grasp=symmetric, executed_only=name == "executed")
-              for name in ("full", "executed")}
+    losses = {
+        name: RearrangementLoss(qnet, symmetric_grasp=symmetric, executed_only=name == "executed")
+        for name in ("full", "executed")
+    }
     images = {"count": 0}
-    qnet.network.features.register_forward_pre_hook(lambda _, args: images.__setitem__("count", images["count"]
-                                                                                        + args[0].shape[0]))
+    qnet.network.features.register_forward_pre_hook(
+        lambda _, args: images.__setitem__("count", images["count"] + args[0].shape[0])
+    )
     timings = {name: [] for name in losses}
     trunk_images = {}
     for i in range(warmup + repeats):
@@ -245,7 +269,7 @@ def _measure_train_step(backbone, mode, size, rotations, fast_frames, device, re
         "threads": torch.get_num_threads(),
     }
     if str(device).startswith("cuda"):
-        row["peak_cuda_mb"] = round(torch.cuda.max_memory_allocated() / 2 ** 20)
+        row["peak_cuda_mb"] = round(torch.cuda.max_memory_allocated() / 2**20)
     return row
 
 
@@ -258,8 +282,8 @@ def _scene(size: int, device):
     for _ in range(5):
         top, left = torch.randint(0, size - size // 8, (2,)).tolist()
         side = size // 10
-        color[..., top:top + side, left:left + side] = torch.rand(3, 1, 1, device=device)
-        depth[..., top:top + side, left:left + side] = 0.01 + 0.05 * torch.rand(1, device=device)
+        color[..., top : top + side, left : left + side] = torch.rand(3, 1, 1, device=device)
+        depth[..., top : top + side, left : left + side] = 0.01 + 0.05 * torch.rand(1, device=device)
     return color, depth
 
 
@@ -271,13 +295,17 @@ def _sync(device) -> None:
 
 
 def _print_table(rows: list[dict]) -> None:
-    header = (f"{'backbone':<12} {'mode':<9} {'median ms':>10} {'min ms':>9} {'peak RSS MB':>12} "
-              f"{'of which runtime':>17} {'trunk imgs':>11}")
+    header = (
+        f"{'backbone':<12} {'mode':<9} {'median ms':>10} {'min ms':>9} {'peak RSS MB':>12} "
+        f"{'of which runtime':>17} {'trunk imgs':>11}"
+    )
     print(header)
     print("-" * len(header))
     for row in rows:
-        print(f"{row['backbone']:<12} {row['mode']:<9} {row['median_ms']:>10.1f} {row['min_ms']:>9.1f} "
-              f"{row['peak_rss_mb']:>12} {row['base_rss_mb']:>17} {row['trunk_images']:>11}")
+        print(
+            f"{row['backbone']:<12} {row['mode']:<9} {row['median_ms']:>10.1f} {row['min_ms']:>9.1f} "
+            f"{row['peak_rss_mb']:>12} {row['base_rss_mb']:>17} {row['trunk_images']:>11}"
+        )
     by_backbone = {}
     for row in rows:
         by_backbone.setdefault(row["backbone"], {})[row["mode"]] = row["median_ms"]
@@ -287,14 +315,18 @@ def _print_table(rows: list[dict]) -> None:
 
 
 def _print_train_table(rows: list[dict]) -> None:
-    header = (f"{'backbone':<12} {'mode':<9} {'batch':>5} {'full ms':>10} {'executed ms':>12} {'speedup':>8} "
-              f"{'trunk imgs full':>16} {'executed':>9}")
+    header = (
+        f"{'backbone':<12} {'mode':<9} {'batch':>5} {'full ms':>10} {'executed ms':>12} {'speedup':>8} "
+        f"{'trunk imgs full':>16} {'executed':>9}"
+    )
     print(header)
     print("-" * len(header))
     for row in rows:
-        print(f"{row['backbone']:<12} {row['mode']:<9} {row['batch']:>5} {row['full_train_ms']:>10.1f} "
-              f"{row['executed_train_ms']:>12.1f} {row['speedup']:>7.2f}x {row['trunk_images_full']:>16} "
-              f"{row['trunk_images_executed']:>9}")
+        print(
+            f"{row['backbone']:<12} {row['mode']:<9} {row['batch']:>5} {row['full_train_ms']:>10.1f} "
+            f"{row['executed_train_ms']:>12.1f} {row['speedup']:>7.2f}x {row['trunk_images_full']:>16} "
+            f"{row['trunk_images_executed']:>9}"
+        )
     if rows:
         print(f"one loss forward+backward per step; batch primitives {', '.join(rows[0]['primitives'])}")
 

@@ -55,11 +55,17 @@ def run(args) -> int:
                     reset_times.append(time.perf_counter() - t0)
             rates.append(args.primitives / stepping)
     env.close()
-    row = {"robot": args.robot, "primitives_per_s": round(statistics.median(rates), 3),
-           "primitives_per_s_runs": [round(r, 3) for r in rates],
-           "median_reset_s": round(statistics.median(reset_times), 3), "peak_rss_mb": round(peak_rss_mb(), 1)}
-    print(f"robot {row['robot']}: {row['primitives_per_s']:.2f} primitives/s (median of {args.repeats} x "
-          f"{args.primitives}), reset {row['median_reset_s']:.2f} s, peak RSS {row['peak_rss_mb']:.0f} MB")
+    row = {
+        "robot": args.robot,
+        "primitives_per_s": round(statistics.median(rates), 3),
+        "primitives_per_s_runs": [round(r, 3) for r in rates],
+        "median_reset_s": round(statistics.median(reset_times), 3),
+        "peak_rss_mb": round(peak_rss_mb(), 1),
+    }
+    print(
+        f"robot {row['robot']}: {row['primitives_per_s']:.2f} primitives/s (median of {args.repeats} x "
+        f"{args.primitives}), reset {row['median_reset_s']:.2f} s, peak RSS {row['peak_rss_mb']:.0f} MB"
+    )
     if args.json:
         print(json.dumps(row))
     return 0

@@ -68,8 +68,10 @@ def encode_action(primitive, rotation, row, col, num_rotations: int = 16, height
 def decode_action(index, num_rotations: int = 16, height: int = 224, width: int = 224) -> Action:
     """Flat index -> Action(primitive, rotation, row, col). Raises ValueError on a bad index."""
     if not _is_integer(index):
-        raise ValueError(f"action={index!r} must be an integer flat index (int64), not {type(index).__name__}"
-                         + (f" of dtype {index.dtype}" if hasattr(index, "dtype") else ""))
+        raise ValueError(
+            f"action={index!r} must be an integer flat index (int64), not {type(index).__name__}"
+            + (f" of dtype {index.dtype}" if hasattr(index, "dtype") else "")
+        )
     _check_range("action", index, num_actions(num_rotations, height, width))
     col = index % width
     rest = index // width

@@ -57,8 +57,9 @@ def points_to_heightmaps(points: np.ndarray, colors: np.ndarray, workspace: Work
     return color.reshape(p, p, 3).transpose(2, 0, 1).copy(), height.reshape(1, p, p)
 
 
-def rgbd_to_heightmaps(rgb: np.ndarray, depth: np.ndarray, intrinsic: np.ndarray, cam2world: np.ndarray,
-                       workspace: Workspace):
+def rgbd_to_heightmaps(
+    rgb: np.ndarray, depth: np.ndarray, intrinsic: np.ndarray, cam2world: np.ndarray, workspace: Workspace
+):
     """RGB [h, w, 3] (uint8 or float in [0, 1]) and depth [h, w] metres -> (color [3,P,P], height [1,P,P])."""
     if rgb.dtype == np.uint8:
         rgb = rgb.astype(np.float32) / 255.0

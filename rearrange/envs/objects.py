@@ -93,8 +93,12 @@ def _part_points(part: Part) -> np.ndarray:
         a = np.linspace(0, 2 * np.pi, 16, endpoint=False)
         ring = np.c_[part.radius * np.cos(a), part.radius * np.sin(a)]
         c = np.asarray(part.center)
-        return np.vstack([np.c_[ring + c[:2], np.full(16, c[2] - part.half_height)],
-                          np.c_[ring + c[:2], np.full(16, c[2] + part.half_height)]])
+        return np.vstack(
+            [
+                np.c_[ring + c[:2], np.full(16, c[2] - part.half_height)],
+                np.c_[ring + c[:2], np.full(16, c[2] + part.half_height)],
+            ]
+        )
     return part.vertices()
 
 
@@ -178,14 +182,16 @@ def sample_objects(n: int, rng: np.random.Generator, shapes: str = "train") -> l
     elif shapes in FAMILIES:
         families = (shapes,)
     else:
-        raise ValueError(f"shapes={shapes!r} is neither a shape set ({', '.join(SHAPE_SETS)}) "
-                         f"nor a family ({', '.join(FAMILIES)})")
+        raise ValueError(
+            f"shapes={shapes!r} is neither a shape set ({', '.join(SHAPE_SETS)}) nor a family ({', '.join(FAMILIES)})"
+        )
     return [sample_object(families[rng.integers(len(families))], rng) for _ in range(n)]
 
 
 # --------------------------------------------------------------------------------------------- #
 # Building the objects in a ManiSkill scene
 # --------------------------------------------------------------------------------------------- #
+
 
 def _mesh_cache_dir() -> Path:
     root = Path(os.environ.get("REARRANGE_CACHE", Path.home() / ".cache" / "rearrange")) / "meshes"

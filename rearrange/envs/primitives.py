@@ -153,8 +153,9 @@ class Primitives:
         """[R] bool: PLACE rotation k can turn the held object by exactly k * 2 pi / R, i.e. the
         wrist reaches ``grasp_yaw + k * 2 pi / R`` (mod 2 pi). The Panda's wrist spans about half a
         turn, so about half the rotations are out of reach; the env makes them illegal."""
-        return np.array([self.spec.reachable_yaw(self.grasp_yaw + k * 2 * np.pi / num_rotations)
-                         for k in range(num_rotations)])
+        return np.array(
+            [self.spec.reachable_yaw(self.grasp_yaw + k * 2 * np.pi / num_rotations) for k in range(num_rotations)]
+        )
 
     def place_yaw(self, yaw_change: float) -> float:
         """Closing-axis yaw the wrist turns to for a PLACE with ``yaw_change`` (ValueError when the
@@ -162,8 +163,10 @@ class Primitives:
         target = self.grasp_yaw + yaw_change
         if not self.spec.reachable_yaw(target):
             lo, hi = self.spec.wrist_yaw_range
-            raise ValueError(f"a yaw change of {yaw_change:.3f} rad from the grasp yaw {self.grasp_yaw:.3f} rad is "
-                             f"beyond the {self.spec.name} wrist's range [{lo}, {hi}] rad")
+            raise ValueError(
+                f"a yaw change of {yaw_change:.3f} rad from the grasp yaw {self.grasp_yaw:.3f} rad is "
+                f"beyond the {self.spec.name} wrist's range [{lo}, {hi}] rad"
+            )
         return self.spec.feasible_yaw(target, symmetric=False)
 
     def push(self, x: float, y: float, yaw: float, start_height: float) -> PrimitiveOutcome:
@@ -203,8 +206,7 @@ class Primitives:
         grasped &= m.finger_gap() > spec.held_opening_min
         return PrimitiveOutcome(bool(ok), grasped=bool(grasped), tcp_grasp_height=z)
 
-    def place(self, x: float, y: float, yaw_change: float, surface_height: float,
-              hang: float) -> PrimitiveOutcome:
+    def place(self, x: float, y: float, yaw_change: float, surface_height: float, hang: float) -> PrimitiveOutcome:
         """Carry the held object above (x, y), turn it by ``yaw_change`` relative to its orientation
         when it was grasped (the wrist goes to ``place_yaw(yaw_change)``), lower it until it would
         touch ``surface_height`` (the highest surface under it) or meets resistance, open, retreat.

@@ -28,9 +28,15 @@ class RewardConfig:
     completion_threshold: float = 0.05  # every object within 5 cm of its goal
 
     def __post_init__(self):
-        for name in ("grasp_success", "grasp_placed", "push_success", "push_harmful", "push_min_change",
-                     "push_max_change",
-                     "completion_threshold"):
+        for name in (
+            "grasp_success",
+            "grasp_placed",
+            "push_success",
+            "push_harmful",
+            "push_min_change",
+            "push_max_change",
+            "completion_threshold",
+        ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
                 raise ValueError(f"{name}={value!r} must be a finite number")
@@ -39,8 +45,9 @@ class RewardConfig:
         if self.push_min_pixels < 1:
             raise ValueError(f"push_min_pixels={self.push_min_pixels!r} must be >= 1")
         if not 0 <= self.push_min_change < self.push_max_change:
-            raise ValueError(f"need 0 <= push_min_change < push_max_change, got "
-                             f"{self.push_min_change!r}, {self.push_max_change!r}")
+            raise ValueError(
+                f"need 0 <= push_min_change < push_max_change, got {self.push_min_change!r}, {self.push_max_change!r}"
+            )
 
 
 def goal_distances(positions: np.ndarray, goals: np.ndarray) -> np.ndarray:
@@ -63,8 +70,9 @@ def place_reward(prev_distances: np.ndarray, distances: np.ndarray) -> float:
     return float((prev_distances.sum() - distances.sum()) / len(distances))
 
 
-def depth_changed(before: np.ndarray, after: np.ndarray, config: RewardConfig = RewardConfig(),
-                  resolution: float = 0.002) -> bool:
+def depth_changed(
+    before: np.ndarray, after: np.ndarray, config: RewardConfig = RewardConfig(), resolution: float = 0.002
+) -> bool:
     """VPG's PUSH success rule: more than ``push_min_pixels`` heightmap pixels whose height changed
     by between ``push_min_change`` and ``push_max_change`` metres.
 

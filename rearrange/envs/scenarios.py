@@ -122,7 +122,8 @@ def _clutter_arrangement(rng, radii, workspace: Workspace, tries=200):
                 c = centers[j] + dist * np.array([np.cos(angle), np.sin(angle)])
                 others = list(centers)
                 if _inside(c, radii[i], workspace) and not circles_overlap(
-                        c, radii[i], [centers[o] for o in others], [radii[o] for o in others], CLUTTER_GAP[0]):
+                    c, radii[i], [centers[o] for o in others], [radii[o] for o in others], CLUTTER_GAP[0]
+                ):
                     centers[i] = c
                     break
             else:
@@ -139,8 +140,13 @@ def _poses(rng, xy) -> np.ndarray:
     return np.c_[xy, np.full(n, DROP_HEIGHT), rng.uniform(-np.pi, np.pi, n)]
 
 
-def make_scenario(kind: str = "general", num_objects: int = 5, seed: int = 0, shapes: str = "train",
-                  workspace: Workspace | None = None) -> Scenario:
+def make_scenario(
+    kind: str = "general",
+    num_objects: int = 5,
+    seed: int = 0,
+    shapes: str = "train",
+    workspace: Workspace | None = None,
+) -> Scenario:
     """Generate the scenario ``(kind, num_objects, seed)`` with objects from the ``shapes`` set."""
     workspace = workspace or Workspace()
     if kind not in SCENARIO_KINDS:
@@ -168,5 +174,7 @@ def make_scenario(kind: str = "general", num_objects: int = 5, seed: int = 0, sh
         if kind == "swap" and not (_inside(goal[1], radii[0], workspace) and _inside(goal[0], radii[1], workspace)):
             continue
         return Scenario(kind, int(seed), tuple(objects), _poses(rng, goal), _poses(rng, initial))
-    raise RuntimeError(f"could not lay out {num_objects} objects for scenario={kind!r}, seed={seed}: "
-                       f"the workspace is too small for them")
+    raise RuntimeError(
+        f"could not lay out {num_objects} objects for scenario={kind!r}, seed={seed}: "
+        f"the workspace is too small for them"
+    )

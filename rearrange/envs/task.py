@@ -61,9 +61,16 @@ class TabletopRearrangeEnv(BaseEnv):
     SUPPORTED_ROBOTS = [spec.agent_uid for spec in ROBOTS.values()]  # every registered robot
     SUPPORTED_OBS_MODES = ("none",)  # observations are rendered on demand by ``capture_rgbd``
 
-    def __init__(self, *args, robot: str = "panda", workspace: Workspace | None = None,
-                 camera_pixels: int = 320, settle_steps: int = 10, completion_threshold: float = 0.05,
-                 **kwargs):
+    def __init__(
+        self,
+        *args,
+        robot: str = "panda",
+        workspace: Workspace | None = None,
+        camera_pixels: int = 320,
+        settle_steps: int = 10,
+        completion_threshold: float = 0.05,
+        **kwargs,
+    ):
         self.robot_spec = get_robot(robot)
         self.robot_spec.register_agent()  # robots ManiSkill does not ship register on import
         self.workspace = workspace or Workspace()
@@ -115,15 +122,19 @@ class TabletopRearrangeEnv(BaseEnv):
         builder = self.scene.create_actor_builder()
         top = sapien.Pose(p=[cx, cy, -TABLE_HALF_SIZE[2]])
         builder.add_box_collision(top, TABLE_HALF_SIZE)
-        builder.add_box_visual(top, TABLE_HALF_SIZE, material=sapien.render.RenderMaterial(
-            base_color=[0.55, 0.55, 0.55, 1.0], roughness=0.9))
+        builder.add_box_visual(
+            top,
+            TABLE_HALF_SIZE,
+            material=sapien.render.RenderMaterial(base_color=[0.55, 0.55, 0.55, 1.0], roughness=0.9),
+        )
         builder.initial_pose = sapien.Pose()
         self.table = builder.build_static(name="table")
         ground = self.scene.create_actor_builder()
         floor = sapien.Pose(p=[0, 0, -0.75], q=[0.7071068, 0, -0.7071068, 0])
         ground.add_plane_collision(floor)
-        ground.add_plane_visual(floor, scale=(10, 10, 10), material=sapien.render.RenderMaterial(
-            base_color=[0.25, 0.27, 0.3, 1.0]))
+        ground.add_plane_visual(
+            floor, scale=(10, 10, 10), material=sapien.render.RenderMaterial(base_color=[0.25, 0.27, 0.3, 1.0])
+        )
         ground.initial_pose = sapien.Pose()
         self.ground = ground.build_static(name="ground")
 
@@ -160,9 +171,11 @@ class TabletopRearrangeEnv(BaseEnv):
         if len(positions) == 0:
             return {}
         errors = np.linalg.norm(positions - self.goal_positions, axis=1)
-        return dict(success=torch.tensor([bool(errors.max() < self.completion_threshold)]),
-                    fail=torch.tensor([bool(self.objects_out_of_workspace().any())]),
-                    max_goal_error=torch.tensor([float(errors.max())]))
+        return dict(
+            success=torch.tensor([bool(errors.max() < self.completion_threshold)]),
+            fail=torch.tensor([bool(self.objects_out_of_workspace().any())]),
+            max_goal_error=torch.tensor([float(errors.max())]),
+        )
 
     # ------------------------------------------------------------------ state access
     def rest_robot(self):
@@ -194,8 +207,12 @@ class TabletopRearrangeEnv(BaseEnv):
     def set_object_poses(self, poses: np.ndarray):
         """poses: [N, 4] rows (x, y, z_bottom, yaw); objects at rest."""
         for actor, (x, y, z, yaw) in zip(self.objects, np.asarray(poses, np.float64)):
-            actor.set_pose(Pose.create_from_pq(torch.tensor([[x, y, z]], dtype=torch.float32),
-                                               torch.tensor(yaw_quaternion(yaw)[None], dtype=torch.float32)))
+            actor.set_pose(
+                Pose.create_from_pq(
+                    torch.tensor([[x, y, z]], dtype=torch.float32),
+                    torch.tensor(yaw_quaternion(yaw)[None], dtype=torch.float32),
+                )
+            )
             actor.set_linear_velocity(torch.zeros(1, 3))
             actor.set_angular_velocity(torch.zeros(1, 3))
 

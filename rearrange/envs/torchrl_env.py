@@ -25,19 +25,34 @@ from torchrl.envs import EnvBase
 
 from . import task as _task  # noqa: F401  (registers TabletopRearrange-v1)
 from .actions import NUM_PRIMITIVES, Primitive, decode_action, num_actions
+from .objects import FAMILIES, SHAPE_SETS
 from .primitives import PUSH_BACKOFF, PUSH_SUPPORT_RADIUS, Primitives, RobotMotion
 from .rewards import RewardConfig, depth_changed, goal_distances, is_completed, place_reward
-from .objects import FAMILIES, SHAPE_SETS
 from .robots import get_robot
 from .scenarios import MAX_OBJECTS, SCENARIO_KINDS, Scenario, make_scenario
 from .workspace import Workspace, pixel_to_world, world_to_pixel
 
 OBSERVATION_KEYS = (
-    "color_heightmap", "depth_heightmap", "goal_color_heightmap", "goal_depth_heightmap",
-    "grasp_color_heightmap", "grasp_depth_heightmap", "grasp_pixel", "holding", "primitive_mask", "rotation_mask",
+    "color_heightmap",
+    "depth_heightmap",
+    "goal_color_heightmap",
+    "goal_depth_heightmap",
+    "grasp_color_heightmap",
+    "grasp_depth_heightmap",
+    "grasp_pixel",
+    "holding",
+    "primitive_mask",
+    "rotation_mask",
 )
-OUTCOME_KEYS = ("grasp_success", "push_success", "completed", "motion_unreached", "out_of_workspace",
-                "max_goal_error", "mean_goal_error")
+OUTCOME_KEYS = (
+    "grasp_success",
+    "push_success",
+    "completed",
+    "motion_unreached",
+    "out_of_workspace",
+    "max_goal_error",
+    "mean_goal_error",
+)
 # The simulator's ground truth, for rewards, metrics and failure causes; never an input of a policy
 # (the network's in_keys exclude them, and a test checks it). Per-object rows are padded to
 # MAX_OBJECTS; ``object_mask`` says which rows are objects of this scene.
@@ -75,19 +90,30 @@ class EnvConfig:
                 raise ValueError(f"{name}={value!r} must be a positive integer")
         required = {"swap": 3, "clutter": 5}.get(self.scenario)
         if required is not None and self.num_objects != required:
-            raise ValueError(f"scenario={self.scenario!r} has exactly {required} objects, got num_objects={self.num_objects}")
+            raise ValueError(
+                f"scenario={self.scenario!r} has exactly {required} objects, got num_objects={self.num_objects}"
+            )
         if self.num_objects > MAX_OBJECTS:
             raise ValueError(f"num_objects={self.num_objects} must be at most {MAX_OBJECTS}")
         if self.num_objects_max is not None:
             if self.scenario != "general":
-                raise ValueError(f"num_objects_max={self.num_objects_max!r} is for general scenes only, not "
-                                 f"scenario={self.scenario!r}")
-            if (isinstance(self.num_objects_max, bool) or not isinstance(self.num_objects_max, (int, np.integer))
-                    or not self.num_objects <= self.num_objects_max <= MAX_OBJECTS):
-                raise ValueError(f"num_objects_max={self.num_objects_max!r} must be an integer in "
-                                 f"[num_objects={self.num_objects}, {MAX_OBJECTS}] or None")
+                raise ValueError(
+                    f"num_objects_max={self.num_objects_max!r} is for general scenes only, not "
+                    f"scenario={self.scenario!r}"
+                )
+            if (
+                isinstance(self.num_objects_max, bool)
+                or not isinstance(self.num_objects_max, (int, np.integer))
+                or not self.num_objects <= self.num_objects_max <= MAX_OBJECTS
+            ):
+                raise ValueError(
+                    f"num_objects_max={self.num_objects_max!r} must be an integer in "
+                    f"[num_objects={self.num_objects}, {MAX_OBJECTS}] or None"
+                )
         if self.shapes not in SHAPE_SETS and self.shapes not in FAMILIES:
-            raise ValueError(f"shapes={self.shapes!r}; allowed: {', '.join(SHAPE_SETS)} or one family of {', '.join(FAMILIES)}")
+            raise ValueError(
+                f"shapes={self.shapes!r}; allowed: {', '.join(SHAPE_SETS)} or one family of {', '.join(FAMILIES)}"
+            )
         if self.num_rotations % 2:
             raise ValueError(f"num_rotations={self.num_rotations} must be even (GRASP is symmetric)")
         if self.max_steps is not None and (not isinstance(self.max_steps, int) or self.max_steps < 1):
@@ -122,8 +148,9 @@ class RearrangeEnv(EnvBase):
 
     batch_locked = True
 
-    def __init__(self, device: str | torch.device = "cpu", on_control_step=None, config: EnvConfig | None = None,
-                 **kwargs):
+    def __init__(
+        self, device: str | torch.device = "cpu", on_control_step=None, config: EnvConfig | None = None, **kwargs
+    ):
         if config is not None and kwargs:
             raise ValueError(f"give RearrangeEnv either config= or EnvConfig's fields, not both (got {sorted(kwargs)})")
         config = config if config is not None else EnvConfig(**kwargs)  # validated before anything is built
@@ -132,9 +159,14 @@ class RearrangeEnv(EnvBase):
         cfg = self.config
         self.workspace = Workspace(size=cfg.workspace_size, pixels=cfg.heightmap_pixels)
         # render_mode only enables the third-person camera used by demos; it renders on demand
-        self._gym = gym.make("TabletopRearrange-v1", robot=cfg.robot, workspace=self.workspace,
-                             camera_pixels=cfg.camera_pixels, render_mode="rgb_array",
-                             completion_threshold=cfg.rewards.completion_threshold)
+        self._gym = gym.make(
+            "TabletopRearrange-v1",
+            robot=cfg.robot,
+            workspace=self.workspace,
+            camera_pixels=cfg.camera_pixels,
+            render_mode="rgb_array",
+            completion_threshold=cfg.rewards.completion_threshold,
+        )
         self.task: _task.TabletopRearrangeEnv = self._gym.unwrapped
         self.motion = RobotMotion(self.task, on_control_step=on_control_step)
         self.primitives = Primitives(self.motion)
@@ -157,13 +189,19 @@ class RearrangeEnv(EnvBase):
         depth = Unbounded(shape=(1, p, p), dtype=torch.float32)
         flag = Categorical(2, shape=(1,), dtype=torch.bool)
         self.observation_spec = Composite(
-            color_heightmap=color, depth_heightmap=depth.clone(),
-            goal_color_heightmap=color.clone(), goal_depth_heightmap=depth.clone(),
-            grasp_color_heightmap=color.clone(), grasp_depth_heightmap=depth.clone(),
+            color_heightmap=color,
+            depth_heightmap=depth.clone(),
+            goal_color_heightmap=color.clone(),
+            goal_depth_heightmap=depth.clone(),
+            grasp_color_heightmap=color.clone(),
+            grasp_depth_heightmap=depth.clone(),
             grasp_pixel=Bounded(0, max(p, r) - 1, shape=(3,), dtype=torch.int64),
-            holding=flag.clone(), primitive_mask=Categorical(2, shape=(3,), dtype=torch.bool),
+            holding=flag.clone(),
+            primitive_mask=Categorical(2, shape=(3,), dtype=torch.bool),
             rotation_mask=Categorical(2, shape=(3, r), dtype=torch.bool),
-            grasp_success=flag.clone(), push_success=flag.clone(), completed=flag.clone(),
+            grasp_success=flag.clone(),
+            push_success=flag.clone(),
+            completed=flag.clone(),
             motion_unreached=flag.clone(),  # a segment of the primitive's motion stopped short of its target
             out_of_workspace=flag.clone(),
             max_goal_error=Unbounded(shape=(1,), dtype=torch.float32),
@@ -179,7 +217,7 @@ class RearrangeEnv(EnvBase):
 
     def _update_action_mask(self, rotation_mask: np.ndarray):
         """The action spec's flat mask from the legal (primitive, rotation) pairs [3, R]."""
-        pixels = self.config.heightmap_pixels ** 2
+        pixels = self.config.heightmap_pixels**2
         self.action_spec.update_mask(torch.as_tensor(rotation_mask).flatten().repeat_interleave(pixels))
 
     def _rotation_mask(self, holding: bool) -> np.ndarray:
@@ -214,15 +252,27 @@ class RearrangeEnv(EnvBase):
         self._hang = 0.0
         self._pre_grasp_distances = None
         self._obs = dict(
-            color_heightmap=color, depth_heightmap=depth, goal_color_heightmap=goal_color,
-            goal_depth_heightmap=goal_depth, grasp_color_heightmap=zeros_c, grasp_depth_heightmap=zeros_d,
-            grasp_pixel=np.zeros(3, np.int64), holding=np.zeros(1, bool),
-            primitive_mask=np.array([True, True, False]), rotation_mask=self._rotation_mask(holding=False),
+            color_heightmap=color,
+            depth_heightmap=depth,
+            goal_color_heightmap=goal_color,
+            goal_depth_heightmap=goal_depth,
+            grasp_color_heightmap=zeros_c,
+            grasp_depth_heightmap=zeros_d,
+            grasp_pixel=np.zeros(3, np.int64),
+            holding=np.zeros(1, bool),
+            primitive_mask=np.array([True, True, False]),
+            rotation_mask=self._rotation_mask(holding=False),
         )
         distances = self.goal_distances()
-        outcome = dict(grasp_success=False, push_success=False, completed=False, motion_unreached=False,
-                       out_of_workspace=False, max_goal_error=float(distances.max(initial=0.0)),
-                       mean_goal_error=float(distances.mean()) if len(distances) else 0.0)
+        outcome = dict(
+            grasp_success=False,
+            push_success=False,
+            completed=False,
+            motion_unreached=False,
+            out_of_workspace=False,
+            max_goal_error=float(distances.max(initial=0.0)),
+            mean_goal_error=float(distances.mean()) if len(distances) else 0.0,
+        )
         self._update_action_mask(self._obs["rotation_mask"])
         return self._tensordict(outcome, done=False, terminated=False, truncated=False)
 
@@ -233,21 +283,27 @@ class RearrangeEnv(EnvBase):
             if action.numel() != 1:
                 raise ValueError(f"action must be one flat index, got a tensor of shape {tuple(action.shape)}")
             if action.is_floating_point() or action.dtype == torch.bool:
-                raise ValueError(f"action={action.item()!r} has dtype {action.dtype}: the action is an "
-                                 f"integer flat index (int64) in [0, {self.action_spec.n})")
+                raise ValueError(
+                    f"action={action.item()!r} has dtype {action.dtype}: the action is an "
+                    f"integer flat index (int64) in [0, {self.action_spec.n})"
+                )
             action = int(action.reshape(()).item())
         primitive, rotation, row, col = decode_action(action, *self.action_shape[1:])
         mask = self._obs["primitive_mask"]
         if not mask[primitive]:
             legal = [Primitive(i).name for i in range(NUM_PRIMITIVES) if mask[i]]
             state = "an object is held" if self._obs["holding"][0] else "nothing is held"
-            raise ValueError(f"action={action} is a {Primitive(primitive).name}, which is illegal while "
-                             f"{state}; legal primitives now: {', '.join(legal)}")
+            raise ValueError(
+                f"action={action} is a {Primitive(primitive).name}, which is illegal while "
+                f"{state}; legal primitives now: {', '.join(legal)}"
+            )
         if not self._obs["rotation_mask"][primitive, rotation]:
             legal = [int(k) for k in np.flatnonzero(self._obs["rotation_mask"][primitive])]
-            raise ValueError(f"action={action} is a PLACE with rotation k={rotation} (a yaw change of "
-                             f"{360 * rotation / self.config.num_rotations:.1f} degrees), beyond the reach of the "
-                             f"wrist from this grasp; legal PLACE rotations now: {legal}")
+            raise ValueError(
+                f"action={action} is a PLACE with rotation k={rotation} (a yaw change of "
+                f"{360 * rotation / self.config.num_rotations:.1f} degrees), beyond the reach of the "
+                f"wrist from this grasp; legal PLACE rotations now: {legal}"
+            )
         return primitive, rotation, row, col
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -264,8 +320,9 @@ class RearrangeEnv(EnvBase):
         if primitive == Primitive.PUSH:
             direction = np.array([np.cos(yaw), np.sin(yaw)])
             start = np.array([x, y]) - PUSH_BACKOFF * direction
-            outcome = self.primitives.push(x, y, yaw, self.max_height_near(before["depth_heightmap"], start,
-                                                                           PUSH_SUPPORT_RADIUS))
+            outcome = self.primitives.push(
+                x, y, yaw, self.max_height_near(before["depth_heightmap"], start, PUSH_SUPPORT_RADIUS)
+            )
         elif primitive == Primitive.GRASP:
             height = float(before["depth_heightmap"][0, row, col])
             outcome = self.primitives.grasp(x, y, yaw, height)
@@ -290,8 +347,10 @@ class RearrangeEnv(EnvBase):
             reward = (cfg.rewards.push_harmful if harmful else cfg.rewards.push_success) if push_success else 0.0
         elif primitive == Primitive.GRASP:
             if grasp_success:
-                self.grasped_placed_object = bool(self.held_object is not None and
-                                                  distances_before[self.held_object] < cfg.rewards.completion_threshold)
+                self.grasped_placed_object = bool(
+                    self.held_object is not None
+                    and distances_before[self.held_object] < cfg.rewards.completion_threshold
+                )
                 reward = cfg.rewards.grasp_placed if self.grasped_placed_object else cfg.rewards.grasp_success
             holding = grasp_success
         else:
@@ -299,39 +358,63 @@ class RearrangeEnv(EnvBase):
             holding = False
             self.held_object = None
 
-        obs = dict(before, color_heightmap=color, depth_heightmap=depth, holding=np.array([holding]),
-                   primitive_mask=np.array([not holding, not holding, holding]),
-                   rotation_mask=self._rotation_mask(holding))
+        obs = dict(
+            before,
+            color_heightmap=color,
+            depth_heightmap=depth,
+            holding=np.array([holding]),
+            primitive_mask=np.array([not holding, not holding, holding]),
+            rotation_mask=self._rotation_mask(holding),
+        )
         if primitive == Primitive.GRASP and grasp_success:
-            obs.update(grasp_color_heightmap=before["color_heightmap"], grasp_depth_heightmap=before["depth_heightmap"],
-                       grasp_pixel=np.array([rotation, row, col], np.int64))
+            obs.update(
+                grasp_color_heightmap=before["color_heightmap"],
+                grasp_depth_heightmap=before["depth_heightmap"],
+                grasp_pixel=np.array([rotation, row, col], np.int64),
+            )
         elif primitive == Primitive.PLACE:
-            obs.update(grasp_color_heightmap=np.zeros_like(color), grasp_depth_heightmap=np.zeros_like(depth),
-                       grasp_pixel=np.zeros(3, np.int64))
+            obs.update(
+                grasp_color_heightmap=np.zeros_like(color),
+                grasp_depth_heightmap=np.zeros_like(depth),
+                grasp_pixel=np.zeros(3, np.int64),
+            )
         self._obs = obs
         self.steps += 1
 
         completed = (not holding) and is_completed(distances, cfg.rewards.completion_threshold)
         terminated = completed or out_of_workspace
         truncated = (not terminated) and self.steps >= cfg.episode_step_limit(self.scenario.seed)
-        outcome = dict(grasp_success=grasp_success, push_success=push_success, completed=completed,
-                       motion_unreached=not outcome.reached,
-                       out_of_workspace=out_of_workspace, max_goal_error=float(distances.max(initial=0.0)),
-                       mean_goal_error=float(distances.mean()) if len(distances) else 0.0)
+        outcome = dict(
+            grasp_success=grasp_success,
+            push_success=push_success,
+            completed=completed,
+            motion_unreached=not outcome.reached,
+            out_of_workspace=out_of_workspace,
+            max_goal_error=float(distances.max(initial=0.0)),
+            mean_goal_error=float(distances.mean()) if len(distances) else 0.0,
+        )
         self._update_action_mask(obs["rotation_mask"])
-        return self._tensordict(outcome, done=terminated or truncated, terminated=terminated,
-                                truncated=truncated, reward=reward)
+        return self._tensordict(
+            outcome, done=terminated or truncated, terminated=terminated, truncated=truncated, reward=reward
+        )
 
     # ------------------------------------------------------------------ save / restore
     def save_episode(self) -> dict:
         """Everything needed to continue the current episode exactly (for training checkpoints):
         seeds and counters, the env's bookkeeping, and the physical state of every body."""
-        return dict(base_seed=self._base_seed, episode=self._episode,
-                    scenario_seed=None if self.scenario is None else self.scenario.seed,
-                    steps=getattr(self, "steps", 0), held_object=getattr(self, "held_object", None),
-                    hang=getattr(self, "_hang", 0.0), pre_grasp_distances=getattr(self, "_pre_grasp_distances", None),
-                    grasp_yaw=self.primitives.grasp_yaw, gripper_target=self.motion.gripper_target, obs={k: v.copy() for k, v in self._obs.items()},
-                    sim=self.task.get_state_dict() if self.scenario is not None else None)
+        return dict(
+            base_seed=self._base_seed,
+            episode=self._episode,
+            scenario_seed=None if self.scenario is None else self.scenario.seed,
+            steps=getattr(self, "steps", 0),
+            held_object=getattr(self, "held_object", None),
+            hang=getattr(self, "_hang", 0.0),
+            pre_grasp_distances=getattr(self, "_pre_grasp_distances", None),
+            grasp_yaw=self.primitives.grasp_yaw,
+            gripper_target=self.motion.gripper_target,
+            obs={k: v.copy() for k, v in self._obs.items()},
+            sim=self.task.get_state_dict() if self.scenario is not None else None,
+        )
 
     def restore_episode(self, state: dict) -> TensorDictBase | None:
         """Restore ``save_episode()``: rebuild that episode's scenario, then put every body back.
@@ -340,15 +423,21 @@ class RearrangeEnv(EnvBase):
         if state["scenario_seed"] is None:
             return None
         cfg = self.config
-        self.scenario = make_scenario(cfg.scenario, cfg.objects_in_episode(state["scenario_seed"]),
-                                      state["scenario_seed"], cfg.shapes, self.workspace)
+        self.scenario = make_scenario(
+            cfg.scenario,
+            cfg.objects_in_episode(state["scenario_seed"]),
+            state["scenario_seed"],
+            cfg.shapes,
+            self.workspace,
+        )
         self._gym.reset(seed=state["scenario_seed"], options=dict(scenario=self.scenario))
         self.task.set_state_dict(state["sim"])
         self.task.hold_robot_still()
         # keep squeezing what the gripper holds: drive the fingers to the saved target, not to where they are
         self.motion.gripper_target = state["gripper_target"]
         self.task.agent.controller.controllers["gripper"].set_action(
-            torch.tensor([[state["gripper_target"]]], dtype=torch.float32))
+            torch.tensor([[state["gripper_target"]]], dtype=torch.float32)
+        )
         self.steps, self.held_object, self._hang = state["steps"], state["held_object"], state["hang"]
         self._pre_grasp_distances = state["pre_grasp_distances"]
         self.primitives.grasp_yaw = state["grasp_yaw"]
@@ -357,9 +446,15 @@ class RearrangeEnv(EnvBase):
             self._obs["rotation_mask"] = self._rotation_mask(bool(self._obs["holding"][0]))
         self._update_action_mask(self._obs["rotation_mask"])
         distances = self.goal_distances()
-        outcome = dict(grasp_success=False, push_success=False, completed=False, motion_unreached=False, out_of_workspace=False,
-                       max_goal_error=float(distances.max(initial=0.0)),
-                       mean_goal_error=float(distances.mean()) if len(distances) else 0.0)
+        outcome = dict(
+            grasp_success=False,
+            push_success=False,
+            completed=False,
+            motion_unreached=False,
+            out_of_workspace=False,
+            max_goal_error=float(distances.max(initial=0.0)),
+            mean_goal_error=float(distances.mean()) if len(distances) else 0.0,
+        )
         return self._tensordict(outcome, done=False, terminated=False, truncated=False)
 
     # ------------------------------------------------------------------ helpers
@@ -368,8 +463,12 @@ class RearrangeEnv(EnvBase):
         for k, v in outcome.items():
             dtype = torch.bool if isinstance(v, (bool, np.bool_)) else torch.float32
             data[k] = torch.tensor([v], dtype=dtype)
-        data.update(done=torch.tensor([done]), terminated=torch.tensor([terminated]),
-                    truncated=torch.tensor([truncated]), **self._privileged())
+        data.update(
+            done=torch.tensor([done]),
+            terminated=torch.tensor([terminated]),
+            truncated=torch.tensor([truncated]),
+            **self._privileged(),
+        )
         if reward is not None:
             data["reward"] = torch.tensor([reward], dtype=torch.float32)
         return TensorDict(data, batch_size=[], device=self.device)
@@ -381,8 +480,12 @@ class RearrangeEnv(EnvBase):
         positions[:n] = torch.as_tensor(self.task.object_positions(), dtype=torch.float32)
         goals[:n] = torch.as_tensor(self.task.goal_positions, dtype=torch.float32)
         held = -1 if self.held_object is None else self.held_object
-        return dict(object_positions=positions, goal_positions=goals, object_mask=torch.arange(MAX_OBJECTS) < n,
-                    held_object=torch.tensor([held], dtype=torch.int64))
+        return dict(
+            object_positions=positions,
+            goal_positions=goals,
+            object_mask=torch.arange(MAX_OBJECTS) < n,
+            held_object=torch.tensor([held], dtype=torch.int64),
+        )
 
     def goal_distances(self) -> np.ndarray:
         """[N] distance of every object to its goal (privileged; for rewards and metrics)."""

@@ -60,10 +60,27 @@ class EpisodeRecord:
 
 # what a record is computed from: the action, the privileged keys before and after each step, the outcome
 _STATE_KEYS = ("object_positions", "goal_positions", "object_mask", "held_object")
-EPISODE_KEYS = ("action", *_STATE_KEYS, *(("next", k) for k in (
-    *_STATE_KEYS, "reward", "done", "terminated", "truncated", "grasp_success", "push_success", "completed",
-    "motion_unreached",
-    "out_of_workspace", "max_goal_error", "mean_goal_error")))
+EPISODE_KEYS = (
+    "action",
+    *_STATE_KEYS,
+    *(
+        ("next", k)
+        for k in (
+            *_STATE_KEYS,
+            "reward",
+            "done",
+            "terminated",
+            "truncated",
+            "grasp_success",
+            "push_success",
+            "completed",
+            "motion_unreached",
+            "out_of_workspace",
+            "max_goal_error",
+            "mean_goal_error",
+        )
+    ),
+)
 
 
 def end_reason(last_next: TensorDictBase) -> str:
@@ -76,8 +93,14 @@ def end_reason(last_next: TensorDictBase) -> str:
     return "step_limit"
 
 
-def record_from_episode(episode: TensorDictBase, action_shape: tuple[int, int, int], threshold: float,
-                        scenario: str, scenario_seed: int, wall_time_s: float = 0.0) -> EpisodeRecord:
+def record_from_episode(
+    episode: TensorDictBase,
+    action_shape: tuple[int, int, int],
+    threshold: float,
+    scenario: str,
+    scenario_seed: int,
+    wall_time_s: float = 0.0,
+) -> EpisodeRecord:
     """The ``EpisodeRecord`` of a ``[T]`` episode TensorDict (one reset to its first ``done``)."""
     actions = [[int(v) for v in decode_action(int(a), *action_shape)] for a in episode["action"]]
     grasp_success = episode["next", "grasp_success"].reshape(-1).tolist()
@@ -99,17 +122,36 @@ def record_from_episode(episode: TensorDictBase, action_shape: tuple[int, int, i
     last = episode[-1]["next"]
     reason = end_reason(last)
     return EpisodeRecord(
-        scenario=scenario, scenario_seed=scenario_seed, num_objects=int(episode[0]["object_mask"].sum()),
-        completed=reason == "completed", terminated_reason=reason, primitives=len(actions),
-        placed_regrasps=facts["placed_regrasps"], completion_threshold=threshold,
+        scenario=scenario,
+        scenario_seed=scenario_seed,
+        num_objects=int(episode[0]["object_mask"].sum()),
+        completed=reason == "completed",
+        terminated_reason=reason,
+        primitives=len(actions),
+        placed_regrasps=facts["placed_regrasps"],
+        completion_threshold=threshold,
         unreached_motions=int(episode["next", "motion_unreached"].sum()),
         final_max_goal_error=float(last["max_goal_error"].item()),
         final_mean_goal_error=float(last["mean_goal_error"].item()),
-        total_reward=float(episode["next", "reward"].sum()), wall_time_s=wall_time_s,
-        failure_cause=failure_cause(facts), actions=actions, place_errors=facts["place_errors"],
-        diagnostics={k: facts[k] for k in ("failed_grasps", "disturbed_placed", "push_progress_m", "misplaced",
-                                           "blocked_goals", "never_lifted", "final_distances")},
-        **counts)
+        total_reward=float(episode["next", "reward"].sum()),
+        wall_time_s=wall_time_s,
+        failure_cause=failure_cause(facts),
+        actions=actions,
+        place_errors=facts["place_errors"],
+        diagnostics={
+            k: facts[k]
+            for k in (
+                "failed_grasps",
+                "disturbed_placed",
+                "push_progress_m",
+                "misplaced",
+                "blocked_goals",
+                "never_lifted",
+                "final_distances",
+            )
+        },
+        **counts,
+    )
 
 
 def run_episode(env, policy: Callable, observer=None) -> EpisodeRecord:
@@ -119,6 +161,7 @@ def run_episode(env, policy: Callable, observer=None) -> EpisodeRecord:
     ``observer`` (e.g. ``rearrange.visualization.EpisodeVideo``) may have ``on_reset(td)`` (the
     first observation), ``on_action(td)`` (the chosen ``action``, before the primitive runs) and
     ``on_step(td)`` (the step's TensorDict with its ``next``)."""
+
     def notify(name, td):
         hook = getattr(observer, name, None)
         if hook is not None:
@@ -137,14 +180,25 @@ def run_episode(env, policy: Callable, observer=None) -> EpisodeRecord:
         if bool(td["next", "done"].item()):
             break
         td = td["next"]
-    return record_from_episode(torch.stack(steps, 0), tuple(env.action_shape[1:]),
-                               env.config.rewards.completion_threshold, env.config.scenario, env.scenario.seed,
-                               wall_time_s=time.perf_counter() - start)
+    return record_from_episode(
+        torch.stack(steps, 0),
+        tuple(env.action_shape[1:]),
+        env.config.rewards.completion_threshold,
+        env.config.scenario,
+        env.scenario.seed,
+        wall_time_s=time.perf_counter() - start,
+    )
 
 
-
-def run_episodes(env, policy: Callable, episodes: int, video_failures: int = 0, video_path: Callable | None = None,
-                 progress: str | None = None, on_record: Callable | None = None) -> list[EpisodeRecord]:
+def run_episodes(
+    env,
+    policy: Callable,
+    episodes: int,
+    video_failures: int = 0,
+    video_path: Callable | None = None,
+    progress: str | None = None,
+    on_record: Callable | None = None,
+) -> list[EpisodeRecord]:
     """Play ``episodes`` episodes (the env's next seeds). The first ``video_failures`` failed ones
     are written as videos in the demo's layout, one frame per primitive, to
     ``video_path(record)``; ``progress`` is the label of a progress bar (None: no bar);
@@ -160,8 +214,12 @@ def run_episodes(env, policy: Callable, episodes: int, video_failures: int = 0, 
             record = run_episode(env, policy, observer=video)
             records.append(record)
             if video is not None and not record.completed:
-                path = video.write(video_path(record), f"seed {record.scenario_seed}: {record.terminated_reason} "
-                                   f"after {record.primitives} primitives, cause {record.failure_cause}", fps=2)
+                path = video.write(
+                    video_path(record),
+                    f"seed {record.scenario_seed}: {record.terminated_reason} "
+                    f"after {record.primitives} primitives, cause {record.failure_cause}",
+                    fps=2,
+                )
                 print(f"wrote {path}")
                 written += 1
             bar.set_postfix(completed=f"{sum(r.completed for r in records)}/{len(records)}")

@@ -32,8 +32,18 @@ from tensordict import TensorDictBase
 
 from rearrange.envs.actions import Primitive, decode_action
 
-FAILURE_CAUSES = ("out_of_workspace", "grasp_failures", "blocked_goal", "regrasp_placed", "disturbed_placed",
-                  "push_no_progress", "wrong_place", "near_miss", "never_grasped", "other")
+FAILURE_CAUSES = (
+    "out_of_workspace",
+    "grasp_failures",
+    "blocked_goal",
+    "regrasp_placed",
+    "disturbed_placed",
+    "push_no_progress",
+    "wrong_place",
+    "near_miss",
+    "never_grasped",
+    "other",
+)
 BLOCK_RADIUS = 0.03  # m: another object's centre this close (in x, y) to a goal covers it
 MIN_REPEATS = 2  # a behaviour counts as the cause when it happened at least this often
 PUSH_SHARE = 1 / 3  # ... and, for pushes, made up at least this share of the primitives
@@ -94,12 +104,21 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
             blocked.append(i)
     last = episode[-1]["next"]
     return dict(
-        primitives=len(primitives), pushes=primitives.count(Primitive.PUSH), grasps=primitives.count(Primitive.GRASP),
-        failed_grasps=failed_grasps, placed_regrasps=placed_regrasps, disturbed_placed=disturbed,
-        push_progress_m=push_progress, misplaced=misplaced, blocked_goals=blocked,
+        primitives=len(primitives),
+        pushes=primitives.count(Primitive.PUSH),
+        grasps=primitives.count(Primitive.GRASP),
+        failed_grasps=failed_grasps,
+        placed_regrasps=placed_regrasps,
+        disturbed_placed=disturbed,
+        push_progress_m=push_progress,
+        misplaced=misplaced,
+        blocked_goals=blocked,
         never_lifted=[i for i in misplaced if not lifted[i]],
-        final_distances=[float(v) for v in d_final], last_place_errors=last_place_error, place_errors=place_errors,
-        completed=bool(last["completed"].item()), out_of_workspace=bool(last["out_of_workspace"].item()),
+        final_distances=[float(v) for v in d_final],
+        last_place_errors=last_place_error,
+        place_errors=place_errors,
+        completed=bool(last["completed"].item()),
+        out_of_workspace=bool(last["out_of_workspace"].item()),
         threshold=threshold,
     )
 
@@ -119,8 +138,11 @@ def failure_cause(facts: dict) -> str | None:
         return "regrasp_placed"
     if facts["disturbed_placed"] >= MIN_REPEATS:
         return "disturbed_placed"
-    if (facts["pushes"] >= MIN_REPEATS and facts["pushes"] >= PUSH_SHARE * facts["primitives"]
-            and facts["push_progress_m"] <= 0.0):
+    if (
+        facts["pushes"] >= MIN_REPEATS
+        and facts["pushes"] >= PUSH_SHARE * facts["primitives"]
+        and facts["push_progress_m"] <= 0.0
+    ):
         return "push_no_progress"
     misplaced = facts["misplaced"]
     errors = [facts["last_place_errors"][i] for i in misplaced]

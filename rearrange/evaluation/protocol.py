@@ -28,27 +28,46 @@ class Setting:
         return f"{self.scenario}-{self.num_objects}"
 
 
-PAPER_SETTINGS = (Setting("general", 3), Setting("general", 4), Setting("general", 6), Setting("general", 7),
-                  Setting("swap", 3), Setting("clutter", 5))
+PAPER_SETTINGS = (
+    Setting("general", 3),
+    Setting("general", 4),
+    Setting("general", 6),
+    Setting("general", 7),
+    Setting("swap", 3),
+    Setting("clutter", 5),
+)
 # the cheaper protocol of the ablation rows (docs/ablations.md): the settings the CPU recipe fails most
 ABLATION_SETTINGS = (Setting("general", 4), Setting("general", 7), Setting("swap", 3))
 PROTOCOLS = {"paper": PAPER_SETTINGS, "ablation": ABLATION_SETTINGS}
 
 # Published numbers (completion %, planning steps), mean +- spread as printed in the paper.
 PAPER_RESULTS = {
-    "general-3": ((97.46, 0.85), (5.37, 0.09)), "general-4": ((95.34, 1.57), (9.02, 1.18)),
-    "general-6": ((92.50, 1.11), (9.30, 0.50)), "general-7": ((93.75, 1.28), (12.57, 2.18)),
-    "swap-3": ((62.50, 1.21), (5.6, 0.34)), "clutter-5": ((86.67, 1.42), (10.46, 1.19)),
+    "general-3": ((97.46, 0.85), (5.37, 0.09)),
+    "general-4": ((95.34, 1.57), (9.02, 1.18)),
+    "general-6": ((92.50, 1.11), (9.30, 0.50)),
+    "general-7": ((93.75, 1.28), (12.57, 2.18)),
+    "swap-3": ((62.50, 1.21), (5.6, 0.34)),
+    "clutter-5": ((86.67, 1.42), (10.46, 1.19)),
 }
 NERP_RESULTS = {  # Table I; NeRP reports no swap or clutter numbers comparable to Table II
-    "general-3": ((98.25, 0.57), (4.58, 0.82)), "general-4": ((97.60, 1.20), (5.70, 1.38)),
-    "general-6": ((98.09, 0.40), (8.69, 2.15)), "general-7": ((90.62, 1.03), (9.47, 2.23)),
+    "general-3": ((98.25, 0.57), (4.58, 0.82)),
+    "general-4": ((97.60, 1.20), (5.70, 1.38)),
+    "general-6": ((98.09, 0.40), (8.69, 2.15)),
+    "general-7": ((90.62, 1.03), (9.47, 2.23)),
 }
 
 
-def run_protocol(make_env, make_policy, settings=PAPER_SETTINGS, episodes: int = 50, seed: int = 0,
-                 shapes: str = "test", progress: bool = True, video_failures: int = 0,
-                 video_dir: Path | None = None) -> dict:
+def run_protocol(
+    make_env,
+    make_policy,
+    settings=PAPER_SETTINGS,
+    episodes: int = 50,
+    seed: int = 0,
+    shapes: str = "test",
+    progress: bool = True,
+    video_failures: int = 0,
+    video_dir: Path | None = None,
+) -> dict:
     """Evaluate on every setting. ``make_env(scenario, num_objects, seed, shapes)`` builds an env;
     ``make_policy(env)`` the policy. The first ``video_failures`` failed episodes of each setting
     are written to ``video_dir/failure_<setting>_seed<seed>.mp4``. Returns {setting name: summary
@@ -58,27 +77,46 @@ def run_protocol(make_env, make_policy, settings=PAPER_SETTINGS, episodes: int =
         env = make_env(setting.scenario, setting.num_objects, seed, shapes)
         policy = make_policy(env)
         records = run_episodes(
-            env, policy, episodes, video_failures=video_failures,
+            env,
+            policy,
+            episodes,
+            video_failures=video_failures,
             video_path=lambda r, name=setting.name: Path(video_dir) / f"failure_{name}_seed{r.scenario_seed}.mp4",
-            progress=f"protocol {setting.name}" if progress else None)
+            progress=f"protocol {setting.name}" if progress else None,
+        )
         env.close()
-        results[setting.name] = {"scenario": setting.scenario, "num_objects": setting.num_objects, "seed": seed,
-                                 "shapes": shapes, **summarize(records), "records": [r.to_dict() for r in records]}
+        results[setting.name] = {
+            "scenario": setting.scenario,
+            "num_objects": setting.num_objects,
+            "seed": seed,
+            "shapes": shapes,
+            **summarize(records),
+            "records": [r.to_dict() for r in records],
+        }
     return results
 
 
 def _fmt(mean, spread, scale=1.0, digits=2):
     if mean is None:
         return "–"
-    return f"{mean * scale:.{digits}f} ± {spread * scale:.{digits}f}" if spread is not None else f"{mean * scale:.{digits}f}"
+    return (
+        f"{mean * scale:.{digits}f} ± {spread * scale:.{digits}f}"
+        if spread is not None
+        else f"{mean * scale:.{digits}f}"
+    )
 
 
 def markdown_report(results: dict, label: str, reference: dict | None = None, reference_label: str = "oracle") -> str:
     """Tables laid out like the paper's Tables I and II, with the published numbers beside ours."""
-    rows = [f"# Evaluation: {label}", "",
-            "Completion in % (± standard error); planning steps over completed episodes (± std); "
-            "GS = GRASP success %, GaP = GRASP-after-PUSH success %.", "",
-            "## Table I: general rearrangement", ""]
+    rows = [
+        f"# Evaluation: {label}",
+        "",
+        "Completion in % (± standard error); planning steps over completed episodes (± std); "
+        "GS = GRASP success %, GaP = GRASP-after-PUSH success %.",
+        "",
+        "## Table I: general rearrangement",
+        "",
+    ]
     head = "| Obj. | NeRP completion | NeRP steps | paper completion | paper steps | ours completion | ours steps | ours GS | ours GaP |"
     if reference:
         head += f" {reference_label} completion | {reference_label} steps |"
@@ -89,8 +127,12 @@ def markdown_report(results: dict, label: str, reference: dict | None = None, re
         if r is None:
             return ["–"] * 4
         gs, gap = r["grasp_success_rate"], r["grasp_after_push_success_rate"]
-        return [_fmt(r["completion_rate"], r["completion_rate_stderr"], 100), _fmt(r["mean_steps"], r["std_steps"]),
-                "–" if gs is None else f"{100 * gs:.1f}", "–" if gap is None else f"{100 * gap:.1f}"]
+        return [
+            _fmt(r["completion_rate"], r["completion_rate_stderr"], 100),
+            _fmt(r["mean_steps"], r["std_steps"]),
+            "–" if gs is None else f"{100 * gs:.1f}",
+            "–" if gap is None else f"{100 * gap:.1f}",
+        ]
 
     for n in (3, 4, 6, 7):
         name = f"general-{n}"
@@ -110,30 +152,47 @@ def markdown_report(results: dict, label: str, reference: dict | None = None, re
         if reference:
             cells += ours(name, reference)[:2]
         rows.append("| " + " | ".join(cells) + " |")
-    rows += ["", "## Diagnostics (ours)", "",
-             "Re-grasps = successful GRASPs of an object already within the completion threshold of its goal; "
-             "PLACE error = the placed object's goal distance after each PLACE.", "",
-             "| setting | re-grasps of placed objects | median PLACE error | PLACEs within threshold | "
-             "motions short of their target |",
-             "|---|---|---|---|---|"]
+    rows += [
+        "",
+        "## Diagnostics (ours)",
+        "",
+        "Re-grasps = successful GRASPs of an object already within the completion threshold of its goal; "
+        "PLACE error = the placed object's goal distance after each PLACE.",
+        "",
+        "| setting | re-grasps of placed objects | median PLACE error | PLACEs within threshold | "
+        "motions short of their target |",
+        "|---|---|---|---|---|",
+    ]
     for name, r in results.items():
-        regrasp, error, within = (r.get(k) for k in ("placed_regrasp_rate", "median_place_error_m",
-                                                     "place_within_threshold_rate"))
-        rows.append(f"| {name} | {'–' if regrasp is None else f'{100 * regrasp:.1f}%'} | "
-                    f"{'–' if error is None else f'{100 * error:.1f} cm'} | "
-                    f"{'–' if within is None else f'{100 * within:.1f}%'} | {r.get('unreached_motions', 0)} |")
-    rows += ["", "## Failure causes (ours)", "",
-             "Each failed episode gets the first cause, in this order, whose condition holds "
-             "(`rearrange.evaluation.failures`), decided from the simulator's privileged state.", "",
-             "| setting | failed | " + " | ".join(FAILURE_CAUSES) + " |",
-             "|---|---|" + "---|" * len(FAILURE_CAUSES)]
+        regrasp, error, within = (
+            r.get(k) for k in ("placed_regrasp_rate", "median_place_error_m", "place_within_threshold_rate")
+        )
+        rows.append(
+            f"| {name} | {'–' if regrasp is None else f'{100 * regrasp:.1f}%'} | "
+            f"{'–' if error is None else f'{100 * error:.1f} cm'} | "
+            f"{'–' if within is None else f'{100 * within:.1f}%'} | {r.get('unreached_motions', 0)} |"
+        )
+    rows += [
+        "",
+        "## Failure causes (ours)",
+        "",
+        "Each failed episode gets the first cause, in this order, whose condition holds "
+        "(`rearrange.evaluation.failures`), decided from the simulator's privileged state.",
+        "",
+        "| setting | failed | " + " | ".join(FAILURE_CAUSES) + " |",
+        "|---|---|" + "---|" * len(FAILURE_CAUSES),
+    ]
     for name, r in results.items():
         causes = r.get("failure_causes", {})
-        rows.append(f"| {name} | {sum(causes.values())} | " + " | ".join(str(causes.get(c, 0)) for c in FAILURE_CAUSES)
-                    + " |")
+        rows.append(
+            f"| {name} | {sum(causes.values())} | " + " | ".join(str(causes.get(c, 0)) for c in FAILURE_CAUSES) + " |"
+        )
     episodes = {r["episodes"] for r in results.values()}
-    rows += ["", f"Episodes per setting: {', '.join(map(str, sorted(episodes)))} (the paper: 50); "
-             f"shapes: {next(iter(results.values()))['shapes']}; seed base: {next(iter(results.values()))['seed']}."]
+    rows += [
+        "",
+        f"Episodes per setting: {', '.join(map(str, sorted(episodes)))} (the paper: 50); "
+        f"shapes: {next(iter(results.values()))['shapes']}; seed base: {next(iter(results.values()))['seed']}.",
+    ]
     return "\n".join(rows) + "\n"
 
 
@@ -155,7 +214,11 @@ def plot_report(results: dict, path: Path, label: str, reference: dict | None = 
                 if res is not None:
                     r = res.get(setting, {})
                     v = (100 * r["completion_rate"] if metric == "completion" else r.get("mean_steps")) if r else None
-                    e = (100 * r["completion_rate_stderr"] if metric == "completion" else r.get("std_steps")) if r else None
+                    e = (
+                        (100 * r["completion_rate_stderr"] if metric == "completion" else r.get("std_steps"))
+                        if r
+                        else None
+                    )
                 else:
                     table = PAPER_RESULTS if name == "paper" else NERP_RESULTS
                     pair = table.get(setting)
@@ -183,8 +246,14 @@ def _plot_failure_causes(ax, results: dict, names: list[str], label: str):
     colours = matplotlib.colormaps["tab10"]
     bottom = np.zeros(len(names))
     for c, cause in enumerate(FAILURE_CAUSES):
-        share = np.array([100 * results[n].get("failure_causes", {}).get(cause, 0) / max(results[n]["episodes"], 1)
-                          if n in results else 0.0 for n in names])
+        share = np.array(
+            [
+                100 * results[n].get("failure_causes", {}).get(cause, 0) / max(results[n]["episodes"], 1)
+                if n in results
+                else 0.0
+                for n in names
+            ]
+        )
         if share.any():
             ax.bar(np.arange(len(names)), share, 0.6, bottom=bottom, label=cause, color=colours(c))
         bottom += share

@@ -25,24 +25,30 @@ from torchrl.modules import EGreedyModule, QValueModule
 from rearrange.envs.actions import NUM_PRIMITIVES, num_actions
 
 
-def mask_action_values(action_value: torch.Tensor, primitive_mask: torch.Tensor,
-                       rotation_mask: torch.Tensor | None = None):
+def mask_action_values(
+    action_value: torch.Tensor, primitive_mask: torch.Tensor, rotation_mask: torch.Tensor | None = None
+):
     """Q maps [*B, 3, R, H, W] and legal primitives bool [*B, 3] (and optionally the legal
     (primitive, rotation) pairs bool [*B, 3, R], the env's ``rotation_mask``) -> (flat masked Q,
     flat mask) [*B, 3RHW]. Illegal entries get -inf. A sample with nothing legal is an error.
     """
     if primitive_mask.shape[-1] != NUM_PRIMITIVES or action_value.shape[-4] != NUM_PRIMITIVES:
-        raise ValueError(f"expected primitive_mask [..., 3] and action_value [..., 3, R, H, W], got "
-                         f"{tuple(primitive_mask.shape)} and {tuple(action_value.shape)}")
+        raise ValueError(
+            f"expected primitive_mask [..., 3] and action_value [..., 3, R, H, W], got "
+            f"{tuple(primitive_mask.shape)} and {tuple(action_value.shape)}"
+        )
     legal = primitive_mask.to(device=action_value.device, dtype=torch.bool)[..., :, None]
     if rotation_mask is not None:
         if rotation_mask.shape[-2:] != action_value.shape[-4:-2]:
-            raise ValueError(f"expected rotation_mask [..., 3, R] = [..., {tuple(action_value.shape[-4:-2])}], got "
-                             f"{tuple(rotation_mask.shape)}")
+            raise ValueError(
+                f"expected rotation_mask [..., 3, R] = [..., {tuple(action_value.shape[-4:-2])}], got "
+                f"{tuple(rotation_mask.shape)}"
+            )
         legal = legal & rotation_mask.to(device=action_value.device, dtype=torch.bool)
     if not legal.flatten(-2).any(-1).all():
-        raise ValueError("primitive_mask (with rotation_mask) allows no action for some sample: at least one "
-                         "must be True")
+        raise ValueError(
+            "primitive_mask (with rotation_mask) allows no action for some sample: at least one must be True"
+        )
     mask = legal[..., None, None].expand_as(action_value)
     masked = action_value.masked_fill(~mask, float("-inf"))
     return masked.flatten(-4), mask.flatten(-4)
@@ -51,8 +57,9 @@ def mask_action_values(action_value: torch.Tensor, primitive_mask: torch.Tensor,
 class PrimitiveMask(nn.Module):
     """``mask_action_values`` as a module (wrap it in a ``TensorDictModule``)."""
 
-    def forward(self, action_value: torch.Tensor, primitive_mask: torch.Tensor,
-                rotation_mask: torch.Tensor | None = None):
+    def forward(
+        self, action_value: torch.Tensor, primitive_mask: torch.Tensor, rotation_mask: torch.Tensor | None = None
+    ):
         return mask_action_values(action_value, primitive_mask, rotation_mask)
 
 
@@ -74,21 +81,33 @@ class RearrangeActor(TensorDictSequential):
             (the env refuses those); None masks by primitive only (e.g. a task of your own).
     """
 
-    def __init__(self, qnet: TensorDictModule, heightmap_size: tuple[int, int] = (224, 224),
-                 num_rotations: int | None = None, *, action_value_key: NestedKey = "action_value",
-                 primitive_mask_key: NestedKey = "primitive_mask", action_key: NestedKey = "action",
-                 masked_action_value_key: NestedKey = "masked_action_value",
-                 action_mask_key: NestedKey = "action_mask", rotation_mask_key: NestedKey | None = None,
-                 device=None):
+    def __init__(
+        self,
+        qnet: TensorDictModule,
+        heightmap_size: tuple[int, int] = (224, 224),
+        num_rotations: int | None = None,
+        *,
+        action_value_key: NestedKey = "action_value",
+        primitive_mask_key: NestedKey = "primitive_mask",
+        action_key: NestedKey = "action",
+        masked_action_value_key: NestedKey = "masked_action_value",
+        action_mask_key: NestedKey = "action_mask",
+        rotation_mask_key: NestedKey | None = None,
+        device=None,
+    ):
         if num_rotations is None:
             num_rotations = qnet.config.num_rotations
         height, width = heightmap_size
         spec = action_spec(num_rotations, height, width, device)
         mask_keys = [primitive_mask_key] + ([rotation_mask_key] if rotation_mask_key is not None else [])
-        masker = TensorDictModule(PrimitiveMask(), in_keys=[action_value_key, *mask_keys],
-                                  out_keys=[masked_action_value_key, action_mask_key])
-        greedy = QValueModule(action_value_key=masked_action_value_key, spec=spec,
-                              out_keys=[action_key, masked_action_value_key, "chosen_action_value"])
+        masker = TensorDictModule(
+            PrimitiveMask(), in_keys=[action_value_key, *mask_keys], out_keys=[masked_action_value_key, action_mask_key]
+        )
+        greedy = QValueModule(
+            action_value_key=masked_action_value_key,
+            spec=spec,
+            out_keys=[action_key, masked_action_value_key, "chosen_action_value"],
+        )
         super().__init__(qnet, masker, greedy)
         self.spec_ = spec
         self.action_dims = (num_rotations, height, width)
@@ -100,12 +119,18 @@ class RearrangeActor(TensorDictSequential):
         return self.spec_
 
 
-def add_exploration(actor: RearrangeActor, eps_init: float = 1.0, eps_end: float = 0.1,
-                    annealing_num_steps: int = 1000, device=None) -> TensorDictSequential:
+def add_exploration(
+    actor: RearrangeActor, eps_init: float = 1.0, eps_end: float = 0.1, annealing_num_steps: int = 1000, device=None
+) -> TensorDictSequential:
     """``actor`` followed by an ``EGreedyModule`` over legal actions; call ``policy[-1].step()`` to anneal."""
     # a spec of its own: EGreedyModule writes each call's mask into its spec
-    explore = EGreedyModule(action_spec(*actor.action_dims, device=device), eps_init=float(eps_init),
-                            eps_end=float(eps_end), annealing_num_steps=annealing_num_steps,
-                            action_key=actor.action_key, action_mask_key=actor.action_mask_key, device=device)
+    explore = EGreedyModule(
+        action_spec(*actor.action_dims, device=device),
+        eps_init=float(eps_init),
+        eps_end=float(eps_end),
+        annealing_num_steps=annealing_num_steps,
+        action_key=actor.action_key,
+        action_mask_key=actor.action_mask_key,
+        device=device,
+    )
     return TensorDictSequential(actor, explore)
-

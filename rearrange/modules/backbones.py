@@ -64,14 +64,27 @@ def _vgg_body(model: nn.Module, stride: int) -> nn.Module:
 
 
 _SPECS = {
-    "densenet121": BackboneSpec(torchvision.models.densenet121, torchvision.models.DenseNet121_Weights.IMAGENET1K_V1,
-                                {8: 128, 16: 256, 32: 1024}, _densenet_body),
-    "resnet50": BackboneSpec(torchvision.models.resnet50, torchvision.models.ResNet50_Weights.IMAGENET1K_V1,
-                             {8: 512, 16: 1024, 32: 2048}, _resnet_body),
-    "vgg16": BackboneSpec(torchvision.models.vgg16, torchvision.models.VGG16_Weights.IMAGENET1K_V1,
-                          {8: 256, 16: 512, 32: 512}, _vgg_body),
-    "resnet18": BackboneSpec(torchvision.models.resnet18, torchvision.models.ResNet18_Weights.IMAGENET1K_V1,
-                             {8: 128, 16: 256, 32: 512}, _resnet_body),
+    "densenet121": BackboneSpec(
+        torchvision.models.densenet121,
+        torchvision.models.DenseNet121_Weights.IMAGENET1K_V1,
+        {8: 128, 16: 256, 32: 1024},
+        _densenet_body,
+    ),
+    "resnet50": BackboneSpec(
+        torchvision.models.resnet50,
+        torchvision.models.ResNet50_Weights.IMAGENET1K_V1,
+        {8: 512, 16: 1024, 32: 2048},
+        _resnet_body,
+    ),
+    "vgg16": BackboneSpec(
+        torchvision.models.vgg16, torchvision.models.VGG16_Weights.IMAGENET1K_V1, {8: 256, 16: 512, 32: 512}, _vgg_body
+    ),
+    "resnet18": BackboneSpec(
+        torchvision.models.resnet18,
+        torchvision.models.ResNet18_Weights.IMAGENET1K_V1,
+        {8: 128, 16: 256, 32: 512},
+        _resnet_body,
+    ),
 }
 assert set(_SPECS) == set(BACKBONES)
 
@@ -156,8 +169,7 @@ def build_backbone(name: str, weights: Union[str, Path, None] = None, stride: in
 class Trunk(nn.Module):
     """One backbone behind a fixed input normalisation: colour [N,3,H,W] or depth [N,1,H,W] -> [N,C,H/s,W/s]."""
 
-    def __init__(self, backbone: str, modality: str, weights=None, frozen: bool = False, device=None,
-                 stride: int = 32):
+    def __init__(self, backbone: str, modality: str, weights=None, frozen: bool = False, device=None, stride: int = 32):
         super().__init__()
         if modality not in ("color", "depth"):
             raise ValueError(f"modality={modality!r} is not supported: allowed ['color', 'depth']")
@@ -196,8 +208,9 @@ class FeatureExtractor(nn.Module):
     default; C = ``backbone_channels(backbone, stride)``).
     """
 
-    def __init__(self, backbone: str = "densenet121", weights=None, frozen: bool = False, device=None,
-                 stride: int = 32):
+    def __init__(
+        self, backbone: str = "densenet121", weights=None, frozen: bool = False, device=None, stride: int = 32
+    ):
         super().__init__()
         self.backbone = backbone
         self.stride = stride
@@ -251,4 +264,3 @@ class PixelFeatures(nn.Module):
 
     def state_key(self) -> tuple:
         return ("pixels", self.stride)
-

@@ -143,11 +143,11 @@ class QNetConfig:
         if not isinstance(self.freeze_trunks, bool):
             raise ValueError(f"freeze_trunks={self.freeze_trunks!r} must be True or False")
         if self.place_features not in PLACE_FEATURES:
-            raise ValueError(f"place_features={self.place_features!r} is not supported: "
-                             f"allowed {list(PLACE_FEATURES)}")
+            raise ValueError(f"place_features={self.place_features!r} is not supported: allowed {list(PLACE_FEATURES)}")
         if isinstance(self.feature_stride, bool) or self.feature_stride not in FEATURE_STRIDES:
-            raise ValueError(f"feature_stride={self.feature_stride!r} is not supported: "
-                             f"allowed {list(FEATURE_STRIDES)}")
+            raise ValueError(
+                f"feature_stride={self.feature_stride!r} is not supported: allowed {list(FEATURE_STRIDES)}"
+            )
         _positive_int("num_rotations", self.num_rotations)
         if self.fast_frames not in FAST_FRAMES:
             raise ValueError(f"fast_frames={self.fast_frames!r} is not supported: allowed {list(FAST_FRAMES)}")
@@ -176,8 +176,11 @@ class QNetConfig:
         _non_negative_number("occupancy_height", self.occupancy_height)
         _positive_int("occupancy_stride", self.occupancy_stride)
         _non_negative_number("goal_match_temperature", self.goal_match_temperature, strictly=True)
-        if isinstance(self.goal_match_dilation, bool) or not isinstance(self.goal_match_dilation, int) \
-                or self.goal_match_dilation < 0:
+        if (
+            isinstance(self.goal_match_dilation, bool)
+            or not isinstance(self.goal_match_dilation, int)
+            or self.goal_match_dilation < 0
+        ):
             raise ValueError(f"goal_match_dilation={self.goal_match_dilation!r} must be an integer >= 0")
         try:
             torch.device(self.device)

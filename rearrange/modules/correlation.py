@@ -43,7 +43,7 @@ _EPS = 1e-6
 
 def _unit(features: torch.Tensor) -> torch.Tensor:
     """Channel-normalised features; zero vectors stay zero (and their gradient finite)."""
-    return features / features.pow(2).sum(dim=1, keepdim=True).add(_EPS ** 2).sqrt()
+    return features / features.pow(2).sum(dim=1, keepdim=True).add(_EPS**2).sqrt()
 
 
 def centre(features: torch.Tensor) -> torch.Tensor:
@@ -72,13 +72,14 @@ def goal_similarity(current: torch.Tensor, goal: torch.Tensor, window: int = 3, 
     # a loop over the W*W offsets keeps memory at one [N, 1, h, w] map (unfold would copy C*W*W)
     for dy in range(window):
         for dx in range(window):
-            cos = (cur * tgt[..., dy:dy + height, dx:dx + width]).sum(dim=1, keepdim=True)
+            cos = (cur * tgt[..., dy : dy + height, dx : dx + width]).sum(dim=1, keepdim=True)
             best = cos if best is None else torch.maximum(best, cos)
     return best.clamp_min(0.0)
 
 
-def grasp_correlation_subtraction(current: torch.Tensor, goal: torch.Tensor, window: int = 3,
-                                  centred: bool = True) -> torch.Tensor:
+def grasp_correlation_subtraction(
+    current: torch.Tensor, goal: torch.Tensor, window: int = 3, centred: bool = True
+) -> torch.Tensor:
     """Eq. 3: phi'(o_t) = phi(o_t) - phi_grasp with phi_grasp = s * phi(o_t), s = ``goal_similarity``.
 
     Shapes: current phi(o_t), goal phi(o_g) [N, C, h, w] -> phi'(o_t) [N, C, h, w]. Where current and
@@ -97,11 +98,15 @@ def template_similarity(templates: torch.Tensor, goal: torch.Tensor) -> torch.Te
     """
     n, k, channels, size, _ = templates.shape
     height, width = goal.shape[-2:]
-    dots = F.conv2d(goal.reshape(1, n * channels, height, width), templates.reshape(n * k, channels, size, size),
-                    padding=size // 2, groups=n).view(n, k, height, width)
-    template_norm = templates.flatten(2).pow(2).sum(-1).add(_EPS ** 2).sqrt()  # [N, K]
+    dots = F.conv2d(
+        goal.reshape(1, n * channels, height, width),
+        templates.reshape(n * k, channels, size, size),
+        padding=size // 2,
+        groups=n,
+    ).view(n, k, height, width)
+    template_norm = templates.flatten(2).pow(2).sum(-1).add(_EPS**2).sqrt()  # [N, K]
     ones = goal.new_ones(1, 1, size, size)
-    window_norm = F.conv2d(goal.pow(2).sum(dim=1, keepdim=True), ones, padding=size // 2).add(_EPS ** 2).sqrt()
+    window_norm = F.conv2d(goal.pow(2).sum(dim=1, keepdim=True), ones, padding=size // 2).add(_EPS**2).sqrt()
     return dots / (template_norm[..., None, None] * window_norm)
 
 
@@ -119,14 +124,16 @@ def depth_occupancy_correlation(footprints: torch.Tensor, forbidden: torch.Tenso
     """
     n, k, size, _ = footprints.shape
     height, width = forbidden.shape[-2:]
-    overlap = F.conv2d(forbidden.reshape(1, n, height, width), footprints.reshape(n * k, 1, size, size),
-                       padding=size // 2, groups=n).view(n, k, height, width)
+    overlap = F.conv2d(
+        forbidden.reshape(1, n, height, width), footprints.reshape(n * k, 1, size, size), padding=size // 2, groups=n
+    ).view(n, k, height, width)
     area = footprints.flatten(2).sum(-1).clamp_min(_EPS)
     return overlap / area[..., None, None]
 
 
-def own_goal_footprint(similarity: torch.Tensor, footprints: torch.Tensor, temperature: float,
-                       dilation: int) -> torch.Tensor:
+def own_goal_footprint(
+    similarity: torch.Tensor, footprints: torch.Tensor, temperature: float, dilation: int
+) -> torch.Tensor:
     """Where the held object itself belongs: its footprint stamped at the template's best match.
 
     ``w = softmax over (k, p) of similarity / temperature`` and ``out(q) = sum_{k,p} w_k(p) M_k(q - p)``,
@@ -143,8 +150,9 @@ def own_goal_footprint(similarity: torch.Tensor, footprints: torch.Tensor, tempe
     return stamp.clamp(0.0, 1.0)
 
 
-def forbidden_cells(current_occupancy: torch.Tensor, goal_occupancy: torch.Tensor,
-                    own_goal: torch.Tensor) -> torch.Tensor:
+def forbidden_cells(
+    current_occupancy: torch.Tensor, goal_occupancy: torch.Tensor, own_goal: torch.Tensor
+) -> torch.Tensor:
     """Cells a placement must avoid: occupied now, or reserved by another object's goal.
 
     All [N, 1, ho, wo] in [0, 1]: max(current, goal * (1 - own_goal)).

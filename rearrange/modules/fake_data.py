@@ -26,15 +26,19 @@ def random_scene(num: int, size: int, num_objects: int = 3, generator: torch.Gen
     for n in range(num):
         for _ in range(num_objects):
             centre = torch.randint(size // 5, size - size // 5, (2,), generator=generator).float()
-            blob = torch.exp(-((rows - centre[0]) ** 2 + (cols - centre[1]) ** 2) / (2 * radius ** 2))
+            blob = torch.exp(-((rows - centre[0]) ** 2 + (cols - centre[1]) ** 2) / (2 * radius**2))
             height = 0.02 + 0.04 * torch.rand((), generator=generator)
             depth[n, 0] = torch.maximum(depth[n, 0], height * blob)
             color[n] = torch.maximum(color[n], blob * torch.rand(3, 1, 1, generator=generator))
     return color.clamp(0.0, 1.0), depth
 
 
-def random_observation(batch_size: Sequence[int] | int = (), size: int = 64, holding: bool | None = None,
-                       generator: torch.Generator | None = None) -> TensorDict:
+def random_observation(
+    batch_size: Sequence[int] | int = (),
+    size: int = 64,
+    holding: bool | None = None,
+    generator: torch.Generator | None = None,
+) -> TensorDict:
     """A TensorDict with every observation key of docs/conventions.md, of batch shape ``batch_size``.
 
     ``holding=None`` draws it per sample; True/False fixes it.
@@ -52,22 +56,32 @@ def random_observation(batch_size: Sequence[int] | int = (), size: int = 64, hol
         held = torch.full((num,), bool(holding))
     grasp_color = grasp_color * held.view(-1, 1, 1, 1)
     grasp_depth = grasp_depth * held.view(-1, 1, 1, 1)
-    grasp_pixel = torch.stack([torch.zeros(num, dtype=torch.int64),
-                               torch.randint(size // 4, 3 * size // 4, (num,), generator=generator),
-                               torch.randint(size // 4, 3 * size // 4, (num,), generator=generator)], dim=1)
+    grasp_pixel = torch.stack(
+        [
+            torch.zeros(num, dtype=torch.int64),
+            torch.randint(size // 4, 3 * size // 4, (num,), generator=generator),
+            torch.randint(size // 4, 3 * size // 4, (num,), generator=generator),
+        ],
+        dim=1,
+    )
     grasp_pixel = grasp_pixel * held.view(-1, 1)
     data = {
-        "color_heightmap": color, "depth_heightmap": depth,
-        "goal_color_heightmap": goal_color, "goal_depth_heightmap": goal_depth,
-        "grasp_color_heightmap": grasp_color, "grasp_depth_heightmap": grasp_depth,
-        "grasp_pixel": grasp_pixel, "holding": held.view(-1, 1),
+        "color_heightmap": color,
+        "depth_heightmap": depth,
+        "goal_color_heightmap": goal_color,
+        "goal_depth_heightmap": goal_depth,
+        "grasp_color_heightmap": grasp_color,
+        "grasp_depth_heightmap": grasp_depth,
+        "grasp_pixel": grasp_pixel,
+        "holding": held.view(-1, 1),
         "primitive_mask": torch.stack([~held, ~held, held], dim=1),
     }
     return TensorDict({k: v.reshape(*batch, *v.shape[1:]) for k, v in data.items()}, batch_size=batch)
 
 
-def random_legal_action(primitive_mask: torch.Tensor, num_rotations: int, size: int,
-                        generator: torch.Generator | None = None) -> torch.Tensor:
+def random_legal_action(
+    primitive_mask: torch.Tensor, num_rotations: int, size: int, generator: torch.Generator | None = None
+) -> torch.Tensor:
     """A uniformly random legal primitive per sample, at a random rotation and pixel: int64 [*B]."""
     shape = primitive_mask.shape[:-1]
     flat_mask = primitive_mask.reshape(-1, 3).to(torch.float32)
@@ -79,8 +93,12 @@ def random_legal_action(primitive_mask: torch.Tensor, num_rotations: int, size: 
     return encode_action(primitive, rotation, row, col, num_rotations, size, size).reshape(shape)
 
 
-def random_transition(batch_size: Sequence[int] | int = 4, size: int = 64, num_rotations: int = 4,
-                      generator: torch.Generator | None = None) -> TensorDict:
+def random_transition(
+    batch_size: Sequence[int] | int = 4,
+    size: int = 64,
+    num_rotations: int = 4,
+    generator: torch.Generator | None = None,
+) -> TensorDict:
     """Observation, a random legal ``action`` and a ``"next"`` sub-tensordict (observation, reward, done)."""
     data = random_observation(batch_size, size, generator=generator)
     data["action"] = random_legal_action(data["primitive_mask"], num_rotations, size, generator)

@@ -31,8 +31,9 @@ class FeatureCache:
         self._features: torch.Tensor | None = None
         self._weights_key: Hashable = None
 
-    def __call__(self, inputs: torch.Tensor, compute: Callable[[torch.Tensor], torch.Tensor],
-                 weights_key: Hashable) -> torch.Tensor:
+    def __call__(
+        self, inputs: torch.Tensor, compute: Callable[[torch.Tensor], torch.Tensor], weights_key: Hashable
+    ) -> torch.Tensor:
         """Features of ``inputs`` [N, ...]: cached where still valid, ``compute(subset)`` elsewhere."""
         cached = self._inputs
         compatible = (

@@ -61,15 +61,25 @@ class PushHead(_PixelQHead):
     features [N, C, h, w] as its second argument.
     """
 
-    def __init__(self, in_channels: int, hidden: int = 64, kernel_size: int = 1, device=None, *,
-                 goal_correlation: bool = False, similarity_window: int = 3, centred: bool = True):
+    def __init__(
+        self,
+        in_channels: int,
+        hidden: int = 64,
+        kernel_size: int = 1,
+        device=None,
+        *,
+        goal_correlation: bool = False,
+        similarity_window: int = 3,
+        centred: bool = True,
+    ):
         super().__init__(in_channels, hidden, kernel_size, device)
         self.goal_correlation = goal_correlation
         self.similarity_window = similarity_window
         self.centred = centred
 
-    def forward(self, features: torch.Tensor, goal_features: torch.Tensor | None = None,
-                output_size=None) -> torch.Tensor:
+    def forward(
+        self, features: torch.Tensor, goal_features: torch.Tensor | None = None, output_size=None
+    ) -> torch.Tensor:
         if self.goal_correlation:
             if goal_features is None:
                 raise ValueError("PushHead(goal_correlation=True) needs the goal features")
@@ -85,8 +95,16 @@ class GraspHead(_PixelQHead):
     ``centred``: its similarity compares centred features (``rearrange.modules.correlation.centre``).
     """
 
-    def __init__(self, in_channels: int, hidden: int = 64, kernel_size: int = 1, grasp_correlation: bool = True,
-                 similarity_window: int = 3, device=None, centred: bool = True):
+    def __init__(
+        self,
+        in_channels: int,
+        hidden: int = 64,
+        kernel_size: int = 1,
+        grasp_correlation: bool = True,
+        similarity_window: int = 3,
+        device=None,
+        centred: bool = True,
+    ):
         super().__init__(in_channels, hidden, kernel_size, device)
         self.grasp_correlation = grasp_correlation
         self.similarity_window = similarity_window
@@ -119,9 +137,18 @@ class PlaceHead(nn.Module):
     the plane and leaves k unchanged (k is a change of yaw, not an absolute angle).
     """
 
-    def __init__(self, num_rotations: int, crop_cells: int = 3, place_depth_correlation: bool = True,
-                 occupancy_height: float = 0.01, occupancy_stride: int = 4, goal_match_temperature: float = 0.02,
-                 goal_match_dilation: int = 1, device=None, centred: bool = True):
+    def __init__(
+        self,
+        num_rotations: int,
+        crop_cells: int = 3,
+        place_depth_correlation: bool = True,
+        occupancy_height: float = 0.01,
+        occupancy_stride: int = 4,
+        goal_match_temperature: float = 0.02,
+        goal_match_dilation: int = 1,
+        device=None,
+        centred: bool = True,
+    ):
         super().__init__()
         self.num_rotations = num_rotations
         self.centred = centred
@@ -134,16 +161,26 @@ class PlaceHead(nn.Module):
         self.scale = nn.Parameter(torch.ones((), device=device))
         self.bias = nn.Parameter(torch.zeros((), device=device))
 
-    def forward(self, grasp_features, goal_features, grasp_pixel, depth, goal_depth, grasp_depth,
-                frames: RotationFrames | None = None) -> torch.Tensor:
+    def forward(
+        self,
+        grasp_features,
+        goal_features,
+        grasp_pixel,
+        depth,
+        goal_depth,
+        grasp_depth,
+        frames: RotationFrames | None = None,
+    ) -> torch.Tensor:
         if grasp_features.dim() == 4:
             grasp_features, goal_features = grasp_features.unsqueeze(1), goal_features.unsqueeze(1)
         height, width = depth.shape[-2:]
         if frames is None:
             frames = RotationFrames.fast(self.num_rotations, 1, height, width)
         if frames.num_rotations != self.num_rotations or grasp_features.shape[1] != frames.num_frames:
-            raise ValueError(f"frames for R={frames.num_rotations}, F={frames.num_frames} do not match "
-                             f"R={self.num_rotations} and features with F={grasp_features.shape[1]}")
+            raise ValueError(
+                f"frames for R={frames.num_rotations}, F={frames.num_frames} do not match "
+                f"R={self.num_rotations} and features with F={grasp_features.shape[1]}"
+            )
         similarity = self.similarity(grasp_features, goal_features, grasp_pixel, frames)
         occupancy = None
         if self.place_depth_correlation:
@@ -162,9 +199,13 @@ class PlaceHead(nn.Module):
         rows, cols = frames.points_in_frames(grasp_pixel[..., 1], grasp_pixel[..., 2])  # [N, F] pixels
         rows, cols = (rows + 0.5) / pixels_per_cell - 0.5, (cols + 0.5) / pixels_per_cell - 0.5  # cells
         # templates[:, a * steps + s]: frame a's crop around the grasp cell, content turned by theta_s
-        templates = torch.cat([
-            sample_patches(grasp_features[:, a], rows[:, a], cols[:, a], self.crop_cells, frames.step_angles)
-            for a in range(num_frames)], dim=1)  # [N, R, C, c, c]
+        templates = torch.cat(
+            [
+                sample_patches(grasp_features[:, a], rows[:, a], cols[:, a], self.crop_cells, frames.step_angles)
+                for a in range(num_frames)
+            ],
+            dim=1,
+        )  # [N, R, C, c, c]
         steps = frames.steps_per_frame
         k = torch.arange(self.num_rotations, device=templates.device)
         total = None
@@ -178,8 +219,9 @@ class PlaceHead(nn.Module):
             total = sim if total is None else total + sim
         return total / num_frames
 
-    def depth_occupancy(self, similarity, grasp_pixel, depth, goal_depth, grasp_depth,
-                        window_px: float) -> torch.Tensor:
+    def depth_occupancy(
+        self, similarity, grasp_pixel, depth, goal_depth, grasp_depth, window_px: float
+    ) -> torch.Tensor:
         """phi_depth of Eq. 4 (module doc of ``correlation``): -> [N, R, H, W] in [0, 1]."""
         stride = self.occupancy_stride
         height, width = depth.shape[-2:]
@@ -194,8 +236,9 @@ class PlaceHead(nn.Module):
         footprints = sample_patches(held, rows, cols, size, angles)[:, :, 0]  # [N, R, m, m]
         grid_similarity = F.adaptive_avg_pool2d(similarity, current.shape[-2:])
         # no gradient through where the own goal is: the occupancy term is a fixed function of depth
-        own_goal = own_goal_footprint(grid_similarity.detach(), footprints, self.goal_match_temperature,
-                                      self.goal_match_dilation)
+        own_goal = own_goal_footprint(
+            grid_similarity.detach(), footprints, self.goal_match_temperature, self.goal_match_dilation
+        )
         forbidden = forbidden_cells(current, goal, own_goal)
         occupancy = depth_occupancy_correlation(footprints, forbidden)
         return F.interpolate(occupancy, size=(height, width), mode="bilinear", align_corners=False)

@@ -55,8 +55,7 @@ from rearrange.modules.backbones import FeatureExtractor, PixelFeatures
 from rearrange.modules.config import QNetConfig
 from rearrange.modules.feature_cache import FeatureCache
 from rearrange.modules.heads import GraspHead, PlaceHead, PushHead
-from rearrange.modules.rotations import (RotationFrames, evaluate_rotated, pad_center,
-                                        quarter_turns, rotate)
+from rearrange.modules.rotations import RotationFrames, evaluate_rotated, pad_center, quarter_turns, rotate
 
 DEFAULT_IN_KEYS: dict[str, NestedKey] = {
     "color": "color_heightmap",
@@ -83,18 +82,39 @@ class RearrangeQNetwork(nn.Module):
         config = replace(config or QNetConfig(), **overrides)
         self.config = config
         self.device_ = torch.device(config.device)
-        self.features = FeatureExtractor(config.backbone, config.weights, config.freeze_trunks, self.device_,
-                                         config.feature_stride)
+        self.features = FeatureExtractor(
+            config.backbone, config.weights, config.freeze_trunks, self.device_, config.feature_stride
+        )
         channels = self.features.out_channels
-        self.push_head = PushHead(channels, config.head_hidden, config.kernel_size, self.device_,
-                                  goal_correlation=config.push_correlation,
-                                  similarity_window=config.grasp_similarity_window,
-                                  centred=config.centre_correlations)
-        self.grasp_head = GraspHead(channels, config.head_hidden, config.kernel_size, config.grasp_correlation,
-                                    config.grasp_similarity_window, self.device_, config.centre_correlations)
-        self.place_head = PlaceHead(config.num_rotations, config.place_crop_cells, config.place_depth_correlation,
-                                    config.occupancy_height, config.occupancy_stride, config.goal_match_temperature,
-                                    config.goal_match_dilation, self.device_, config.centre_correlations)
+        self.push_head = PushHead(
+            channels,
+            config.head_hidden,
+            config.kernel_size,
+            self.device_,
+            goal_correlation=config.push_correlation,
+            similarity_window=config.grasp_similarity_window,
+            centred=config.centre_correlations,
+        )
+        self.grasp_head = GraspHead(
+            channels,
+            config.head_hidden,
+            config.kernel_size,
+            config.grasp_correlation,
+            config.grasp_similarity_window,
+            self.device_,
+            config.centre_correlations,
+        )
+        self.place_head = PlaceHead(
+            config.num_rotations,
+            config.place_crop_cells,
+            config.place_depth_correlation,
+            config.occupancy_height,
+            config.occupancy_stride,
+            config.goal_match_temperature,
+            config.goal_match_dilation,
+            self.device_,
+            config.centre_correlations,
+        )
         # Eq. 4's own features: a frozen copy of the shared trunks as built, or the pooled heightmaps
         self.place_trunks = None
         if config.place_features == "frozen":
@@ -144,8 +164,10 @@ class RearrangeQNetwork(nn.Module):
         config = self.config
         stride = config.feature_stride
         if height != width or height % stride:
-            raise ValueError(f"heightmaps must be square with a side that is a multiple of {stride} (feature_stride), "
-                             f"got {height} x {width}")
+            raise ValueError(
+                f"heightmaps must be square with a side that is a multiple of {stride} (feature_stride), "
+                f"got {height} x {width}"
+            )
         if config.mode == "faithful":
             return RotationFrames.faithful(config.num_rotations, height, width)
         return RotationFrames.fast(config.num_rotations, config.fast_frames, height, width)
@@ -154,14 +176,18 @@ class RearrangeQNetwork(nn.Module):
         batch_shape = color.shape[:-3]
         height, width = color.shape[-2:]
         color, depth, goal_color, goal_depth, grasp_color, grasp_depth, grasp_pixel = self._flat_inputs(
-            color, depth, goal_color, goal_depth, grasp_color, grasp_depth, grasp_pixel)
+            color, depth, goal_color, goal_depth, grasp_color, grasp_depth, grasp_pixel
+        )
         frames = self.frames(height, width)
         n, num_frames, steps = color.shape[0], frames.num_frames, frames.steps_per_frame
 
         current = self._frame_features(color, depth, frames, None)  # [N, F, C, h, w]
         goal = self._frame_features(goal_color, goal_depth, frames, self.goal_cache)
-        place_goal = goal if self.place_trunks is None else self._frame_features(
-            goal_color, goal_depth, frames, self.place_goal_cache, self.place_trunks)
+        place_goal = (
+            goal
+            if self.place_trunks is None
+            else self._frame_features(goal_color, goal_depth, frames, self.place_goal_cache, self.place_trunks)
+        )
         pre_grasp = self._frame_features(grasp_color, grasp_depth, frames, self.grasp_cache, self.place_extractor)
 
         canvas = frames.canvas
@@ -176,8 +202,9 @@ class RearrangeQNetwork(nn.Module):
         q = torch.stack([push, grasp, place], dim=1)  # [N, 3, R, H, W]
         return q.reshape(*batch_shape, *q.shape[1:])
 
-    def executed_values(self, color, depth, goal_color, goal_depth, grasp_color, grasp_depth, grasp_pixel,
-                        action) -> torch.Tensor:
+    def executed_values(
+        self, color, depth, goal_color, goal_depth, grasp_color, grasp_depth, grasp_pixel, action
+    ) -> torch.Tensor:
         """Q at the given flat actions only: ``forward(...)`` at those elements, at a fraction of the cost.
 
         Args:
@@ -226,15 +253,17 @@ class RearrangeQNetwork(nn.Module):
         batch_shape = color.shape[:-3]
         height, width = color.shape[-2:]
         color, depth, goal_color, goal_depth, grasp_color, grasp_depth, grasp_pixel = self._flat_inputs(
-            color, depth, goal_color, goal_depth, grasp_color, grasp_depth, grasp_pixel)
+            color, depth, goal_color, goal_depth, grasp_color, grasp_depth, grasp_pixel
+        )
         frames = self.frames(height, width)
         num_rotations, steps, num_frames = frames.num_rotations, frames.steps_per_frame, frames.num_frames
         n = color.shape[0]
         action = torch.as_tensor(action, device=self.device_)
         extra = action.dim() - len(batch_shape)
-        if tuple(action.shape[:len(batch_shape)]) != tuple(batch_shape) or extra not in (0, 1):
-            raise ValueError(f"action must be int64 [*B] or [*B, K] with B={tuple(batch_shape)}, "
-                             f"got {tuple(action.shape)}")
+        if tuple(action.shape[: len(batch_shape)]) != tuple(batch_shape) or extra not in (0, 1):
+            raise ValueError(
+                f"action must be int64 [*B] or [*B, K] with B={tuple(batch_shape)}, got {tuple(action.shape)}"
+            )
         flat = action.reshape(n, -1)
         per_sample = flat.shape[1]
         primitive, rotation, row, col = (t.tolist() for t in decode_action(flat, num_rotations, height, width))
@@ -264,10 +293,10 @@ class RearrangeQNetwork(nn.Module):
         goal, goal_row = self._view_features(goal_color, goal_depth, goal_views, frames)
         place_goal, place_goal_row = goal, goal_row
         if self.place_trunks is not None:
-            place_goal, place_goal_row = self._view_features(goal_color, goal_depth, place_views, frames,
-                                                             self.place_trunks)
-        pre_grasp, grasp_row = self._view_features(grasp_color, grasp_depth, place_views, frames,
-                                                   self.place_extractor)
+            place_goal, place_goal_row = self._view_features(
+                goal_color, goal_depth, place_views, frames, self.place_trunks
+            )
+        pre_grasp, grasp_row = self._view_features(grasp_color, grasp_depth, place_views, frames, self.place_extractor)
 
         positions, values = [], []
         # PUSH and GRASP: one head call per step s (as forward's), on the actions at that step only
@@ -288,14 +317,19 @@ class RearrangeQNetwork(nn.Module):
                     fn = head
                     inputs.append(goal[self._rows(goal_row, views)])
                 else:
+
                     def fn(features, head=head):  # Eq. 3 off: the goal is not looked at
                         return head(features, None)
+
                 maps = evaluate_rotated(fn, inputs, [frames.step_angles[step]], frames.canvas, padded=padded)
                 for frame in sorted({f for _, f in views}):
                     local = [m for m, (_, f) in enumerate(views) if f == frame]
                     q = frames.from_frame(maps[local], frame)  # [m, 1, H, W] in the heightmap frame
-                    picks = [(position, m_local, i, j) for m_local, m in enumerate(local)
-                             for position, i, j in wanted[p][keys[m]]]
+                    picks = [
+                        (position, m_local, i, j)
+                        for m_local, m in enumerate(local)
+                        for position, i, j in wanted[p][keys[m]]
+                    ]
                     where, index, rows, cols = zip(*picks)
                     positions.extend(where)
                     values.append(q[list(index), 0, list(rows), list(cols)])
@@ -306,8 +340,15 @@ class RearrangeQNetwork(nn.Module):
             grasp_frames = pre_grasp[self._rows(grasp_row, [(s, a) for s in samples for a in range(num_frames)])]
             shape = (len(samples), num_frames, *goal_frames.shape[1:])
             chosen = torch.tensor(samples, device=self.device_)
-            q = self.place_head(grasp_frames.view(shape), goal_frames.view(shape), grasp_pixel[chosen], depth[chosen],
-                                goal_depth[chosen], grasp_depth[chosen], frames)  # [m, R, H, W]
+            q = self.place_head(
+                grasp_frames.view(shape),
+                goal_frames.view(shape),
+                grasp_pixel[chosen],
+                depth[chosen],
+                goal_depth[chosen],
+                grasp_depth[chosen],
+                frames,
+            )  # [m, R, H, W]
             picks = [(position, m, k, i, j) for m, s in enumerate(samples) for position, k, i, j in place[s]]
             where, index, ks, rows, cols = zip(*picks)
             positions.extend(where)
@@ -318,9 +359,11 @@ class RearrangeQNetwork(nn.Module):
         else:
             order = torch.tensor(positions, device=self.device_).argsort()
             out = torch.cat(values)[order]
-        return out.reshape(*batch_shape, *action.shape[len(batch_shape):])
+        return out.reshape(*batch_shape, *action.shape[len(batch_shape) :])
 
-    def _view_features(self, color, depth, views, frames: RotationFrames, extractor: FeatureExtractor | PixelFeatures | None = None):
+    def _view_features(
+        self, color, depth, views, frames: RotationFrames, extractor: FeatureExtractor | PixelFeatures | None = None
+    ):
         """Trunk features of the (sample, frame) ``views`` in one call: -> ([M, C, h, w], {view: row})."""
         if not views:
             return None, {}
@@ -343,9 +386,17 @@ class RearrangeQNetwork(nn.Module):
 
     def _flat_inputs(self, color, depth, goal_color, goal_depth, grasp_color, grasp_depth, grasp_pixel):
         """The seven inputs with the batch flattened to N and moved to the network's device."""
-        maps = tuple(self._flat_maps(name, x, channels) for name, x, channels in (
-            ("color", color, 3), ("depth", depth, 1), ("goal_color", goal_color, 3),
-            ("goal_depth", goal_depth, 1), ("grasp_color", grasp_color, 3), ("grasp_depth", grasp_depth, 1)))
+        maps = tuple(
+            self._flat_maps(name, x, channels)
+            for name, x, channels in (
+                ("color", color, 3),
+                ("depth", depth, 1),
+                ("goal_color", goal_color, 3),
+                ("goal_depth", goal_depth, 1),
+                ("grasp_color", grasp_color, 3),
+                ("grasp_depth", grasp_depth, 1),
+            )
+        )
         return maps + (grasp_pixel.to(self.device_).reshape(-1, 3),)
 
     def _flat_maps(self, name: str, x: torch.Tensor, channels: int) -> torch.Tensor:
@@ -354,8 +405,14 @@ class RearrangeQNetwork(nn.Module):
             raise ValueError(f"{name} must be a float tensor [..., {channels}, H, W], got {shape}")
         return x.to(self.device_).reshape(-1, *x.shape[-3:])
 
-    def _frame_features(self, color, depth, frames: RotationFrames, cache: FeatureCache | None,
-                        extractor: FeatureExtractor | PixelFeatures | None = None) -> torch.Tensor:
+    def _frame_features(
+        self,
+        color,
+        depth,
+        frames: RotationFrames,
+        cache: FeatureCache | None,
+        extractor: FeatureExtractor | PixelFeatures | None = None,
+    ) -> torch.Tensor:
         extractor = extractor or self.features
 
         def compute(maps: torch.Tensor) -> torch.Tensor:  # [n, 4, H, W] -> [n, F, C, h, w]
@@ -390,8 +447,14 @@ class RearrangeQNet(TensorDictModule):
         >>> td = qnet(td)  # td["action_value"].shape == (*td.batch_size, 3, 8, H, W)
     """
 
-    def __init__(self, config: QNetConfig | None = None, *, in_keys: Mapping[str, NestedKey] | None = None,
-                 out_key: NestedKey = DEFAULT_OUT_KEY, **overrides):
+    def __init__(
+        self,
+        config: QNetConfig | None = None,
+        *,
+        in_keys: Mapping[str, NestedKey] | None = None,
+        out_key: NestedKey = DEFAULT_OUT_KEY,
+        **overrides,
+    ):
         keys = _checked_keys(DEFAULT_IN_KEYS, in_keys or {})
         super().__init__(RearrangeQNetwork(config, **overrides), in_keys=keys, out_keys=[out_key])
 

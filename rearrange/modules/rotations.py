@@ -100,7 +100,7 @@ def pad_center(x: torch.Tensor, height: int, width: int) -> torch.Tensor:
 def crop_center(x: torch.Tensor, height: int, width: int) -> torch.Tensor:
     """The centred [..., height, width] window of [..., h, w]."""
     top, left = (x.shape[-2] - height) // 2, (x.shape[-1] - width) // 2
-    return x[..., top:top + height, left:left + width]
+    return x[..., top : top + height, left : left + width]
 
 
 def sample_patches(

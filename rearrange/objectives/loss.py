@@ -122,10 +122,18 @@ class RearrangementLoss(LossModule):
     value_network_params: TensorDictParams
     target_value_network_params: TensorDictParams
 
-    def __init__(self, value_network: TensorDictModule | QNetConfig, *, grasp_correlation: bool | str | None = None,
-                 place_depth_correlation: bool | str | None = None, backbone: str | None = None,
-                 symmetric_grasp: bool = False, delta: float = 1.0, delay_value: bool = False,
-                 executed_only: bool = True):
+    def __init__(
+        self,
+        value_network: TensorDictModule | QNetConfig,
+        *,
+        grasp_correlation: bool | str | None = None,
+        place_depth_correlation: bool | str | None = None,
+        backbone: str | None = None,
+        symmetric_grasp: bool = False,
+        delta: float = 1.0,
+        delay_value: bool = False,
+        executed_only: bool = True,
+    ):
         super().__init__()
         value_network = _with_switches(value_network, grasp_correlation, place_depth_correlation, backbone)
         if isinstance(delta, bool) or not isinstance(delta, (int, float)) or delta <= 0:
@@ -144,9 +152,13 @@ class RearrangementLoss(LossModule):
     def _forward_value_estimator_keys(self, **kwargs) -> None:
         if self._value_estimator is not None:
             self._value_estimator.set_keys(
-                value_target=self.tensor_keys.value_target, value=self.tensor_keys.value,
-                reward=self.tensor_keys.reward, done=self.tensor_keys.done, terminated=self.tensor_keys.terminated,
-                advantage=self.tensor_keys.advantage)
+                value_target=self.tensor_keys.value_target,
+                value=self.tensor_keys.value,
+                reward=self.tensor_keys.reward,
+                done=self.tensor_keys.done,
+                terminated=self.tensor_keys.terminated,
+                advantage=self.tensor_keys.advantage,
+            )
         self._in_keys = None
 
     @property
@@ -154,9 +166,19 @@ class RearrangementLoss(LossModule):
         if self._in_keys is None:
             keys = self.tensor_keys
             net_keys = list(self.value_network.in_keys)
-            self._in_keys = list(dict.fromkeys([keys.action, ("next", keys.reward), ("next", keys.done),
-                                                ("next", keys.terminated), ("next", keys.primitive_mask), *net_keys,
-                                                *[("next", k) for k in net_keys]]))
+            self._in_keys = list(
+                dict.fromkeys(
+                    [
+                        keys.action,
+                        ("next", keys.reward),
+                        ("next", keys.done),
+                        ("next", keys.terminated),
+                        ("next", keys.primitive_mask),
+                        *net_keys,
+                        *[("next", k) for k in net_keys],
+                    ]
+                )
+            )
         return self._in_keys
 
     # ---- labels ------------------------------------------------------------------------------------
@@ -207,8 +229,11 @@ class RearrangementLoss(LossModule):
     def uses_executed_path(self) -> bool:
         """Whether ``forward`` evaluates the network at the executed element(s) only (module doc)."""
         network = self.value_network
-        return (self.executed_only and callable(getattr(network, "executed_values", None))
-                and callable(getattr(network, "action_value_shape", None)))
+        return (
+            self.executed_only
+            and callable(getattr(network, "executed_values", None))
+            and callable(getattr(network, "action_value_shape", None))
+        )
 
     def _predicted(self, tensordict: TensorDictBase, td: TensorDictBase):
         """Q at the executed action [*B], Q at its GRASP mirror [*B] (None without it), the primitive [*B]."""
@@ -230,8 +255,9 @@ class RearrangementLoss(LossModule):
             if self.symmetric_grasp:
                 if num_rotations % 2:
                     raise ValueError(f"symmetric_grasp needs an even number of rotations, got R={num_rotations}")
-                mirrored = encode_action(primitive, (rotation + num_rotations // 2) % num_rotations, row, col,
-                                         num_rotations, height, width)
+                mirrored = encode_action(
+                    primitive, (rotation + num_rotations // 2) % num_rotations, row, col, num_rotations, height, width
+                )
                 # only GRASP uses its mirror: the others ask for their own action again (computed once)
                 wanted.append(torch.where(primitive == Primitive.GRASP, mirrored, action))
             wanted = torch.stack(wanted, dim=-1)  # [*B, 1 or 2]
@@ -267,8 +293,7 @@ class RearrangementLoss(LossModule):
         out["loss"] = out["loss_push"] + out["loss_grasp"] + out["loss_place"]
 
         td_error = (predicted - label).abs().detach()
-        tensordict.set(keys.priority, td_error.to(tensordict.device) if tensordict.device else td_error,
-                       inplace=True)
+        tensordict.set(keys.priority, td_error.to(tensordict.device) if tensordict.device else td_error, inplace=True)
         return TensorDict(out, batch_size=[])
 
 
@@ -277,17 +302,27 @@ def _with_switches(value_network, grasp_correlation, place_depth_correlation, ba
     from rearrange.modules.qnet import RearrangeQNet  # the loss module itself needs no trunk code
 
     if isinstance(value_network, QNetConfig):
-        overrides = {name: value for name, value in (("grasp_correlation", grasp_correlation),
-                                                      ("place_depth_correlation", place_depth_correlation),
-                                                      ("backbone", backbone)) if value is not None}
+        overrides = {
+            name: value
+            for name, value in (
+                ("grasp_correlation", grasp_correlation),
+                ("place_depth_correlation", place_depth_correlation),
+                ("backbone", backbone),
+            )
+            if value is not None
+        }
         return RearrangeQNet(value_network, **overrides)
     if not isinstance(value_network, TensorDictModule):
-        raise ValueError(f"value_network={type(value_network).__name__} must be a TensorDictModule writing "
-                         f"action_value (e.g. RearrangeQNet) or a QNetConfig")
+        raise ValueError(
+            f"value_network={type(value_network).__name__} must be a TensorDictModule writing "
+            f"action_value (e.g. RearrangeQNet) or a QNetConfig"
+        )
     config = getattr(value_network, "config", None)
     if backbone is not None and (config is None or config.backbone != backbone):
-        raise ValueError(f"backbone={backbone!r} cannot be changed on a built network "
-                         f"(it has {getattr(config, 'backbone', None)!r}): pass a QNetConfig instead")
+        raise ValueError(
+            f"backbone={backbone!r} cannot be changed on a built network "
+            f"(it has {getattr(config, 'backbone', None)!r}): pass a QNetConfig instead"
+        )
     for name, value in (("grasp_correlation", grasp_correlation), ("place_depth_correlation", place_depth_correlation)):
         if value is not None:
             if not hasattr(value_network, name):

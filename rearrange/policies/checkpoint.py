@@ -17,7 +17,6 @@ from pathlib import Path
 import torch
 from tensordict import TensorDictBase
 
-
 POLICY_FORMAT = "rearrange-policy-1"
 
 
@@ -25,8 +24,13 @@ class TrainedPolicy:
     """Greedy (epsilon = 0) actor of a training run's newest good checkpoint (or of a policy file:
     ``TrainedPolicy.from_policy_file``)."""
 
-    def __init__(self, run_dir: str | Path, device: str = "auto", checkpoint: str | Path | None = None,
-                 trust_checkpoint: bool = False):
+    def __init__(
+        self,
+        run_dir: str | Path,
+        device: str = "auto",
+        checkpoint: str | Path | None = None,
+        trust_checkpoint: bool = False,
+    ):
         from rearrange.training.checkpoint import CheckpointManager
         from rearrange.training.config import RESUME_OVERRIDABLE, config_differences, config_from_dict
         from rearrange.training.trainer import resolve_device
@@ -48,8 +52,10 @@ class TrainedPolicy:
             raise ValueError(f"{config_file} is not valid JSON ({err})") from None
         differences = config_differences(state["config"], on_disk, allowed=RESUME_OVERRIDABLE)
         if differences:
-            raise ValueError(f"{config_file} disagrees with its checkpoint {path}: "
-                             + "; ".join(d.replace(" now", f" in {config_file.name}") for d in differences))
+            raise ValueError(
+                f"{config_file} disagrees with its checkpoint {path}: "
+                + "; ".join(d.replace(" now", f" in {config_file.name}") for d in differences)
+            )
         self._build(state["qnet"], path, state["iteration"])
 
     def _build(self, qnet_state: dict, source, iteration: int) -> None:
@@ -77,8 +83,9 @@ class TrainedPolicy:
             raise ValueError(f"policy file {str(path)!r} does not exist")
         blob = load_tensors(path)
         if not isinstance(blob, dict) or blob.get("format") != POLICY_FORMAT:
-            raise CheckpointError(f"{path} is not a rearrange policy file (write one with `rearrange export RUN --out "
-                                  f"{path.name}`)")
+            raise CheckpointError(
+                f"{path} is not a rearrange policy file (write one with `rearrange export RUN --out {path.name}`)"
+            )
         policy = cls.__new__(cls)
         policy.device = resolve_device(device)
         policy.config = config_from_dict(blob["config"])
@@ -90,15 +97,28 @@ class TrainedPolicy:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         state = {k: v.detach().cpu() for k, v in self.qnet.state_dict().items()}
-        torch.save({"format": POLICY_FORMAT, "config": self.config.to_dict(), "qnet": state,
-                    "iteration": int(self.iteration), "source": str(self.checkpoint)}, path)
+        torch.save(
+            {
+                "format": POLICY_FORMAT,
+                "config": self.config.to_dict(),
+                "qnet": state,
+                "iteration": int(self.iteration),
+                "source": str(self.checkpoint),
+            },
+            path,
+        )
         return path
 
     def env_overrides(self) -> dict:
         """Env settings the network was trained with, which evaluation must keep."""
         e = self.config.env
-        return dict(num_rotations=self.config.model.num_rotations, heightmap_pixels=e.heightmap_pixels,
-                    workspace_size=e.workspace_size, camera_pixels=e.camera_pixels, robot=e.robot)
+        return dict(
+            num_rotations=self.config.model.num_rotations,
+            heightmap_pixels=e.heightmap_pixels,
+            workspace_size=e.workspace_size,
+            camera_pixels=e.camera_pixels,
+            robot=e.robot,
+        )
 
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
         goal = td["goal_depth_heightmap"]

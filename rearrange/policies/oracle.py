@@ -82,8 +82,14 @@ class OraclePolicy:
     def _state(self):
         task = self.env.task
         specs = self.env.scenario.objects
-        return (task.object_positions()[:, :2], task.object_yaws(), task.goal_positions[:, :2],
-                task.goal_yaws, np.array([s.footprint_radius for s in specs]), specs)
+        return (
+            task.object_positions()[:, :2],
+            task.object_yaws(),
+            task.goal_positions[:, :2],
+            task.goal_yaws,
+            np.array([s.footprint_radius for s in specs]),
+            specs,
+        )
 
     def _goal_occupied(self, i, positions, goals, radii, ignore=()) -> bool:
         for j in range(len(positions)):
@@ -110,8 +116,13 @@ class OraclePolicy:
         distances = np.linalg.norm(positions - goals, axis=1)
         misplaced = [int(i) for i in np.argsort(-distances) if distances[i] > self.tolerance]
         free_goal = [i for i in misplaced if not self._goal_occupied(i, positions, goals, radii)]
-        blockers = [i for i in misplaced if i not in free_goal and i not in self._buffered and any(
-            np.linalg.norm(positions[i] - goals[j]) < radii[i] + radii[j] + 0.003 for j in misplaced if j != i)]
+        blockers = [
+            i
+            for i in misplaced
+            if i not in free_goal
+            and i not in self._buffered
+            and any(np.linalg.norm(positions[i] - goals[j]) < radii[i] + radii[j] + 0.003 for j in misplaced if j != i)
+        ]
         self._wanted = free_goal + blockers
         for i in self._wanted:
             if self._failures.get(i, 0) >= MAX_GRASP_FAILURES:
@@ -134,8 +145,9 @@ class OraclePolicy:
         row, col = world_to_pixel(point[0], point[1], ws)
         if not (0 <= row < ws.pixels and 0 <= col < ws.pixels):
             return None
-        z_tcp = max(float(depth[row, col]) - self.env.primitives.spec.grasp_depth,
-                    self.env.primitives.spec.min_tcp_height)
+        z_tcp = max(
+            float(depth[row, col]) - self.env.primitives.spec.grasp_depth, self.env.primitives.spec.min_tcp_height
+        )
         if tilted:
             candidates = list(range(r // 2))
         elif spec.grasp_axis is None:
@@ -156,7 +168,7 @@ class OraclePolicy:
         row, col = world_to_pixel(xy[0], xy[1], ws)
         n = int(np.ceil(radius / ws.resolution))
         r0, c0 = max(row - n, 0), max(col - n, 0)
-        patch = depth[r0:row + n + 1, c0:col + n + 1]
+        patch = depth[r0 : row + n + 1, c0 : col + n + 1]
         if patch.size == 0:
             return np.asarray(xy)
         i, j = np.unravel_index(np.argmax(patch), patch.shape)
@@ -231,8 +243,11 @@ class OraclePolicy:
         r = env.config.num_rotations
         angles = np.arange(r) * 2 * np.pi / r
         best, best_score = None, -np.inf
-        candidates = (self._wanted or [i for i in range(len(positions)) if distances[i] > self.tolerance]
-                      or list(range(len(positions))))
+        candidates = (
+            self._wanted
+            or [i for i in range(len(positions)) if distances[i] > self.tolerance]
+            or list(range(len(positions)))
+        )
         for i in candidates:
             for k, a in enumerate(angles):
                 if (i, k) in self._failed_pushes:
@@ -273,7 +288,14 @@ class RandomLegalPolicy:
         p, r, h, w = self.env.action_shape
         primitive = int(self.rng.choice(np.flatnonzero(mask)))
         rotations = td["rotation_mask"].reshape(p, r)[primitive].cpu().numpy()
-        action = encode_action(primitive, int(self.rng.choice(np.flatnonzero(rotations))), int(self.rng.integers(h)),
-                               int(self.rng.integers(w)), r, h, w)
+        action = encode_action(
+            primitive,
+            int(self.rng.choice(np.flatnonzero(rotations))),
+            int(self.rng.integers(h)),
+            int(self.rng.integers(w)),
+            r,
+            h,
+            w,
+        )
         td.set("action", torch.tensor(action, dtype=torch.int64))
         return td

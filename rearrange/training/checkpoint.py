@@ -38,8 +38,13 @@ PREFIX = "iter_"
 FORMAT = 2  # 1: pickled state and TorchRL's replay dump (before safe loading); 2: tensors and JSON only
 _NDARRAY = "__ndarray__"
 # format 1 pickled numpy arrays inside state.pt: allow exactly what rebuilds an array (no callables)
-_FORMAT1_GLOBALS = [np.dtype, np.ndarray, np._core.multiarray._reconstruct, np._core.multiarray.scalar,
-                    *(type(np.dtype(c)) for c in "?bhilqBHILQefdgFDGUS")]
+_FORMAT1_GLOBALS = [
+    np.dtype,
+    np.ndarray,
+    np._core.multiarray._reconstruct,
+    np._core.multiarray.scalar,
+    *(type(np.dtype(c)) for c in "?bhilqBHILQefdgFDGUS"),
+]
 
 
 class CheckpointError(ValueError):
@@ -114,8 +119,11 @@ class CheckpointManager:
         save_tensors(state, tmp / "state.pt")
         if replay_buffer is not None:
             save_replay(replay_buffer, tmp / "replay")
-        manifest = {"format": FORMAT, "iteration": iteration,
-                    "files": {str(p.relative_to(tmp)): _sha256(p) for p in _files(tmp)}}
+        manifest = {
+            "format": FORMAT,
+            "iteration": iteration,
+            "files": {str(p.relative_to(tmp)): _sha256(p) for p in _files(tmp)},
+        }
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1))
         for p in _files(tmp):  # make the data durable before the rename publishes it
             with open(p, "rb") as f:
@@ -127,7 +135,7 @@ class CheckpointManager:
         return final
 
     def _prune(self):
-        for old in self.checkpoints()[:-self.keep]:
+        for old in self.checkpoints()[: -self.keep]:
             shutil.rmtree(old, ignore_errors=True)
         for stale in self.root.glob(f".tmp_{PREFIX}*"):  # left by a killed save
             shutil.rmtree(stale, ignore_errors=True)
@@ -182,11 +190,13 @@ class CheckpointManager:
                 raise CheckpointError(
                     f"checkpoint {path} was written by an earlier version of rearrange (format 1), whose files "
                     f"are pickles that can run code when loaded: load it only if you made it yourself, with "
-                    f"--trust-checkpoint (Python: trust=True); its next save is in the safe format {FORMAT}")
+                    f"--trust-checkpoint (Python: trust=True); its next save is in the safe format {FORMAT}"
+                )
             with torch.serialization.safe_globals(_FORMAT1_GLOBALS):  # numpy arrays, still no code
                 return load_tensors(path / "state.pt", map_location)
-        raise CheckpointError(f"checkpoint {path} has format {version!r}; this version of rearrange reads "
-                              f"formats 1 and {FORMAT}")
+        raise CheckpointError(
+            f"checkpoint {path} has format {version!r}; this version of rearrange reads formats 1 and {FORMAT}"
+        )
 
     @staticmethod
     def load_replay(path: Path, replay_buffer, trust: bool = False) -> None:

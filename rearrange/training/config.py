@@ -17,9 +17,8 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Literal, Union
 
-import yaml
-
 import torch
+import yaml
 
 from rearrange.envs.rewards import RewardConfig
 from rearrange.modules.config import QNetConfig
@@ -142,8 +141,10 @@ class TrainConfig:
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not RUN_NAME.fullmatch(self.name) or self.name in (".", ".."):
-            raise ValueError(f"name={self.name!r} must be a single path component of letters, digits, '.', '_' "
-                             f"or '-' (it names the directory runs/NAME)")
+            raise ValueError(
+                f"name={self.name!r} must be a single path component of letters, digits, '.', '_' "
+                f"or '-' (it names the directory runs/NAME)"
+            )
         _at_least("", self, 1, "iterations", "checkpoint_every", "keep_checkpoints")
         _at_least("", self, 0, "seed")
         if self.num_threads is not None:
@@ -152,10 +153,13 @@ class TrainConfig:
             try:
                 torch.device(self.device)
             except (RuntimeError, TypeError):
-                raise ValueError(f"device={self.device!r} is not a torch device: 'auto', 'cpu', 'cuda' or 'cuda:N'") from None
+                raise ValueError(
+                    f"device={self.device!r} is not a torch device: 'auto', 'cpu', 'cuda' or 'cuda:N'"
+                ) from None
         if self.replay.capacity < self.replay.batch_size:
-            raise ValueError(f"replay.batch_size={self.replay.batch_size} must be in [1, replay.capacity="
-                             f"{self.replay.capacity}]")
+            raise ValueError(
+                f"replay.batch_size={self.replay.batch_size} must be in [1, replay.capacity={self.replay.capacity}]"
+            )
         if self.model.num_rotations % 2 and self.loss.symmetric_grasp:
             raise ValueError("loss.symmetric_grasp needs an even model.num_rotations")
         self.env_config(seed=0)  # the env's own checks (robot, object counts, ...), before anything is built
@@ -165,11 +169,20 @@ class TrainConfig:
         from rearrange.envs.torchrl_env import EnvConfig
 
         e = self.env
-        kwargs = dict(robot=e.robot, scenario=e.scenario, num_objects=e.num_objects,
-                      num_objects_max=e.num_objects_max, shapes=e.shapes, seed=seed,
-                      num_rotations=self.model.num_rotations, heightmap_pixels=e.heightmap_pixels,
-                      workspace_size=e.workspace_size, camera_pixels=e.camera_pixels, max_steps=e.max_steps,
-                      rewards=e.rewards)
+        kwargs = dict(
+            robot=e.robot,
+            scenario=e.scenario,
+            num_objects=e.num_objects,
+            num_objects_max=e.num_objects_max,
+            shapes=e.shapes,
+            seed=seed,
+            num_rotations=self.model.num_rotations,
+            heightmap_pixels=e.heightmap_pixels,
+            workspace_size=e.workspace_size,
+            camera_pixels=e.camera_pixels,
+            max_steps=e.max_steps,
+            rewards=e.rewards,
+        )
         kwargs.update(overrides)
         return EnvConfig(**kwargs)
 

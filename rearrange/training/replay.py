@@ -58,8 +58,9 @@ def decompress(stored: TensorDictBase) -> TensorDictBase:
 
 
 def make_replay_buffer(capacity: int, alpha: float, beta: float) -> TensorDictPrioritizedReplayBuffer:
-    return TensorDictPrioritizedReplayBuffer(alpha=alpha, beta=beta, storage=LazyTensorStorage(capacity),
-                                             priority_key="td_error")
+    return TensorDictPrioritizedReplayBuffer(
+        alpha=alpha, beta=beta, storage=LazyTensorStorage(capacity), priority_key="td_error"
+    )
 
 
 def save_replay(buffer: TensorDictPrioritizedReplayBuffer, path: Path) -> None:
@@ -85,7 +86,9 @@ def load_replay(buffer: TensorDictPrioritizedReplayBuffer, path: Path) -> None:
         raise CheckpointError(f"{path / 'storage.pt'} is not a replay buffer file")
     n = blob["length"]
     if n > buffer.storage.max_size:
-        raise CheckpointError(f"{path}: {n} transitions do not fit a replay buffer of capacity {buffer.storage.max_size}")
+        raise CheckpointError(
+            f"{path}: {n} transitions do not fit a replay buffer of capacity {buffer.storage.max_size}"
+        )
     if n:
         buffer.extend(TensorDict(blob["data"], batch_size=[n]))
     buffer.sampler.loads(path / "sampler")  # the saved priorities replace extend's default ones

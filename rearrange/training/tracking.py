@@ -27,8 +27,15 @@ class RunLogger:
             run_id = id_file.read_text().strip() if id_file.exists() else None
             if mode == "offline":
                 os.environ.setdefault("WANDB_MODE", "offline")
-            self.wandb = WandbLogger(exp_name=name, offline=(mode == "offline"), save_dir=str(self.run_dir),
-                                     project=project, id=run_id, resume="allow", log_env_packages=False)
+            self.wandb = WandbLogger(
+                exp_name=name,
+                offline=(mode == "offline"),
+                save_dir=str(self.run_dir),
+                project=project,
+                id=run_id,
+                resume="allow",
+                log_env_packages=False,
+            )
             id_file.write_text(self.wandb.experiment.id)
             if resume_from is None:
                 self.wandb.log_hparams(config)
@@ -53,8 +60,7 @@ class RunLogger:
         if self.wandb is not None:
             # one call per iteration: TorchRL's log_scalar advances wandb's step once per key, after
             # which an image logged at the iteration's step would be dropped as "in the past"
-            self.wandb.log_metrics({k: v for k, v in row.items() if k != "iteration" and v is not None},
-                                   step=iteration)
+            self.wandb.log_metrics({k: v for k, v in row.items() if k != "iteration" and v is not None}, step=iteration)
         new = not self.csv_path.exists()
         with open(self.csv_path, "a", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=list(row))  # the trainer logs a fixed set of keys

@@ -35,9 +35,23 @@ from .replay import compress, decompress, make_replay_buffer
 from .tracking import RunLogger
 
 PRIORITY_WEIGHT = "priority_weight"  # TorchRL's key for a prioritized sample's importance weight (the loss reads it)
-SCALARS = ("loss", "loss_push", "loss_grasp", "loss_place", "reward", "epsilon", "grasp_success_rate",
-           "grasp_after_push_success_rate", "push_success_rate", "completion_rate", "episode_steps",
-           "episodes", "iterations_per_s", "replay_size", "rss_mb")
+SCALARS = (
+    "loss",
+    "loss_push",
+    "loss_grasp",
+    "loss_place",
+    "reward",
+    "epsilon",
+    "grasp_success_rate",
+    "grasp_after_push_success_rate",
+    "push_success_rate",
+    "completion_rate",
+    "episode_steps",
+    "episodes",
+    "iterations_per_s",
+    "replay_size",
+    "rss_mb",
+)
 
 
 def resolve_device(name: str) -> torch.device:
@@ -86,17 +100,24 @@ class Trainer:
         self.actor = RearrangeActor(self.qnet, (p, p), rotation_mask_key="rotation_mask", device=self.device)
         x = cfg.exploration
         self.policy = add_exploration(self.actor, x.eps_init, x.eps_end, x.anneal_iterations, device=self.device)
-        self.loss = RearrangementLoss(self.qnet, symmetric_grasp=cfg.loss.symmetric_grasp,
-                                      delay_value=cfg.loss.gamma > 0)
+        self.loss = RearrangementLoss(
+            self.qnet, symmetric_grasp=cfg.loss.symmetric_grasp, delay_value=cfg.loss.gamma > 0
+        )
         self.target_updater = None
         if cfg.loss.gamma > 0:
             self.loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.loss.gamma)
-            self.target_updater = (SoftUpdate(self.loss, tau=cfg.loss.tau) if cfg.loss.target_update == "soft"
-                                   else HardUpdate(self.loss, value_network_update_interval=cfg.loss.hard_update_every))
+            self.target_updater = (
+                SoftUpdate(self.loss, tau=cfg.loss.tau)
+                if cfg.loss.target_update == "soft"
+                else HardUpdate(self.loss, value_network_update_interval=cfg.loss.hard_update_every)
+            )
         params = [q for q in self.qnet.parameters() if q.requires_grad]
         o = cfg.optim
-        self.optimizer = (torch.optim.SGD(params, lr=o.lr, momentum=o.momentum, weight_decay=o.weight_decay)
-                          if o.name == "sgd" else torch.optim.Adam(params, lr=o.lr, weight_decay=o.weight_decay))
+        self.optimizer = (
+            torch.optim.SGD(params, lr=o.lr, momentum=o.momentum, weight_decay=o.weight_decay)
+            if o.name == "sgd"
+            else torch.optim.Adam(params, lr=o.lr, weight_decay=o.weight_decay)
+        )
         self.replay = make_replay_buffer(cfg.replay.capacity, cfg.replay.alpha, cfg.replay.beta)
         self.checkpoints = CheckpointManager(self.run_dir, keep=cfg.keep_checkpoints)
 
@@ -118,20 +139,39 @@ class Trainer:
         # the first write to the run directory: everything above has been checked
         self.run_dir.mkdir(parents=True, exist_ok=True)
         (self.run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
-        self.logger = RunLogger(self.run_dir, cfg.name, cfg.logging.project, cfg.logging.wandb, cfg.to_dict(),
-                                resume_from=None if resume_from is None else self.iteration)
+        self.logger = RunLogger(
+            self.run_dir,
+            cfg.name,
+            cfg.logging.project,
+            cfg.logging.wandb,
+            cfg.to_dict(),
+            resume_from=None if resume_from is None else self.iteration,
+        )
 
     # ---------------------------------------------------------------- checkpoints
     def state(self) -> dict:
         return dict(
-            iteration=self.iteration, episodes=self.episodes, config=self.cfg.to_dict(),
-            qnet=self.qnet.state_dict(), loss=self.loss.state_dict(), policy=self.policy.state_dict(),
-            optimizer=self.optimizer.state_dict(), env=self.env.save_episode(),
+            iteration=self.iteration,
+            episodes=self.episodes,
+            config=self.cfg.to_dict(),
+            qnet=self.qnet.state_dict(),
+            loss=self.loss.state_dict(),
+            policy=self.policy.state_dict(),
+            optimizer=self.optimizer.state_dict(),
+            env=self.env.save_episode(),
             previous_primitive=self.previous_primitive,
-            windows=dict(grasps=list(self.grasps), grasps_after_push=list(self.grasps_after_push),
-                         pushes=list(self.pushes), episode_outcomes=list(self.episode_outcomes)),
-            rng=dict(torch=torch.get_rng_state(), numpy=np.random.get_state(), python=random.getstate(),
-                     cuda=torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None),
+            windows=dict(
+                grasps=list(self.grasps),
+                grasps_after_push=list(self.grasps_after_push),
+                pushes=list(self.pushes),
+                episode_outcomes=list(self.episode_outcomes),
+            ),
+            rng=dict(
+                torch=torch.get_rng_state(),
+                numpy=np.random.get_state(),
+                python=random.getstate(),
+                cuda=torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
+            ),
         )
 
     def save(self) -> Path:
@@ -145,11 +185,15 @@ class Trainer:
         state = CheckpointManager.load_state(path, trust=self.trust_checkpoint)
         differences = config_differences(state["config"], cfg.to_dict())
         if differences:
-            raise ValueError(f"cannot resume {path} with a different config: {'; '.join(differences)}. "
-                             f"On resume only these may change: {', '.join(RESUME_OVERRIDABLE)}")
+            raise ValueError(
+                f"cannot resume {path} with a different config: {'; '.join(differences)}. "
+                f"On resume only these may change: {', '.join(RESUME_OVERRIDABLE)}"
+            )
         if cfg.iterations < state["iteration"]:
-            raise ValueError(f"iterations={cfg.iterations} is below the checkpoint's iteration {state['iteration']} "
-                             f"({path}): give iterations >= {state['iteration']}")
+            raise ValueError(
+                f"iterations={cfg.iterations} is below the checkpoint's iteration {state['iteration']} "
+                f"({path}): give iterations >= {state['iteration']}"
+            )
         return path, state
 
     def _restore(self, path: Path, state: dict) -> None:
@@ -223,13 +267,22 @@ class Trainer:
     def scalars(self, losses: dict, reward: float, rate: float) -> dict:
         def mean(values):
             return float(np.mean(values)) if len(values) else None
+
         outcomes = list(self.episode_outcomes)
-        return dict(**losses, reward=reward, epsilon=float(self.policy[-1].eps), grasp_success_rate=mean(self.grasps),
-                    grasp_after_push_success_rate=mean(self.grasps_after_push), push_success_rate=mean(self.pushes),
-                    completion_rate=mean([c for c, _ in outcomes]),
-                    episode_steps=mean([s for c, s in outcomes if c]), episodes=self.episodes,
-                    iterations_per_s=rate, replay_size=len(self.replay),
-                    rss_mb=psutil.Process().memory_info().rss / 2**20)  # a leak shows once the replay is full
+        return dict(
+            **losses,
+            reward=reward,
+            epsilon=float(self.policy[-1].eps),
+            grasp_success_rate=mean(self.grasps),
+            grasp_after_push_success_rate=mean(self.grasps_after_push),
+            push_success_rate=mean(self.pushes),
+            completion_rate=mean([c for c, _ in outcomes]),
+            episode_steps=mean([s for c, s in outcomes if c]),
+            episodes=self.episodes,
+            iterations_per_s=rate,
+            replay_size=len(self.replay),
+            rss_mb=psutil.Process().memory_info().rss / 2**20,
+        )  # a leak shows once the replay is full
 
     def q_map_image(self, td) -> np.ndarray:
         from rearrange.visualization import q_maps_panel
@@ -276,8 +329,11 @@ class Trainer:
                     self.logger.log_image(self.iteration, "q_maps", self.q_map_image(self.td))
                 if self.iteration % cfg.checkpoint_every == 0 or self.iteration == cfg.iterations:
                     self.save()
-                bar.set_postfix(loss=f"{losses['loss']:.3f}", grasp=self.scalars(losses, 0, rate)["grasp_success_rate"],
-                                eps=f"{float(self.policy[-1].eps):.2f}")
+                bar.set_postfix(
+                    loss=f"{losses['loss']:.3f}",
+                    grasp=self.scalars(losses, 0, rate)["grasp_success_rate"],
+                    eps=f"{float(self.policy[-1].eps):.2f}",
+                )
                 bar.update(1)
         self.logger.close()
         return self.run_dir

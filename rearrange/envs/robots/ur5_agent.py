@@ -20,8 +20,11 @@ from pathlib import Path
 import numpy as np
 import sapien
 from mani_skill.agents.base_agent import BaseAgent, Keyframe
-from mani_skill.agents.controllers import (PDEEPoseControllerConfig, PDJointPosControllerConfig,
-                                           PDJointPosMimicControllerConfig)
+from mani_skill.agents.controllers import (
+    PDEEPoseControllerConfig,
+    PDJointPosControllerConfig,
+    PDJointPosMimicControllerConfig,
+)
 from mani_skill.agents.registration import register_agent
 from mani_skill.utils import sapien_utils
 
@@ -56,15 +59,23 @@ def description_dir() -> Path:
     try:
         distribution = importlib.metadata.distribution(DISTRIBUTION)
     except importlib.metadata.PackageNotFoundError as error:
-        raise ModuleNotFoundError(f"robot='ur5' needs the {DISTRIBUTION} package (the UR5's URDF and "
-                                  f"meshes): pip install {DISTRIBUTION}==6.0.0") from error
+        raise ModuleNotFoundError(
+            f"robot='ur5' needs the {DISTRIBUTION} package (the UR5's URDF and "
+            f"meshes): pip install {DISTRIBUTION}==6.0.0"
+        ) from error
     return Path(distribution.locate_file(DESCRIPTION_DIR))
 
 
 def _box_inertia(mass: float, half: tuple[float, float, float]) -> dict[str, str]:
     x, y, z = (2 * h for h in half)
-    return dict(ixx=f"{mass * (y * y + z * z) / 12:.8f}", iyy=f"{mass * (x * x + z * z) / 12:.8f}",
-                izz=f"{mass * (x * x + y * y) / 12:.8f}", ixy="0", ixz="0", iyz="0")
+    return dict(
+        ixx=f"{mass * (y * y + z * z) / 12:.8f}",
+        iyy=f"{mass * (x * x + z * z) / 12:.8f}",
+        izz=f"{mass * (x * x + y * y) / 12:.8f}",
+        ixy="0",
+        ixz="0",
+        iyz="0",
+    )
 
 
 def _xyz(v) -> str:
@@ -98,8 +109,7 @@ def _add_gripper(robot: ET.Element, flange: ET.Element):
     ``flange`` is the package's ``tool0`` joint origin (z out of the flange); the palm hangs off
     wrist 3 there directly, so the two touching bodies are parent and child and never collide."""
     g = GRIPPER
-    _box_link(robot, "gripper_palm", (0, 0, g.palm_half_size[2]), g.palm_half_size, g.palm_mass,
-              "0.15 0.15 0.15 1")
+    _box_link(robot, "gripper_palm", (0, 0, g.palm_half_size[2]), g.palm_half_size, g.palm_mass, "0.15 0.15 0.15 1")
     palm = _joint(robot, "palm_joint", "fixed", "wrist_3_link", "gripper_palm", (0, 0, 0))
     palm.find("origin").attrib.update(flange.attrib)
     fh = g.finger_half_size
@@ -121,7 +131,9 @@ def ur5_urdf_text() -> str:
     for element in list(robot):
         dropped_link = element.tag == "link" and element.get("name") in DROPPED_LINKS
         dropped_joint = element.tag == "joint" and DROPPED_LINKS & {
-            element.find("parent").get("link"), element.find("child").get("link")}
+            element.find("parent").get("link"),
+            element.find("child").get("link"),
+        }
         if element.tag in ("gazebo", "transmission") or dropped_link or dropped_joint:
             robot.remove(element)
     for mesh in robot.iter("mesh"):
@@ -153,8 +165,9 @@ def ur5_urdf_path() -> str:
 class UR5Gripper(BaseAgent):
     uid = UR5.agent_uid
     urdf_config = dict(  # high-friction fingers
-        _materials=dict(gripper=dict(static_friction=GRIPPER.pad_friction,
-                                     dynamic_friction=GRIPPER.pad_friction, restitution=0.0)),
+        _materials=dict(
+            gripper=dict(static_friction=GRIPPER.pad_friction, dynamic_friction=GRIPPER.pad_friction, restitution=0.0)
+        ),
         link={name: dict(material="gripper") for name in FINGER_LINKS},
     )
     # The arm moves top-down above the table and never folds into itself; its stock collision meshes
@@ -172,22 +185,46 @@ class UR5Gripper(BaseAgent):
     @property
     def _controller_configs(self):
         arm_joint_pos = PDJointPosControllerConfig(
-            self.arm_joint_names, lower=None, upper=None, stiffness=ARM_STIFFNESS, damping=ARM_DAMPING,
-            force_limit=ARM_FORCE_LIMIT, normalize_action=False)
+            self.arm_joint_names,
+            lower=None,
+            upper=None,
+            stiffness=ARM_STIFFNESS,
+            damping=ARM_DAMPING,
+            force_limit=ARM_FORCE_LIMIT,
+            normalize_action=False,
+        )
         # absolute TCP pose in the base frame, as the primitives command it
         arm_ee_pose = PDEEPoseControllerConfig(
-            self.arm_joint_names, pos_lower=-2.0, pos_upper=2.0, stiffness=ARM_STIFFNESS,
-            damping=ARM_DAMPING, force_limit=ARM_FORCE_LIMIT, ee_link=TCP_LINK, urdf_path=self.urdf_path,
-            use_delta=False, normalize_action=False, frame="root_translation:root_aligned_body_rotation")
+            self.arm_joint_names,
+            pos_lower=-2.0,
+            pos_upper=2.0,
+            stiffness=ARM_STIFFNESS,
+            damping=ARM_DAMPING,
+            force_limit=ARM_FORCE_LIMIT,
+            ee_link=TCP_LINK,
+            urdf_path=self.urdf_path,
+            use_delta=False,
+            normalize_action=False,
+            frame="root_translation:root_aligned_body_rotation",
+        )
         # one normalised command in [-1, 1] for both fingers
         gripper = PDJointPosMimicControllerConfig(
-            self.gripper_joint_names, lower=GRIPPER_SQUEEZE, upper=GRIPPER.finger_travel,
-            stiffness=GRIPPER_STIFFNESS, damping=GRIPPER_DAMPING, force_limit=GRIPPER_FORCE_LIMIT,
-            mimic={FINGER_JOINTS[1]: {"joint": FINGER_JOINTS[0]}})
-        return deepcopy(dict(pd_ee_pose=dict(arm=arm_ee_pose, gripper=gripper),
-                             pd_joint_pos=dict(arm=arm_joint_pos, gripper=gripper)))
+            self.gripper_joint_names,
+            lower=GRIPPER_SQUEEZE,
+            upper=GRIPPER.finger_travel,
+            stiffness=GRIPPER_STIFFNESS,
+            damping=GRIPPER_DAMPING,
+            force_limit=GRIPPER_FORCE_LIMIT,
+            mimic={FINGER_JOINTS[1]: {"joint": FINGER_JOINTS[0]}},
+        )
+        return deepcopy(
+            dict(
+                pd_ee_pose=dict(arm=arm_ee_pose, gripper=gripper), pd_joint_pos=dict(arm=arm_joint_pos, gripper=gripper)
+            )
+        )
 
     def _after_init(self):
         self.tcp = sapien_utils.get_obj_by_name(self.robot.get_links(), TCP_LINK)
         self.finger1_link, self.finger2_link = (
-            sapien_utils.get_obj_by_name(self.robot.get_links(), name) for name in FINGER_LINKS)
+            sapien_utils.get_obj_by_name(self.robot.get_links(), name) for name in FINGER_LINKS
+        )
