@@ -7,26 +7,13 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 import torch
+from _runs import CPU_YAML, ROOT, SMALL
 
 from rearrange.training import Trainer, load_config
 from rearrange.training.checkpoint import CheckpointManager
-
-ROOT = Path(__file__).resolve().parents[1]
-CPU_YAML = ROOT / "experiments" / "cpu.yaml"
-# the kill/corruption tests need many checkpoints, not a good policy: shrink what costs time
-SMALL = [
-    "env.num_objects=2",
-    "env.heightmap_pixels=64",
-    "model.num_rotations=4",
-    "model.fast_frames=1",
-    "replay.batch_size=2",
-    "logging.wandb=disabled",
-    "logging.log_every=1",
-]
 
 
 def _storage(trainer):

@@ -11,22 +11,11 @@ from pathlib import Path
 
 import pytest
 import torch
+from _runs import CPU_YAML, ROOT, SMALL
 
 from rearrange.cli import main
 from rearrange.training import Trainer, load_config
 from rearrange.training.checkpoint import CheckpointManager, _sha256
-
-ROOT = Path(__file__).resolve().parents[1]
-CPU_YAML = ROOT / "experiments" / "cpu.yaml"
-SMALL = [
-    "env.num_objects=2",
-    "env.heightmap_pixels=64",
-    "model.num_rotations=4",
-    "model.fast_frames=1",
-    "replay.batch_size=2",
-    "logging.wandb=disabled",
-    "logging.log_every=1",
-]
 
 
 @pytest.fixture(scope="module")

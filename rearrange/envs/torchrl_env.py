@@ -263,16 +263,7 @@ class RearrangeEnv(EnvBase):
             primitive_mask=np.array([True, True, False]),
             rotation_mask=self._rotation_mask(holding=False),
         )
-        distances = self.goal_distances()
-        outcome = dict(
-            grasp_success=False,
-            push_success=False,
-            completed=False,
-            motion_unreached=False,
-            out_of_workspace=False,
-            max_goal_error=float(distances.max(initial=0.0)),
-            mean_goal_error=float(distances.mean()) if len(distances) else 0.0,
-        )
+        outcome = self._no_outcome()
         self._update_action_mask(self._obs["rotation_mask"])
         return self._tensordict(outcome, done=False, terminated=False, truncated=False)
 
@@ -445,16 +436,7 @@ class RearrangeEnv(EnvBase):
         if "rotation_mask" not in self._obs:  # saved before PLACE rotations had a mask
             self._obs["rotation_mask"] = self._rotation_mask(bool(self._obs["holding"][0]))
         self._update_action_mask(self._obs["rotation_mask"])
-        distances = self.goal_distances()
-        outcome = dict(
-            grasp_success=False,
-            push_success=False,
-            completed=False,
-            motion_unreached=False,
-            out_of_workspace=False,
-            max_goal_error=float(distances.max(initial=0.0)),
-            mean_goal_error=float(distances.mean()) if len(distances) else 0.0,
-        )
+        outcome = self._no_outcome()
         return self._tensordict(outcome, done=False, terminated=False, truncated=False)
 
     # ------------------------------------------------------------------ helpers
@@ -472,6 +454,19 @@ class RearrangeEnv(EnvBase):
         if reward is not None:
             data["reward"] = torch.tensor([reward], dtype=torch.float32)
         return TensorDict(data, batch_size=[], device=self.device)
+
+    def _no_outcome(self) -> dict:
+        """The outcome keys of an observation that no primitive produced (after a reset or restore)."""
+        distances = self.goal_distances()
+        return dict(
+            grasp_success=False,
+            push_success=False,
+            completed=False,
+            motion_unreached=False,
+            out_of_workspace=False,
+            max_goal_error=float(distances.max(initial=0.0)),
+            mean_goal_error=float(distances.mean()) if len(distances) else 0.0,
+        )
 
     def _privileged(self) -> dict[str, torch.Tensor]:
         """The ``PRIVILEGED_KEYS`` of the current state."""

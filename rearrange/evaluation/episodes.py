@@ -24,6 +24,7 @@ import torch
 from tensordict import TensorDictBase
 
 from rearrange.envs.actions import Primitive, decode_action
+from rearrange.envs.torchrl_env import OUTCOME_KEYS, PRIVILEGED_KEYS
 
 from .failures import count_causes, episode_facts, failure_cause
 
@@ -59,27 +60,10 @@ class EpisodeRecord:
 
 
 # what a record is computed from: the action, the privileged keys before and after each step, the outcome
-_STATE_KEYS = ("object_positions", "goal_positions", "object_mask", "held_object")
 EPISODE_KEYS = (
     "action",
-    *_STATE_KEYS,
-    *(
-        ("next", k)
-        for k in (
-            *_STATE_KEYS,
-            "reward",
-            "done",
-            "terminated",
-            "truncated",
-            "grasp_success",
-            "push_success",
-            "completed",
-            "motion_unreached",
-            "out_of_workspace",
-            "max_goal_error",
-            "mean_goal_error",
-        )
-    ),
+    *PRIVILEGED_KEYS,
+    *(("next", k) for k in (*PRIVILEGED_KEYS, "reward", "done", "terminated", "truncated", *OUTCOME_KEYS)),
 )
 
 
