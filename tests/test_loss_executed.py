@@ -81,11 +81,20 @@ def assert_same_grads(full, executed):
 
 
 @pytest.mark.parametrize("settings", MODES, ids=MODE_IDS)
-@pytest.mark.parametrize("grasp_correlation,push_correlation", [(True, False), (False, False), (True, True)])
-def test_executed_values_equal_the_full_maps(settings, grasp_correlation, push_correlation):
+@pytest.mark.parametrize(
+    "grasp_correlation,push_correlation,similarity",
+    [(True, False, "shared"), (False, False, "shared"), (True, True, "shared"), (True, True, "pixels")],
+)
+def test_executed_values_equal_the_full_maps(settings, grasp_correlation, push_correlation, similarity):
     size, num_rotations = 32, 8
     net = with_bn_statistics(
-        qnet(num_rotations, grasp_correlation=grasp_correlation, push_correlation=push_correlation, **settings)
+        qnet(
+            num_rotations,
+            grasp_correlation=grasp_correlation,
+            push_correlation=push_correlation,
+            grasp_similarity_features=similarity,
+            **settings,
+        )
     )
     executed = [(PUSH, 3, 5, 30), (GRASP, 5, 16, 17), (PLACE, 6, 12, 20), (GRASP, 0, 31, 0)]
     td = transitions(executed, size, num_rotations)

@@ -277,3 +277,23 @@ def test_push_correlation_makes_push_q_depend_on_the_goal(mode):
             assert difference > 1e-3
         else:
             assert difference == 0
+
+
+@pytest.mark.parametrize("mode", ["faithful", "fast"])
+def test_eq3_on_pixels_reads_the_heightmaps_similarity(mode):
+    """grasp_similarity_features="pixels": Eq. 3's similarity compares the pooled heightmaps (4
+    channels), so a goal equal to the current scene gives other GRASP Q than a different goal, and
+    the network differs from one whose similarity compares the trunks' features ("shared")."""
+    td = observation()
+    same_goal = td.clone()
+    same_goal["goal_color_heightmap"], same_goal["goal_depth_heightmap"] = td["color_heightmap"], td["depth_heightmap"]
+    pixels = qnet(mode=mode, feature_stride=8, grasp_similarity_features="pixels")
+    shared = qnet(mode=mode, feature_stride=8)
+    with torch.no_grad():
+        grasp_same = pixels(same_goal.clone())["action_value"][:, 1]
+        grasp_other = pixels(td.clone())["action_value"][:, 1]
+        grasp_shared = shared(td.clone())["action_value"][:, 1]
+        similarity = pixels.network.similarity_features(td["color_heightmap"], td["depth_heightmap"])
+    assert similarity.shape[-3] == 4  # the pooled colour and depth, not the trunks' channels
+    assert not torch.allclose(grasp_same, grasp_other)
+    assert not torch.allclose(grasp_other, grasp_shared)

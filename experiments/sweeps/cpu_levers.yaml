@@ -7,3 +7,4 @@ runs:
   - config: ../levers/push_harmful.yaml
   - config: ../levers/push_correlation.yaml
   - config: ../levers/objects_3to5.yaml
+  - config: ../levers/eq3_pixels.yaml

@@ -24,6 +24,7 @@ rotating feature maps and crops (see ``rearrange.modules.rotations.RotationFrame
 FAST_FRAMES = (1, 2, 4)
 
 PLACE_FEATURES = ("shared", "frozen", "pixels")
+SIMILARITY_FEATURES = ("shared", "pixels")
 """What Eq. 4 matches in: the shared (trained) trunks' features, a frozen copy of them as initialised, or
 the normalised heightmaps pooled to feature cells (``rearrange.modules.backbones.PixelFeatures``)."""
 
@@ -95,6 +96,10 @@ class QNetConfig:
         grasp_correlation: Eq. 3 on/off (the ablation switch).
         grasp_similarity_window: odd window, in feature cells, over which Eq. 3 looks for the best
             goal match of each location (its tolerance to small offsets).
+        grasp_similarity_features: what Eq. 3's similarity s compares: ``"shared"``, the trunks' features
+            (the paper's), or ``"pixels"``, the pooled normalised heightmaps at the trunks' stride
+            (``PixelFeatures``), whose current/goal match tells a placed object apart without
+            pretrained features; s always scales the trunks' features (this project's lever).
         push_correlation: Eq. 3's subtraction before the PUSH head too (off: the paper's PUSH head
             does not see the goal). On, the PUSH head can tell objects already at their goals, which
             a push would knock away, from the rest (this project's lever; docs/ablations.md).
@@ -124,6 +129,7 @@ class QNetConfig:
     grasp_correlation: Switch = True
     grasp_similarity_window: int = 3
     push_correlation: Switch = False
+    grasp_similarity_features: str = "shared"
     place_depth_correlation: Switch = True
     centre_correlations: bool = True
     place_crop_cells: int = 3
@@ -142,6 +148,11 @@ class QNetConfig:
             raise ValueError(f"weights={self.weights!r} must be None, 'imagenet' or a path to a .pth file")
         if not isinstance(self.freeze_trunks, bool):
             raise ValueError(f"freeze_trunks={self.freeze_trunks!r} must be True or False")
+        if self.grasp_similarity_features not in SIMILARITY_FEATURES:
+            raise ValueError(
+                f"grasp_similarity_features={self.grasp_similarity_features!r} is not supported: "
+                f"allowed {list(SIMILARITY_FEATURES)}"
+            )
         if self.place_features not in PLACE_FEATURES:
             raise ValueError(f"place_features={self.place_features!r} is not supported: allowed {list(PLACE_FEATURES)}")
         if isinstance(self.feature_stride, bool) or self.feature_stride not in FEATURE_STRIDES:

@@ -78,15 +78,23 @@ def goal_similarity(current: torch.Tensor, goal: torch.Tensor, window: int = 3, 
 
 
 def grasp_correlation_subtraction(
-    current: torch.Tensor, goal: torch.Tensor, window: int = 3, centred: bool = True
+    current: torch.Tensor,
+    goal: torch.Tensor,
+    window: int = 3,
+    centred: bool = True,
+    similarity_inputs: tuple[torch.Tensor, torch.Tensor] | None = None,
 ) -> torch.Tensor:
     """Eq. 3: phi'(o_t) = phi(o_t) - phi_grasp with phi_grasp = s * phi(o_t), s = ``goal_similarity``.
 
     Shapes: current phi(o_t), goal phi(o_g) [N, C, h, w] -> phi'(o_t) [N, C, h, w]. Where current and
     goal agree within ``window`` cells (an object at its goal) the features shrink towards 0; where
     the goal shows something else they are unchanged (s = 0 for orthogonal or opposite features).
+    ``similarity_inputs``: (current, goal) maps [N, C', h, w] to compute s from instead of phi (e.g.
+    the pooled heightmaps, ``QNetConfig.grasp_similarity_features="pixels"``); phi is still what
+    is subtracted from.
     """
-    return current - goal_similarity(current, goal, window, centred) * current
+    sim_current, sim_goal = similarity_inputs if similarity_inputs is not None else (current, goal)
+    return current - goal_similarity(sim_current, sim_goal, window, centred) * current
 
 
 def template_similarity(templates: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:

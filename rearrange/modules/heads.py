@@ -52,6 +52,12 @@ class _PixelQHead(nn.Module):
         return F.interpolate(q, size=tuple(output_size), mode="bilinear", align_corners=False)
 
 
+def _similarity_inputs(current, goal):
+    if (current is None) != (goal is None):
+        raise ValueError("give both similarity maps (current and goal) or neither")
+    return None if current is None else (current, goal)
+
+
 class PushHead(_PixelQHead):
     """PUSH Q: features [N, C, h, w] -> [N, 1, h, w], or [N, 1, *output_size] upsampled bilinearly.
 
@@ -78,12 +84,23 @@ class PushHead(_PixelQHead):
         self.centred = centred
 
     def forward(
-        self, features: torch.Tensor, goal_features: torch.Tensor | None = None, output_size=None
+        self,
+        features: torch.Tensor,
+        goal_features: torch.Tensor | None = None,
+        similarity_current: torch.Tensor | None = None,
+        similarity_goal: torch.Tensor | None = None,
+        output_size=None,
     ) -> torch.Tensor:
         if self.goal_correlation:
             if goal_features is None:
                 raise ValueError("PushHead(goal_correlation=True) needs the goal features")
-            features = grasp_correlation_subtraction(features, goal_features, self.similarity_window, self.centred)
+            features = grasp_correlation_subtraction(
+                features,
+                goal_features,
+                self.similarity_window,
+                self.centred,
+                _similarity_inputs(similarity_current, similarity_goal),
+            )
         return self._upsample(self.fcn(features), output_size)
 
 
@@ -110,9 +127,24 @@ class GraspHead(_PixelQHead):
         self.similarity_window = similarity_window
         self.centred = centred
 
-    def forward(self, features: torch.Tensor, goal_features: torch.Tensor, output_size=None) -> torch.Tensor:
+    def forward(
+        self,
+        features: torch.Tensor,
+        goal_features: torch.Tensor,
+        similarity_current: torch.Tensor | None = None,
+        similarity_goal: torch.Tensor | None = None,
+        output_size=None,
+    ) -> torch.Tensor:
+        """``similarity_current``, ``similarity_goal``: maps to compute Eq. 3's similarity from
+        instead of the features (``QNetConfig.grasp_similarity_features``); None: the features."""
         if self.grasp_correlation:
-            features = grasp_correlation_subtraction(features, goal_features, self.similarity_window, self.centred)
+            features = grasp_correlation_subtraction(
+                features,
+                goal_features,
+                self.similarity_window,
+                self.centred,
+                _similarity_inputs(similarity_current, similarity_goal),
+            )
         return self._upsample(self.fcn(features), output_size)
 
 

@@ -125,6 +125,11 @@ class RearrangeQNetwork(nn.Module):
         self.goal_cache = FeatureCache()
         self.grasp_cache = FeatureCache()
         self.place_goal_cache = FeatureCache()
+        # what Eq. 3's similarity compares (QNetConfig.grasp_similarity_features): None = the trunks' features
+        self.similarity_features = (
+            PixelFeatures(config.feature_stride, self.device_) if config.grasp_similarity_features == "pixels" else None
+        )
+        self.similarity_goal_cache = FeatureCache()
 
     # ablation switches, changeable on a built network (the loss passes them through)
     @property
@@ -154,6 +159,7 @@ class RearrangeQNetwork(nn.Module):
         self.goal_cache.clear()
         self.grasp_cache.clear()
         self.place_goal_cache.clear()
+        self.similarity_goal_cache.clear()
 
     @property
     def place_extractor(self) -> FeatureExtractor | PixelFeatures:
@@ -192,9 +198,17 @@ class RearrangeQNetwork(nn.Module):
 
         canvas = frames.canvas
         flat_current, flat_goal = current.flatten(0, 1), goal.flatten(0, 1)
-        push_inputs = [flat_current, flat_goal] if self.push_head.goal_correlation else [flat_current]
+        correlated = [flat_current, flat_goal]  # the inputs of a head with Eq. 3
+        if self.similarity_features is not None:
+            correlated += [
+                self._frame_features(color, depth, frames, None, self.similarity_features).flatten(0, 1),
+                self._frame_features(
+                    goal_color, goal_depth, frames, self.similarity_goal_cache, self.similarity_features
+                ).flatten(0, 1),
+            ]
+        push_inputs = correlated if self.push_head.goal_correlation else [flat_current]
         push = evaluate_rotated(self.push_head, push_inputs, frames.step_angles, canvas)
-        grasp = evaluate_rotated(self.grasp_head, [flat_current, flat_goal], frames.step_angles, canvas)
+        grasp = evaluate_rotated(self.grasp_head, correlated, frames.step_angles, canvas)
         # [N*F, steps, Hc, Wc] -> heightmap frame; k = f * steps + s is the row-major (f, s) order
         push = frames.from_frames(push.view(n, num_frames, steps, *canvas)).reshape(n, -1, height, width)
         grasp = frames.from_frames(grasp.view(n, num_frames, steps, *canvas)).reshape(n, -1, height, width)
@@ -282,9 +296,11 @@ class RearrangeQNetwork(nn.Module):
         correlate = self.grasp_head.grasp_correlation
         current_views = {(s, k // steps) for p in wanted for s, k in wanted[p]}
         place_views = {(s, a) for s in place for a in range(num_frames)}  # goal and pre-grasp, for Eq. 4
-        goal_views = {(s, k // steps) for s, k in wanted[Primitive.GRASP]} if correlate else set()
+        # the views a head with Eq. 3 reads the goal (and Eq. 3's similarity inputs) of
+        correlated_views = {(s, k // steps) for s, k in wanted[Primitive.GRASP]} if correlate else set()
         if self.push_head.goal_correlation:
-            goal_views |= {(s, k // steps) for s, k in wanted[Primitive.PUSH]}
+            correlated_views |= {(s, k // steps) for s, k in wanted[Primitive.PUSH]}
+        goal_views = set(correlated_views)
         if self.place_trunks is None:
             goal_views |= place_views
 
@@ -297,6 +313,20 @@ class RearrangeQNetwork(nn.Module):
                 goal_color, goal_depth, place_views, frames, self.place_trunks
             )
         pre_grasp, grasp_row = self._view_features(grasp_color, grasp_depth, place_views, frames, self.place_extractor)
+        # Eq. 3's similarity inputs, where they are not the trunks' features
+        similarity = None
+        if self.similarity_features is not None:
+            similarity = (
+                self._view_features(color, depth, correlated_views, frames, self.similarity_features),
+                self._view_features(goal_color, goal_depth, correlated_views, frames, self.similarity_features),
+            )
+
+        def correlated(views):  # the inputs a head with Eq. 3 adds to the current features
+            extra = [goal[self._rows(goal_row, views)]]
+            if similarity is not None:
+                (sim_current, sim_current_row), (sim_goal, sim_goal_row) = similarity
+                extra += [sim_current[self._rows(sim_current_row, views)], sim_goal[self._rows(sim_goal_row, views)]]
+            return extra
 
         positions, values = [], []
         # PUSH and GRASP: one head call per step s (as forward's), on the actions at that step only
@@ -312,10 +342,10 @@ class RearrangeQNetwork(nn.Module):
                 if p == Primitive.PUSH:
                     fn = head
                     if head.goal_correlation:
-                        inputs.append(goal[self._rows(goal_row, views)])
+                        inputs += correlated(views)
                 elif correlate:
                     fn = head
-                    inputs.append(goal[self._rows(goal_row, views)])
+                    inputs += correlated(views)
                 else:
 
                     def fn(features, head=head):  # Eq. 3 off: the goal is not looked at
