@@ -149,6 +149,18 @@ def test_never_grasped():
     assert cause(ep) == "never_grasped"
 
 
+def test_held_at_limit():
+    # placed well, then lifted again as the step limit came: the object is in the gripper at the end
+    start = [[0.1, 0.1, 0], [0.2, 0.0, 0]]
+    lifted = [[0.0, 0.0, UP], [0.2, 0, 0]]
+    ep = episode(
+        GOALS,
+        [start, [[0.1, 0.1, UP], [0.2, 0, 0]], AT_GOALS, lifted],
+        [(GRASP, True, 0), (PLACE, False, -1), (GRASP, True, 0)],
+    )
+    assert cause(ep) == "held_at_limit"
+
+
 def test_the_catch_all():
     # placed well, then knocked far by a single push: no listed behaviour repeats
     start = [[0.1, 0.1, 0], [0.2, 0.0, 0]]

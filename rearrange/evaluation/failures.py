@@ -20,6 +20,7 @@ threshold of its goal; "misplaced", beyond it.
 | ``wrong_place`` | a misplaced object's last PLACE put it more than twice the threshold from its goal |
 | ``near_miss`` | every misplaced object is within twice the threshold of its goal (placed imprecisely) |
 | ``never_grasped`` | a misplaced object was never lifted in the whole episode |
+| ``held_at_limit`` | the step limit came while an object was in the gripper: its PLACE never happened |
 | ``other`` | none of the above (the catch-all) |
 """
 
@@ -42,6 +43,7 @@ FAILURE_CAUSES = (
     "wrong_place",
     "near_miss",
     "never_grasped",
+    "held_at_limit",
     "other",
 )
 BLOCK_RADIUS = 0.03  # m: another object's centre this close (in x, y) to a goal covers it
@@ -117,6 +119,7 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
         final_distances=[float(v) for v in d_final],
         last_place_errors=last_place_error,
         place_errors=place_errors,
+        held_at_end=int(last["held_object"].item()) >= 0,
         completed=bool(last["completed"].item()),
         out_of_workspace=bool(last["out_of_workspace"].item()),
         threshold=threshold,
@@ -152,6 +155,8 @@ def failure_cause(facts: dict) -> str | None:
         return "near_miss"
     if facts["never_lifted"]:
         return "never_grasped"
+    if facts["held_at_end"]:
+        return "held_at_limit"
     return "other"
 
 
