@@ -45,17 +45,22 @@ class _PixelQHead(nn.Module):
             nn.Conv2d(hidden, 1, 1, bias=False),
         ).to(device)
 
+    def _subtract_goal(self, features, goal_features, similarity_current=None, similarity_goal=None):
+        """Eq. 3 before this head's FCN (``grasp_correlation_subtraction``, with the head's
+        ``similarity_window`` and ``centred``); the similarity maps, when given, replace the features
+        as what is compared (``QNetConfig.grasp_similarity_features``)."""
+        if goal_features is None:
+            raise ValueError(f"{type(self).__name__} with Eq. 3 on needs the goal features")
+        if (similarity_current is None) != (similarity_goal is None):
+            raise ValueError("give both similarity maps (current and goal) or neither")
+        inputs = None if similarity_current is None else (similarity_current, similarity_goal)
+        return grasp_correlation_subtraction(features, goal_features, self.similarity_window, self.centred, inputs)
+
     @staticmethod
     def _upsample(q: torch.Tensor, output_size) -> torch.Tensor:
         if output_size is None:
             return q
         return F.interpolate(q, size=tuple(output_size), mode="bilinear", align_corners=False)
-
-
-def _similarity_inputs(current, goal):
-    if (current is None) != (goal is None):
-        raise ValueError("give both similarity maps (current and goal) or neither")
-    return None if current is None else (current, goal)
 
 
 class PushHead(_PixelQHead):
@@ -92,15 +97,7 @@ class PushHead(_PixelQHead):
         output_size=None,
     ) -> torch.Tensor:
         if self.goal_correlation:
-            if goal_features is None:
-                raise ValueError("PushHead(goal_correlation=True) needs the goal features")
-            features = grasp_correlation_subtraction(
-                features,
-                goal_features,
-                self.similarity_window,
-                self.centred,
-                _similarity_inputs(similarity_current, similarity_goal),
-            )
+            features = self._subtract_goal(features, goal_features, similarity_current, similarity_goal)
         return self._upsample(self.fcn(features), output_size)
 
 
@@ -138,13 +135,7 @@ class GraspHead(_PixelQHead):
         """``similarity_current``, ``similarity_goal``: maps to compute Eq. 3's similarity from
         instead of the features (``QNetConfig.grasp_similarity_features``); None: the features."""
         if self.grasp_correlation:
-            features = grasp_correlation_subtraction(
-                features,
-                goal_features,
-                self.similarity_window,
-                self.centred,
-                _similarity_inputs(similarity_current, similarity_goal),
-            )
+            features = self._subtract_goal(features, goal_features, similarity_current, similarity_goal)
         return self._upsample(self.fcn(features), output_size)
 
 
