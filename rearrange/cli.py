@@ -13,8 +13,6 @@ import json
 import sys
 from pathlib import Path
 
-POLICIES = ("oracle", "random")
-
 
 def _int_in(minimum: int, maximum: int | None = None):
     """argparse type: an integer in [minimum, maximum]; anything else is a usage error (exit 2)."""
@@ -72,22 +70,16 @@ def _env_kwargs(args) -> dict:
     )
 
 
-def _make_policy(name: str, env, seed: int):
-    from rearrange.policies import OraclePolicy, RandomLegalPolicy
-
-    return OraclePolicy(env) if name == "oracle" else RandomLegalPolicy(env, seed=seed)
-
-
 def cmd_demo(args) -> int:
     from rearrange.envs import RearrangeEnv
     from rearrange.evaluation import run_episode
     from rearrange.visualization import EpisodeVideo
 
-    overrides, make_policy, label = _policy_factory(args)
-    env = RearrangeEnv(**{**_env_kwargs(args), **overrides})
+    _, opened = _open_policy(args)
+    env = RearrangeEnv(**{**_env_kwargs(args), **opened.env_overrides})
     video = EpisodeVideo(env, motion_every=None if args.no_motion else 8)
-    policy = make_policy(env)
-    print(f"demo ({label}, {env.config.scenario}, seed {args.seed}): up to {env.config.step_limit} primitives")
+    policy = opened.for_env(env)
+    print(f"demo ({opened.label}, {env.config.scenario}, seed {args.seed}): up to {env.config.step_limit} primitives")
     record = run_episode(env, policy, observer=video)
     outcome = _outcome_text(record)
     path = video.write(args.out, f"episode over after {record.primitives} primitives: {outcome}", fps=args.fps)
@@ -103,26 +95,28 @@ def _outcome_text(record) -> str:
     return text if record.failure_cause is None else f"{text} (failure cause: {record.failure_cause})"
 
 
-def _policy_factory(args):
-    """(env overrides, make_policy(env), label) for --checkpoint, --policy-file or --policy."""
-    if args.checkpoint or args.policy_file:
-        from rearrange.policies import TrainedPolicy
+def _open_policy(args):
+    """(the PolicySpec of --checkpoint, --policy-file or --policy; that policy, opened)."""
+    from rearrange.policies.spec import PolicySpec
 
-        if args.checkpoint and args.policy_file:
-            raise ValueError("give --checkpoint RUN_DIR or --policy-file FILE, not both")
-        if args.checkpoint:
-            trained = TrainedPolicy(args.checkpoint, device=args.device, trust_checkpoint=args.trust_checkpoint)
-            label = f"checkpoint {Path(args.checkpoint).name}"
-        else:
-            trained = TrainedPolicy.from_policy_file(args.policy_file, device=args.device)
-            label = f"policy file {Path(args.policy_file).name}"
-        print(f"policy: {trained.checkpoint} (iteration {trained.iteration})")
-        return trained.env_overrides(), (lambda env: trained), label
-    return {}, (lambda env: _make_policy(args.policy, env, args.seed)), args.policy
+    spec = PolicySpec(
+        name=args.policy,
+        checkpoint=args.checkpoint,
+        policy_file=args.policy_file,
+        device=args.device,
+        trust_checkpoint=args.trust_checkpoint,
+        seed=args.seed,
+    )
+    opened = spec.open()
+    if spec.trained:
+        print(f"policy: {opened.identity}")
+    return spec, opened
 
 
 def _add_policy_arguments(p: argparse.ArgumentParser):
-    p.add_argument("--policy", default="oracle", choices=POLICIES)
+    from rearrange.policies.spec import POLICY_NAMES
+
+    p.add_argument("--policy", default="oracle", choices=POLICY_NAMES)
     p.add_argument("--checkpoint", default=None, metavar="RUN_DIR", help="a training run's newest checkpoint")
     p.add_argument("--policy-file", default=None, metavar="FILE", help="a policy file of `rearrange export`")
     p.add_argument("--device", default="auto", help="for --checkpoint / --policy-file: cpu, cuda or auto")
@@ -148,31 +142,37 @@ def cmd_export(args) -> int:
 
 
 def cmd_eval(args) -> int:
-    from rearrange.envs import RearrangeEnv
-    from rearrange.evaluation import run_episodes, summarize
+    from rearrange.evaluation import summarize
+    from rearrange.evaluation.parallel import EpisodeJob, play_jobs, resolve_workers
 
     if args.video_failures and not (args.out or args.protocol):
         raise ValueError(
             "--video-failures writes its videos beside --out (or into --out-dir with --protocol): give --out"
         )
-    overrides, make_policy, label = _policy_factory(args)
+    if args.resume and not args.protocol:
+        raise ValueError("--resume continues an interrupted --protocol evaluation: give --protocol")
+    workers = resolve_workers(args.workers)
+    spec, opened = _open_policy(args)
     if args.protocol:
-        return _eval_protocol(args, overrides, make_policy, label)
-    kwargs = {**_env_kwargs(args), **overrides}
-    env = RearrangeEnv(**kwargs)
-    policy = make_policy(env)
+        return _eval_protocol(args, spec, opened, workers)
+    kwargs = {**_env_kwargs(args), **opened.env_overrides}
+    first = kwargs.pop("seed")
     out = Path(args.out) if args.out else None
-    records = run_episodes(
-        env,
-        policy,
-        args.episodes,
-        video_failures=args.video_failures,
-        video_path=lambda r: out.with_name(f"{out.stem}_failure_seed{r.scenario_seed}.mp4"),
-        progress=f"eval {label} on {kwargs['scenario']}-{kwargs['num_objects']}",
+    group = f"{kwargs['scenario']}-{kwargs['num_objects']}"
+    jobs = [
+        EpisodeJob.of(group, kwargs, s, out and out.with_name(f"{out.stem}_failure_seed{s}.mp4"))
+        for s in range(first, first + args.episodes)
+    ]
+    records = play_jobs(
+        jobs, spec, workers, video_failures=args.video_failures, progress=f"eval {opened.label} on {group}"
     )
-    env.close()
     summary = summarize(records)
-    result = {"policy": label, "config": kwargs, **summary, "records": [r.to_dict() for r in records]}
+    result = {
+        "policy": opened.label,
+        "config": {**kwargs, "seed": first},
+        **summary,
+        "records": [r.to_dict() for r in records],
+    }
     if out:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps(result, indent=2))
@@ -184,49 +184,48 @@ def cmd_eval(args) -> int:
             file=sys.stderr,
         )
     if out:
-        print(f"wrote {out}")
+        videos = sorted(out.parent.glob(f"{out.stem}_failure_seed*.mp4")) if args.video_failures else []
+        print("wrote " + ", ".join(str(p) for p in [out, *videos]))
     return 0
 
 
-def _eval_protocol(args, overrides: dict, make_policy, label: str) -> int:
-    from rearrange.envs import RearrangeEnv
+def _eval_protocol(args, spec, opened, workers: int) -> int:
+    from rearrange.evaluation.parallel import EpisodeJournal
     from rearrange.evaluation.protocol import PROTOCOLS, run_protocol, write_report
+    from rearrange.policies.spec import PolicySpec
 
     settings = PROTOCOLS[args.protocol]
     shapes = args.shapes if args.shapes_given else "test"  # the paper tests on novel shapes
     out_dir = Path(args.out_dir or (Path(args.checkpoint) / "eval" if args.checkpoint else Path("outputs") / "eval"))
-
-    def make_env(scenario, num_objects, seed, shapes):
-        return RearrangeEnv(
-            **{
-                **dict(
-                    robot=args.robot,
-                    scenario=scenario,
-                    num_objects=num_objects,
-                    seed=seed,
-                    shapes=shapes,
-                    max_steps=args.max_steps,
-                ),
-                **overrides,
-            }
-        )
-
+    env_kwargs = dict(robot=args.robot, max_steps=args.max_steps, **opened.env_overrides)
+    header = dict(
+        protocol=args.protocol,
+        policy=opened.identity,
+        episodes=args.episodes,
+        seed=args.seed,
+        shapes=shapes,
+        env=env_kwargs,
+        video_failures=args.video_failures,
+    )
+    journal = EpisodeJournal(out_dir / "episodes.jsonl", header, resume=args.resume)
+    if journal.done:
+        print(f"--resume: {len(journal.done)} episodes already recorded in {journal.path}")
+    common = dict(env_kwargs=env_kwargs, workers=workers)
     results = run_protocol(
-        make_env,
-        make_policy,
+        spec,
         settings,
         args.episodes,
         args.seed,
         shapes,
         video_failures=args.video_failures,
         video_dir=out_dir,
+        journal=journal,
+        **common,
     )
     reference = None
-    if args.with_oracle and (args.checkpoint or args.policy_file or args.policy != "oracle"):
-        reference = run_protocol(
-            make_env, lambda env: _make_policy("oracle", env, args.seed), settings, args.episodes, args.seed, shapes
-        )
-    paths = write_report(results, out_dir, label, reference)
+    if args.with_oracle and (spec.trained or spec.name != "oracle"):
+        reference = run_protocol(PolicySpec("oracle"), settings, args.episodes, args.seed, shapes, **common)
+    paths = write_report(results, out_dir, opened.label, reference)
     print(paths["markdown"].read_text())
     print("wrote " + ", ".join(str(p) for p in paths.values()))
     return 0
@@ -316,6 +315,18 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="write the first N failed episodes (of each setting, with --protocol) as videos in the "
         "demo's layout, beside --out or into --out-dir",
+    )
+    ev.add_argument(
+        "--workers",
+        default="1",
+        metavar="N",
+        help="simulator processes that play the episodes (default 1; 'auto': one per core); "
+        "the records are those of --workers 1",
+    )
+    ev.add_argument(
+        "--resume",
+        action="store_true",
+        help="with --protocol: continue an interrupted evaluation from --out-dir's episodes.jsonl",
     )
     ev.set_defaults(func=cmd_eval)
 

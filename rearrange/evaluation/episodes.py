@@ -174,6 +174,25 @@ def run_episode(env, policy: Callable, observer=None) -> EpisodeRecord:
     )
 
 
+def play_seed(env, policy: Callable, seed: int, video_path=None) -> EpisodeRecord:
+    """Play the scenario with seed ``seed`` (an episode depends on its seed alone, not on what the env
+    played before). With ``video_path``, a failed episode is written there as a video in the demo's
+    layout, one frame per primitive."""
+    from rearrange.visualization import EpisodeVideo
+
+    env.set_seed(int(seed))
+    video = EpisodeVideo(env, motion_every=None) if video_path is not None else None
+    record = run_episode(env, policy, observer=video)
+    if video is not None and not record.completed:
+        video.write(
+            video_path,
+            f"seed {record.scenario_seed}: {record.terminated_reason} "
+            f"after {record.primitives} primitives, cause {record.failure_cause}",
+            fps=2,
+        )
+    return record
+
+
 def run_episodes(
     env,
     policy: Callable,
@@ -181,35 +200,19 @@ def run_episodes(
     video_failures: int = 0,
     video_path: Callable | None = None,
     progress: str | None = None,
-    on_record: Callable | None = None,
 ) -> list[EpisodeRecord]:
-    """Play ``episodes`` episodes (the env's next seeds). The first ``video_failures`` failed ones
-    are written as videos in the demo's layout, one frame per primitive, to
-    ``video_path(record)``; ``progress`` is the label of a progress bar (None: no bar);
-    ``on_record(records)`` is called after each episode."""
+    """Play ``episodes`` episodes in this process: the env's next seeds. The first ``video_failures``
+    failed ones are written as videos to ``video_path(scenario_seed)``; ``progress`` is the label of
+    a progress bar (None: no bar). (``rearrange.evaluation.parallel.play_jobs`` plays the same
+    episodes on several processes.)"""
     from tqdm import tqdm
 
-    from rearrange.visualization import EpisodeVideo
-
-    records, written = [], 0
-    with tqdm(total=episodes, desc=progress, unit="ep", disable=progress is None) as bar:
-        for _ in range(episodes):
-            video = EpisodeVideo(env, motion_every=None) if written < video_failures else None
-            record = run_episode(env, policy, observer=video)
-            records.append(record)
-            if video is not None and not record.completed:
-                path = video.write(
-                    video_path(record),
-                    f"seed {record.scenario_seed}: {record.terminated_reason} "
-                    f"after {record.primitives} primitives, cause {record.failure_cause}",
-                    fps=2,
-                )
-                print(f"wrote {path}")
-                written += 1
-            bar.set_postfix(completed=f"{sum(r.completed for r in records)}/{len(records)}")
-            bar.update(1)
-            if on_record is not None:
-                on_record(records)
+    first = env.next_scenario_seed
+    records = []
+    for seed in tqdm(range(first, first + episodes), desc=progress, unit="ep", disable=progress is None):
+        failed = sum(not r.completed for r in records)
+        path = video_path(seed) if video_path is not None and failed < video_failures else None
+        records.append(play_seed(env, policy, seed, video_path=path))
     return records
 
 

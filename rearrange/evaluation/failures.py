@@ -11,6 +11,7 @@ threshold of its goal; "misplaced", beyond it.
 
 | cause | condition |
 |---|---|
+| ``worker_died`` | the episode was never played to its end: the simulator process playing it died twice (``rearrange.evaluation.parallel``; not a policy failure) |
 | ``out_of_workspace`` | an object left the workspace (fell off the table, or was pushed out of view): the env ended the episode |
 | ``grasp_failures`` | at least ``MIN_REPEATS`` GRASPs failed, and at least half of all GRASPs |
 | ``blocked_goal`` | at the end, a misplaced object's goal is still covered by another object (centres within ``BLOCK_RADIUS`` in x, y): the blocker was never cleared away, as a swap needs |
@@ -34,6 +35,7 @@ from tensordict import TensorDictBase
 from rearrange.envs.actions import Primitive, decode_action
 
 FAILURE_CAUSES = (
+    "worker_died",
     "out_of_workspace",
     "grasp_failures",
     "blocked_goal",

@@ -14,8 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .episodes import run_episodes, summarize
+from .episodes import summarize
 from .failures import FAILURE_CAUSES
+from .parallel import EpisodeJob, EpisodeJournal, play_jobs
 
 
 @dataclass(frozen=True)
@@ -57,41 +58,75 @@ NERP_RESULTS = {  # Table I; NeRP reports no swap or clutter numbers comparable 
 }
 
 
-def run_protocol(
-    make_env,
-    make_policy,
+def protocol_jobs(
     settings=PAPER_SETTINGS,
     episodes: int = 50,
     seed: int = 0,
     shapes: str = "test",
-    progress: bool = True,
+    env_kwargs: dict | None = None,
+    video_dir: Path | None = None,
+) -> list[EpisodeJob]:
+    """The protocol's episodes: seeds ``seed`` .. ``seed + episodes - 1`` of every setting, each an
+    env of ``env_kwargs`` (robot, step limit, the sizes a network was trained with) with the
+    setting's scenario and object count. With ``video_dir``, a failed episode's video would go to
+    ``video_dir/failure_<setting>_seed<seed>.mp4``."""
+    jobs = []
+    for setting in settings:
+        kwargs = {
+            **(env_kwargs or {}),
+            "scenario": setting.scenario,
+            "num_objects": setting.num_objects,
+            "shapes": shapes,
+        }
+        for s in range(seed, seed + episodes):
+            video = None if video_dir is None else Path(video_dir) / f"failure_{setting.name}_seed{s}.mp4"
+            jobs.append(EpisodeJob.of(setting.name, kwargs, s, video))
+    return jobs
+
+
+def run_protocol(
+    policy,
+    settings=PAPER_SETTINGS,
+    episodes: int = 50,
+    seed: int = 0,
+    shapes: str = "test",
+    env_kwargs: dict | None = None,
+    workers: int = 1,
     video_failures: int = 0,
     video_dir: Path | None = None,
+    journal: EpisodeJournal | None = None,
+    progress: bool = True,
 ) -> dict:
-    """Evaluate on every setting. ``make_env(scenario, num_objects, seed, shapes)`` builds an env;
-    ``make_policy(env)`` the policy. The first ``video_failures`` failed episodes of each setting
-    are written to ``video_dir/failure_<setting>_seed<seed>.mp4``. Returns {setting name: summary
-    with records}."""
+    """Evaluate on every setting; returns {setting name: summary with records}.
+
+    ``policy`` is a ``PolicySpec`` (any ``workers``: each simulator process opens it) or, in this
+    process only, a callable ``make_policy(env)``. ``env_kwargs`` are the ``RearrangeEnv`` settings
+    shared by every setting (robot, ``max_steps``, and a trained network's ``env_overrides()``). The
+    first ``video_failures`` failed episodes of each setting (by seed) are written to
+    ``video_dir/failure_<setting>_seed<seed>.mp4``. With a ``journal``, its finished episodes are
+    not played again and each new one is appended to it as it finishes."""
+    jobs = protocol_jobs(settings, episodes, seed, shapes, env_kwargs, video_dir if video_failures else None)
+    done = dict(journal.done) if journal is not None else {}
+    todo = [job for job in jobs if job.key not in done]
+    records = play_jobs(
+        todo,
+        policy,
+        workers=workers,
+        video_failures=video_failures,
+        progress=f"protocol ({len(settings)} settings)" if progress else None,
+        on_record=None if journal is None else journal.append,
+    )
+    done.update({job.key: r for job, r in zip(todo, records)})
     results = {}
     for setting in settings:
-        env = make_env(setting.scenario, setting.num_objects, seed, shapes)
-        policy = make_policy(env)
-        records = run_episodes(
-            env,
-            policy,
-            episodes,
-            video_failures=video_failures,
-            video_path=lambda r, name=setting.name: Path(video_dir) / f"failure_{name}_seed{r.scenario_seed}.mp4",
-            progress=f"protocol {setting.name}" if progress else None,
-        )
-        env.close()
+        setting_records = [done[(setting.name, s)] for s in range(seed, seed + episodes)]
         results[setting.name] = {
             "scenario": setting.scenario,
             "num_objects": setting.num_objects,
             "seed": seed,
             "shapes": shapes,
-            **summarize(records),
-            "records": [r.to_dict() for r in records],
+            **summarize(setting_records),
+            "records": [r.to_dict() for r in setting_records],
         }
     return results
 

@@ -277,13 +277,19 @@ class OraclePolicy:
 
 class RandomLegalPolicy:
     """Uniformly random legal action (a primitive allowed by ``primitive_mask``, a rotation allowed
-    for it by ``rotation_mask``, any pixel), seeded: a baseline and a smoke-test policy."""
+    for it by ``rotation_mask``, any pixel), seeded: a baseline and a smoke-test policy. Its actions
+    in an episode depend only on ``seed`` and the episode's scenario seed, not on the episodes
+    played before (so any worker of a parallel evaluation plays an episode alike)."""
 
     def __init__(self, env, seed: int = 0):
         self.env = env
-        self.rng = np.random.default_rng(seed)
+        self.seed = int(seed)
+        self._episode_seed = None
 
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
+        if self.env.scenario.seed != self._episode_seed:  # a new episode
+            self._episode_seed = self.env.scenario.seed
+            self.rng = np.random.default_rng([self.seed, self._episode_seed])
         mask = td["primitive_mask"].reshape(-1).cpu().numpy()
         p, r, h, w = self.env.action_shape
         primitive = int(self.rng.choice(np.flatnonzero(mask)))

@@ -1,0 +1,330 @@
+"""Play many episodes, in this process or in several simulator processes, with the same records.
+
+An evaluation is a list of ``EpisodeJob``s: which env (its ``RearrangeEnv`` keyword arguments),
+which scenario seed, and the group (the protocol setting) it belongs to. ``play_jobs`` plays them
+with one policy (a ``PolicySpec``, which each process opens for itself) and returns one
+``EpisodeRecord`` per job, in job order. An episode depends on its seed alone (the env rebuilds the
+scene at every reset; the policies reset their per-episode state), so ``workers=N`` returns exactly
+the records of ``workers=1`` (wall times aside), in whatever order the workers finish.
+
+With ``workers > 1`` each worker is a spawned process that keeps one env per env setting and plays
+one job at a time. A worker that dies (killed, out of memory, a crash in the simulator) is
+replaced, and its job is played again on another worker; a job whose worker died ``max_attempts``
+times is recorded as failed, with terminated reason and failure cause ``worker_died``.
+An exception inside an episode is a bug, not a death: it stops the evaluation with the worker's
+traceback.
+
+``EpisodeJournal`` is the append-only file (one JSON line per finished episode) from which an
+interrupted evaluation continues (``rearrange eval --protocol ... --resume``).
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import traceback
+from dataclasses import dataclass, replace
+from multiprocessing.connection import wait
+from pathlib import Path
+from typing import Callable
+
+from rearrange.policies.spec import OpenPolicy, PolicySpec
+
+from .episodes import EpisodeRecord, play_seed
+
+
+@dataclass(frozen=True)
+class EpisodeJob:
+    group: str  # the setting it belongs to, e.g. 'general-4'
+    env_kwargs: tuple  # RearrangeEnv keyword arguments as sorted (name, value) pairs: hashable, picklable
+    seed: int  # the scenario seed
+    video_path: str | None = None  # where a failed episode's video goes (None: no video)
+
+    @staticmethod
+    def of(group: str, env_kwargs: dict, seed: int, video_path=None) -> "EpisodeJob":
+        return EpisodeJob(
+            group, tuple(sorted(env_kwargs.items())), int(seed), None if video_path is None else str(video_path)
+        )
+
+    @property
+    def key(self) -> tuple[str, int]:
+        return self.group, self.seed
+
+
+def resolve_workers(workers: int | str) -> int:
+    """``workers`` as a count: an integer >= 1, or 'auto' (the number of cores this process may use)."""
+    if workers == "auto":
+        return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+    try:
+        n = int(workers)
+    except (TypeError, ValueError):
+        n = 0
+    if n < 1 or str(n) != str(workers).strip():
+        raise ValueError(f"workers={workers!r} must be an integer >= 1 or 'auto'")
+    return n
+
+
+def died_record(job: EpisodeJob, attempts: int) -> EpisodeRecord:
+    """The record of an episode that could not be played: its worker died ``attempts`` times."""
+    from rearrange.envs.torchrl_env import EnvConfig
+
+    kwargs = dict(job.env_kwargs)
+    config = EnvConfig(**kwargs)
+    return EpisodeRecord(
+        scenario=config.scenario,
+        scenario_seed=job.seed,
+        num_objects=config.objects_in_episode(job.seed),
+        completed=False,
+        terminated_reason="worker_died",
+        primitives=0,
+        steps=0,
+        pushes=0,
+        grasps=0,
+        grasp_successes=0,
+        grasps_after_push=0,
+        grasp_successes_after_push=0,
+        placed_regrasps=0,
+        unreached_motions=0,
+        completion_threshold=config.rewards.completion_threshold,
+        final_max_goal_error=None,  # never measured
+        final_mean_goal_error=None,
+        total_reward=0.0,
+        wall_time_s=0.0,
+        failure_cause="worker_died",
+        diagnostics={"attempts": attempts},
+    )
+
+
+class _Player:
+    """Plays jobs in one process: one env per env setting (the last one kept open), the policy
+    opened once. ``policy``: a ``PolicySpec``, an ``OpenPolicy``, or a callable ``make_policy(env)``."""
+
+    def __init__(self, policy):
+        if isinstance(policy, PolicySpec):
+            policy = policy.open()
+        elif not isinstance(policy, OpenPolicy):
+            if not callable(policy):
+                raise ValueError(f"policy={policy!r} must be a PolicySpec or a callable make_policy(env)")
+            policy = OpenPolicy("in-process policy", {}, "in-process policy", policy)
+        self.policy_source = policy
+        self.env_kwargs, self.env, self.policy = None, None, None
+
+    def play(self, job: EpisodeJob) -> EpisodeRecord:
+        if job.env_kwargs != self.env_kwargs:
+            from rearrange.envs import RearrangeEnv
+
+            self.close()
+            self.env = RearrangeEnv(**dict(job.env_kwargs))
+            self.policy = self.policy_source.for_env(self.env)
+            self.env_kwargs = job.env_kwargs
+        return play_seed(self.env, self.policy, job.seed, video_path=job.video_path)
+
+    def close(self):
+        if self.env is not None:
+            self.env.close()
+        self.env_kwargs, self.env, self.policy = None, None, None
+
+
+def _worker_main(conn, spec: PolicySpec, num_threads: int):
+    import torch
+
+    torch.set_num_threads(num_threads)
+    player = _Player(spec)
+    try:
+        while True:
+            job = conn.recv()
+            if job is None:
+                break
+            try:
+                conn.send(("record", player.play(job).to_dict()))
+            except Exception:  # a bug: report it, the main process stops the evaluation
+                conn.send(("error", traceback.format_exc()))
+    finally:
+        player.close()
+
+
+class _Worker:
+    def __init__(self, ctx, spec: PolicySpec, num_threads: int):
+        self.conn, child = ctx.Pipe()
+        self.process = ctx.Process(target=_worker_main, args=(child, spec, num_threads), daemon=True)
+        self.process.start()
+        child.close()
+        self.job_index: int | None = None
+
+    def stop(self):
+        try:
+            self.conn.send(None)
+        except (BrokenPipeError, OSError):
+            pass
+        self.process.join(timeout=10)
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join()
+
+
+def play_jobs(
+    jobs: list[EpisodeJob],
+    policy,
+    workers: int = 1,
+    video_failures: int = 0,
+    progress: str | None = None,
+    on_record: Callable[[EpisodeJob, EpisodeRecord], None] | None = None,
+    max_attempts: int = 2,
+    on_dispatch: Callable[[EpisodeJob, int], None] | None = None,
+) -> list[EpisodeRecord]:
+    """Play every job on ``workers`` simulator processes (1: in this process) and return the records
+    in job order.
+
+    ``policy`` is a ``PolicySpec`` (which each worker opens), or for ``workers=1`` also a callable
+    ``make_policy(env)``. The first ``video_failures`` failed jobs of each group (in job order) that
+    have a ``video_path`` get their video written there. ``on_record(job, record)`` is called as
+    each episode finishes (in completion order); ``on_dispatch(job, pid)`` as a job is sent to a
+    worker process. ``progress`` labels a progress bar (None: none)."""
+    from tqdm import tqdm
+
+    if workers > 1 and len(jobs) > 1 and not isinstance(policy, PolicySpec):
+        raise ValueError(f"workers={workers} needs a PolicySpec (which each process opens), not {policy!r}")
+    if not video_failures:
+        jobs = [replace(job, video_path=None) for job in jobs]
+    records: list[EpisodeRecord | None] = [None] * len(jobs)
+    with tqdm(total=len(jobs), desc=progress, unit="ep", disable=progress is None) as bar:
+
+        def finished(i: int, record: EpisodeRecord):
+            records[i] = record
+            if on_record is not None:
+                on_record(jobs[i], record)
+            done = [r for r in records if r is not None]
+            bar.set_postfix(completed=f"{sum(r.completed for r in done)}/{len(done)}")
+            bar.update(1)
+
+        if workers <= 1 or len(jobs) <= 1:
+            player, failures = _Player(policy), {}
+            try:
+                for i, job in enumerate(jobs):
+                    if failures.get(job.group, 0) >= video_failures:
+                        job = replace(job, video_path=None)
+                    finished(i, player.play(job))
+                    failures[job.group] = failures.get(job.group, 0) + (not records[i].completed)
+            finally:
+                player.close()
+        else:  # every failed job writes its video; those beyond the first video_failures are removed
+            _play_in_workers(jobs, policy, min(workers, len(jobs)), finished, max_attempts, on_dispatch)
+            failures = {}
+            for job, record in zip(jobs, records):
+                if job.video_path is not None and not record.completed:
+                    failures[job.group] = failures.get(job.group, 0) + 1
+                    if failures[job.group] > video_failures:
+                        Path(job.video_path).unlink(missing_ok=True)
+    return records
+
+
+def _play_in_workers(jobs, spec, workers, finished, max_attempts, on_dispatch):
+    ctx = mp.get_context("spawn")  # a forked SAPIEN renderer or torch thread pool is not safe
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    pending = list(range(len(jobs)))[::-1]  # a stack: pop() gives job order
+    attempts = [0] * len(jobs)
+    pool = [_Worker(ctx, spec, threads) for _ in range(workers)]
+
+    def dispatch(worker):
+        if pending:
+            i = pending.pop()
+            attempts[i] += 1
+            worker.job_index = i
+            worker.conn.send(jobs[i])
+            if on_dispatch is not None:
+                on_dispatch(jobs[i], worker.process.pid)
+
+    try:
+        for worker in pool:
+            dispatch(worker)
+        while any(w.job_index is not None for w in pool):
+            busy = [w for w in pool if w.job_index is not None]
+            ready = set(wait([w.conn for w in busy] + [w.process.sentinel for w in busy]))
+            for w in busy:
+                if w.conn not in ready and w.process.sentinel not in ready:
+                    continue
+                i = w.job_index
+                message = None
+                try:
+                    if w.conn.poll():
+                        message = w.conn.recv()
+                except (EOFError, OSError):
+                    message = None
+                if message is None:  # the worker died mid-episode: replace it, play its job again
+                    w.process.join()
+                    pool.remove(w)
+                    if attempts[i] >= max_attempts:
+                        finished(i, died_record(jobs[i], attempts[i]))
+                    else:
+                        pending.append(i)
+                    w = _Worker(ctx, spec, threads)
+                    pool.append(w)
+                    dispatch(w)
+                    continue
+                kind, payload = message
+                if kind == "error":
+                    raise RuntimeError(f"episode {jobs[i].group} seed {jobs[i].seed} failed in a worker:\n{payload}")
+                w.job_index = None
+                finished(i, EpisodeRecord(**payload))
+                dispatch(w)
+    finally:
+        for w in pool:
+            w.stop()
+
+
+class EpisodeJournal:
+    """One JSON line per finished episode, after a header line that says what is being evaluated.
+
+    ``EpisodeJournal(path, header, resume=True)`` reads the records of an earlier, interrupted run
+    of the same evaluation (``done``: {(group, seed): record}); a header that differs (another
+    policy, seeds or settings) is an error naming the difference, and the file is left as it was.
+    Without ``resume`` the file starts afresh. A last line cut off by a kill is dropped."""
+
+    def __init__(self, path: str | Path, header: dict, resume: bool = False):
+        self.path = Path(path)
+        header = json.loads(json.dumps(header))  # the JSON form, as it is read back
+        self.done: dict[tuple[str, int], EpisodeRecord] = {}
+        if resume and self.path.is_file():
+            lines = self.path.read_text().splitlines()
+            try:
+                saved = json.loads(lines[0]) if lines else None
+            except json.JSONDecodeError:
+                saved = None
+            if not isinstance(saved, dict) or "header" not in saved:
+                raise ValueError(f"{self.path} is not an episode journal of `rearrange eval` (no header line)")
+            saved = saved["header"]
+            differences = [
+                f"{k}: {saved.get(k)!r} there, {header.get(k)!r} now"
+                for k in sorted(set(saved) | set(header))
+                if saved.get(k) != header.get(k)
+            ]
+            if differences:
+                raise ValueError(
+                    f"--resume: {self.path} records another evaluation ({'; '.join(differences)}); "
+                    f"resume with the same arguments, or use another --out-dir"
+                )
+            for line in lines[1:]:
+                try:
+                    entry = json.loads(line)
+                except json.JSONDecodeError:
+                    break  # cut off by a kill: that episode is played again
+                self.done[(entry["group"], int(entry["seed"]))] = EpisodeRecord(**entry["record"])
+            self._rewrite(header)  # drops a cut-off line
+        else:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._rewrite(header)
+
+    def _rewrite(self, header: dict):
+        lines = [json.dumps({"header": header})]
+        lines += [json.dumps({"group": g, "seed": s, "record": r.to_dict()}) for (g, s), r in self.done.items()]
+        tmp = self.path.with_suffix(".tmp")
+        tmp.write_text("\n".join(lines) + "\n")
+        tmp.replace(self.path)
+
+    def append(self, job: EpisodeJob, record: EpisodeRecord):
+        self.done[job.key] = record
+        with self.path.open("a") as f:
+            f.write(json.dumps({"group": job.group, "seed": job.seed, "record": record.to_dict()}) + "\n")
+            f.flush()
+            os.fsync(f.fileno())

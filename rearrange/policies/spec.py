@@ -1,0 +1,73 @@
+"""Which policy to play, as plain data: the one description that the CLI, the episode loop and the
+worker processes of a parallel evaluation all build their policy from.
+
+A ``PolicySpec`` is picklable (paths and names, no weights), so a worker process opens the same
+policy as the main process; ``PolicySpec.open()`` loads it once per process and
+``OpenPolicy.for_env(env)`` binds it to an env (the oracle reads the env's privileged state; a
+trained network ignores the env).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+POLICY_NAMES = ("oracle", "random")
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """``name`` ('oracle' or 'random'), unless ``checkpoint`` (a run directory) or ``policy_file``
+    (of ``rearrange export``) is given; ``seed`` seeds the random policy."""
+
+    name: str = "oracle"
+    checkpoint: str | None = None
+    policy_file: str | None = None
+    device: str = "auto"
+    trust_checkpoint: bool = False
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.checkpoint and self.policy_file:
+            raise ValueError("give --checkpoint RUN_DIR or --policy-file FILE, not both")
+        if not (self.checkpoint or self.policy_file) and self.name not in POLICY_NAMES:
+            raise ValueError(f"policy {self.name!r} is unknown: choose one of {', '.join(POLICY_NAMES)}")
+
+    @property
+    def trained(self) -> bool:
+        return bool(self.checkpoint or self.policy_file)
+
+    def open(self) -> "OpenPolicy":
+        """Load the policy (a trained network once; the oracle and the random policy per env)."""
+        if not self.trained:
+            return OpenPolicy(self.name, {}, self.name, lambda env: _scripted(self.name, env, self.seed))
+        from .checkpoint import TrainedPolicy
+
+        if self.checkpoint:
+            trained = TrainedPolicy(self.checkpoint, device=self.device, trust_checkpoint=self.trust_checkpoint)
+            label = f"checkpoint {Path(self.checkpoint).name}"
+        else:
+            trained = TrainedPolicy.from_policy_file(self.policy_file, device=self.device)
+            label = f"policy file {Path(self.policy_file).name}"
+        identity = f"{trained.checkpoint} (iteration {trained.iteration})"
+        return OpenPolicy(label, trained.env_overrides(), identity, lambda env: trained)
+
+
+@dataclass
+class OpenPolicy:
+    """A loaded policy: its ``label`` for reports, the env settings it needs (``env_overrides``: a
+    network keeps the settings it was trained with), an ``identity`` that names exactly which
+    weights play (a resumed evaluation checks it), and ``for_env(env)`` -> a callable on
+    TensorDicts."""
+
+    label: str
+    env_overrides: dict
+    identity: str
+    for_env: Callable
+
+
+def _scripted(name: str, env, seed: int):
+    from .oracle import OraclePolicy, RandomLegalPolicy
+
+    return OraclePolicy(env) if name == "oracle" else RandomLegalPolicy(env, seed=seed)
