@@ -197,7 +197,7 @@ def _eval_protocol(args, spec, opened, workers: int) -> int:
     settings = PROTOCOLS[args.protocol]
     shapes = args.shapes if args.shapes_given else "test"  # the paper tests on novel shapes
     out_dir = Path(args.out_dir or (Path(args.checkpoint) / "eval" if args.checkpoint else Path("outputs") / "eval"))
-    env_kwargs = dict(robot=args.robot, max_steps=args.max_steps, **opened.env_overrides)
+    env_kwargs = {"robot": args.robot, "max_steps": args.max_steps, **opened.env_overrides}  # a network's settings win
     header = dict(
         protocol=args.protocol,
         policy=opened.identity,

@@ -48,15 +48,24 @@ if ! "$PY" -c "import venv, ensurepip" >/dev/null 2>&1; then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq python3-venv python3-dev
 fi
 stamp=.venv/.rearrange-setup-stamp
-want=$(cat pyproject.toml scripts/setup.sh | sha256sum | cut -d' ' -f1)
+want=$(cat pyproject.toml requirements.lock scripts/setup.sh | sha256sum | cut -d' ' -f1)
 if [[ -f $stamp && "$(cat $stamp)" == "$want" ]]; then
   echo "[setup] .venv is up to date"
 else
   [[ -x .venv/bin/python ]] || "$PY" -m venv .venv
   .venv/bin/python -m pip install -q --upgrade pip
-  # torch 2.14.1 / torchvision 0.29.1 are the pair that resolves together with torchrl 0.15.
-  .venv/bin/python -m pip install -q "torch==2.14.1" "torchvision==0.29.1"
-  .venv/bin/python -m pip install -q -e ".[test]"
+  lock_python=$(sed -n '1s/.*Python \([0-9.]*\),.*/\1/p' requirements.lock)
+  venv_python=$(.venv/bin/python -c 'import sys; print(sys.version.split()[0])')
+  if [[ "$lock_python" == "$venv_python" ]]; then
+    # the exact versions the project is tested with, then the project itself
+    .venv/bin/python -m pip install -q --no-deps -r requirements.lock
+    .venv/bin/python -m pip install -q --no-deps -e ".[test]"
+  else
+    echo "[setup] Python $venv_python is not the Python $lock_python of requirements.lock: installing from pyproject.toml's bounds"
+    # torch 2.14.1 / torchvision 0.29.1 are the pair that resolves together with torchrl 0.15.
+    .venv/bin/python -m pip install -q "torch==2.14.1" "torchvision==0.29.1"
+    .venv/bin/python -m pip install -q -e ".[test]"
+  fi
   # sapien pulls in opencv-python (GUI build) next to our opencv-python-headless; both own cv2/.
   # Keep only the headless build so that cv2 imports without X11/GL libraries.
   if .venv/bin/python -m pip show -q opencv-python >/dev/null 2>&1; then

@@ -321,3 +321,18 @@ def test_export_writes_a_small_policy_file_that_eval_and_demo_use(trained_run, t
     torch.save({"format": "something else"}, tmp_path / "other.pt")
     assert main(["eval", "--policy-file", str(tmp_path / "other.pt"), "--episodes", "1"]) == 2
     assert "not a rearrange policy file" in capsys.readouterr().err
+
+
+def test_trained_policy_protocol_on_two_workers_gives_the_records_of_one(trained_run, tmp_path):
+    records = {}
+    for workers in ("1", "2"):
+        out = tmp_path / f"workers{workers}"
+        argv = ["eval", "--checkpoint", str(trained_run), "--protocol", "ablation", "--episodes", "2"]
+        assert main([*argv, "--seed", "11", "--max-steps", "2", "--out-dir", str(out), "--workers", workers]) == 0
+        results = json.loads((out / "protocol.json").read_text())["results"]
+        records[workers] = {
+            name: [{k: v for k, v in r.items() if k != "wall_time_s"} for r in result["records"]]
+            for name, result in results.items()
+        }
+    assert records["1"] == records["2"]
+    assert [r["scenario_seed"] for r in records["1"]["general-7"]] == [11, 12]
