@@ -8,3 +8,4 @@ runs:
   - config: ../levers/push_correlation.yaml
   - config: ../levers/objects_3to5.yaml
   - config: ../levers/eq3_pixels.yaml
+  - config: ../levers/goal_aware.yaml
