@@ -164,7 +164,13 @@ def cmd_eval(args) -> int:
         for s in range(first, first + args.episodes)
     ]
     records = play_jobs(
-        jobs, spec, workers, video_failures=args.video_failures, progress=f"eval {opened.label} on {group}"
+        jobs,
+        spec,
+        workers,
+        video_failures=args.video_failures,
+        progress=f"eval {opened.label} on {group}",
+        backend=args.backend,
+        ray_address=args.ray_address,
     )
     summary = summarize(records)
     result = {
@@ -210,7 +216,7 @@ def _eval_protocol(args, spec, opened, workers: int) -> int:
     journal = EpisodeJournal(out_dir / "episodes.jsonl", header, resume=args.resume)
     if journal.done:
         print(f"--resume: {len(journal.done)} episodes already recorded in {journal.path}")
-    common = dict(env_kwargs=env_kwargs, workers=workers)
+    common = dict(env_kwargs=env_kwargs, workers=workers, backend=args.backend, ray_address=args.ray_address)
     results = run_protocol(
         spec,
         settings,
@@ -322,6 +328,17 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="simulator processes that play the episodes (default 1; 'auto': one per core); "
         "the records are those of --workers 1",
+    )
+    ev.add_argument(
+        "--backend",
+        default="process",
+        choices=["process", "ray"],
+        help="with --workers N: spawned processes on this machine, or Ray actors on a Ray cluster",
+    )
+    ev.add_argument(
+        "--ray-address",
+        default=None,
+        help="with --backend ray: the cluster to join (e.g. 10.0.0.1:6379; default: start a local one)",
     )
     ev.add_argument(
         "--resume",

@@ -59,12 +59,12 @@ else
   if [[ "$lock_python" == "$venv_python" ]]; then
     # the exact versions the project is tested with, then the project itself
     .venv/bin/python -m pip install -q --no-deps -r requirements.lock
-    .venv/bin/python -m pip install -q --no-deps -e ".[test]"
+    .venv/bin/python -m pip install -q --no-deps -e ".[test,ray]"
   else
     echo "[setup] Python $venv_python is not the Python $lock_python of requirements.lock: installing from pyproject.toml's bounds"
     # torch 2.14.1 / torchvision 0.29.1 are the pair that resolves together with torchrl 0.15.
     .venv/bin/python -m pip install -q "torch==2.14.1" "torchvision==0.29.1"
-    .venv/bin/python -m pip install -q -e ".[test]"
+    .venv/bin/python -m pip install -q -e ".[test,ray]"
   fi
   # sapien pulls in opencv-python (GUI build) next to our opencv-python-headless; both own cv2/.
   # Keep only the headless build so that cv2 imports without X11/GL libraries.

@@ -141,3 +141,77 @@ def test_cli_protocol_with_two_workers_writes_the_journal(tmp_path):
     assert sorted(protocol["results"]) == ["general-4", "general-7", "swap-3"]
     assert main([*argv, "--resume"]) == 0  # everything recorded: nothing is played again
     assert len((out / "episodes.jsonl").read_text().splitlines()) == 4
+
+
+# ---------------------------------------------------------------- Ray: a local head on the loopback address
+@pytest.fixture(scope="module")
+def ray_head(tmp_path_factory):
+    """A Ray head on 127.0.0.1 with two CPUs (two actors), stopped after the module's tests. Ray
+    (the [ray] extra, which scripts/setup.sh installs) authenticates with a token since 2.61: one
+    for this head, in the environment of the head and of this process (the driver)."""
+    import secrets
+    import socket
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import ray  # noqa: F401  (the extra must be installed: an ImportError is a failure, not a skip)
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    token, previous = secrets.token_hex(16), os.environ.get("RAY_AUTH_TOKEN")
+    os.environ["RAY_AUTH_TOKEN"] = token
+    ray_cli = str(Path(sys.executable).with_name("ray"))
+    temp = tmp_path_factory.mktemp("ray")
+    start = [ray_cli, "start", "--head", "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=2"]
+    start += ["--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={temp}"]
+    try:
+        subprocess.run(start, check=True, capture_output=True, timeout=180)
+        yield f"127.0.0.1:{port}"
+    finally:
+        subprocess.run([ray_cli, "stop", "--force"], capture_output=True, timeout=120)
+        if previous is None:
+            os.environ.pop("RAY_AUTH_TOKEN", None)
+        else:
+            os.environ["RAY_AUTH_TOKEN"] = previous
+
+
+def test_ray_actors_give_the_records_of_one_process(ray_head, oracle_jobs, sequential):
+    killed = []
+
+    def kill_first_dispatch_of_42(job, pid):
+        if job.seed == 42 and not killed:
+            killed.append(pid)
+            os.kill(pid, signal.SIGKILL)  # the head runs on this machine: its actors are local processes
+
+    records = play_jobs(
+        oracle_jobs,
+        PolicySpec("oracle"),
+        workers=2,
+        backend="ray",
+        ray_address=ray_head,
+        on_dispatch=kill_first_dispatch_of_42,
+    )
+    assert len(killed) == 1  # the killed actor's episode was played again by a new actor
+    assert without_wall_time(records) == without_wall_time(sequential)
+
+
+def test_cli_protocol_on_ray(ray_head, tmp_path):
+    out = tmp_path / "eval"
+    argv = ["eval", "--policy", "oracle", "--protocol", "ablation", "--episodes", "1", "--seed", "40"]
+    argv += ["--max-steps", "2", "--out-dir", str(out), "--workers", "2"]
+    assert main([*argv, "--backend", "ray", "--ray-address", ray_head]) == 0
+    ray_results = json.loads((out / "protocol.json").read_text())["results"]
+    assert main([*argv, "--workers", "1", "--out-dir", str(tmp_path / "one")]) == 0
+    one = json.loads((tmp_path / "one" / "protocol.json").read_text())["results"]
+    strip = lambda results: {  # noqa: E731
+        name: [{k: v for k, v in r.items() if k != "wall_time_s"} for r in res["records"]]
+        for name, res in results.items()
+    }
+    assert strip(ray_results) == strip(one)
+
+
+def test_unknown_backend_is_refused(oracle_jobs):
+    with pytest.raises(ValueError, match="backend='spark' is unknown"):
+        play_jobs(oracle_jobs, PolicySpec("oracle"), workers=2, backend="spark")

@@ -7,8 +7,10 @@ with one policy (a ``PolicySpec``, which each process opens for itself) and retu
 scene at every reset; the policies reset their per-episode state), so ``workers=N`` returns exactly
 the records of ``workers=1`` (wall times aside), in whatever order the workers finish.
 
-With ``workers > 1`` each worker is a spawned process that keeps one env per env setting and plays
-one job at a time. A worker that dies (killed, out of memory, a crash in the simulator) is
+With ``workers > 1`` each worker keeps one env per env setting and plays one job at a time: a
+spawned process of this machine (``backend="process"``), or a Ray actor anywhere on a Ray cluster
+(``backend="ray"``, ``pip install -e ".[ray]"``; ``ray_address`` None starts a local one), so that
+one command evaluates on many machines. A worker that dies (killed, out of memory, a crash in the simulator) is
 replaced, and its job is played again on another worker; a job whose worker died ``max_attempts``
 times is recorded as failed, with terminated reason and failure cause ``worker_died``.
 An exception inside an episode is a bug, not a death: it stops the evaluation with the worker's
@@ -32,6 +34,8 @@ from typing import Callable
 from rearrange.policies.spec import OpenPolicy, PolicySpec
 
 from .episodes import EpisodeRecord, play_seed
+
+BACKENDS = ("process", "ray")
 
 
 @dataclass(frozen=True)
@@ -172,9 +176,12 @@ def play_jobs(
     on_record: Callable[[EpisodeJob, EpisodeRecord], None] | None = None,
     max_attempts: int = 2,
     on_dispatch: Callable[[EpisodeJob, int], None] | None = None,
+    backend: str = "process",
+    ray_address: str | None = None,
 ) -> list[EpisodeRecord]:
     """Play every job on ``workers`` simulator processes (1: in this process) and return the records
-    in job order.
+    in job order. ``backend``: 'process' (spawned processes here) or 'ray' (Ray actors on the
+    cluster at ``ray_address``; None: a local one, started for this call).
 
     ``policy`` is a ``PolicySpec`` (which each worker opens), or for ``workers=1`` also a callable
     ``make_policy(env)``. The first ``video_failures`` failed jobs of each group (in job order) that
@@ -183,6 +190,8 @@ def play_jobs(
     worker process. ``progress`` labels a progress bar (None: none)."""
     from tqdm import tqdm
 
+    if backend not in BACKENDS:
+        raise ValueError(f"backend={backend!r} is unknown: allowed {', '.join(BACKENDS)}")
     if workers > 1 and len(jobs) > 1 and not isinstance(policy, PolicySpec):
         raise ValueError(f"workers={workers} needs a PolicySpec (which each process opens), not {policy!r}")
     if not video_failures:
@@ -209,7 +218,8 @@ def play_jobs(
             finally:
                 player.close()
         else:  # every failed job writes its video; those beyond the first video_failures are removed
-            _play_in_workers(jobs, policy, min(workers, len(jobs)), finished, max_attempts, on_dispatch)
+            play = _play_in_ray if backend == "ray" else _play_in_workers
+            play(jobs, policy, min(workers, len(jobs)), finished, max_attempts, on_dispatch, ray_address)
             failures = {}
             for job, record in zip(jobs, records):
                 if job.video_path is not None and not record.completed:
@@ -219,7 +229,7 @@ def play_jobs(
     return records
 
 
-def _play_in_workers(jobs, spec, workers, finished, max_attempts, on_dispatch):
+def _play_in_workers(jobs, spec, workers, finished, max_attempts, on_dispatch, ray_address=None):
     ctx = mp.get_context("spawn")  # a forked SAPIEN renderer or torch thread pool is not safe
     threads = max(1, (os.cpu_count() or 1) // workers)
     pending = list(range(len(jobs)))[::-1]  # a stack: pop() gives job order
@@ -271,6 +281,80 @@ def _play_in_workers(jobs, spec, workers, finished, max_attempts, on_dispatch):
     finally:
         for w in pool:
             w.stop()
+
+
+class _RayPlayer:
+    """A Ray actor's body: a ``_Player`` in the actor's process."""
+
+    def __init__(self, spec: PolicySpec, num_threads: int):
+        import torch
+
+        torch.set_num_threads(num_threads)
+        self.player = _Player(spec)
+
+    def pid(self) -> int:
+        return os.getpid()
+
+    def play(self, job: EpisodeJob) -> dict:
+        return self.player.play(job).to_dict()
+
+
+def _play_in_ray(jobs, spec, workers, finished, max_attempts, on_dispatch, ray_address):
+    try:
+        import ray
+    except ImportError:
+        raise ValueError('backend="ray" needs Ray: pip install -e ".[ray]"') from None
+
+    started = not ray.is_initialized()
+    if started:
+        ray.init(address=ray_address, include_dashboard=False, log_to_driver=False)
+    actor_class = ray.remote(num_cpus=1, max_restarts=0)(_RayPlayer)
+    threads = 1  # one core per actor (num_cpus=1)
+    pending = list(range(len(jobs)))[::-1]
+    attempts = [0] * len(jobs)
+    in_flight = {}  # ObjectRef -> (actor, pid, job index)
+
+    def dispatch(actor, pid):
+        if pending:
+            i = pending.pop()
+            attempts[i] += 1
+            in_flight[actor.play.remote(jobs[i])] = (actor, pid, i)
+            if on_dispatch is not None:
+                on_dispatch(jobs[i], pid)
+
+    def new_actor():
+        actor = actor_class.remote(spec, threads)
+        return actor, ray.get(actor.pid.remote())
+
+    actors = [new_actor() for _ in range(workers)]
+    try:
+        for actor, pid in actors:
+            dispatch(actor, pid)
+        while in_flight:
+            (ref,), _ = ray.wait(list(in_flight), num_returns=1)
+            actor, pid, i = in_flight.pop(ref)
+            try:
+                payload = ray.get(ref)
+            except ray.exceptions.RayActorError:  # the actor died mid-episode: replace it, play the job again
+                actors.remove((actor, pid))
+                if attempts[i] >= max_attempts:
+                    finished(i, died_record(jobs[i], attempts[i]))
+                else:
+                    pending.append(i)
+                actors.append(new_actor())
+                dispatch(*actors[-1])
+                continue
+            except ray.exceptions.RayTaskError as err:
+                raise RuntimeError(
+                    f"episode {jobs[i].group} seed {jobs[i].seed} failed in a Ray actor:\n{err}"
+                ) from None
+            finished(i, EpisodeRecord(**payload))
+            dispatch(actor, pid)
+    finally:
+        for actor, _ in actors:
+            ray.kill(actor)
+        if started:
+            ray.shutdown()
 
 
 class EpisodeJournal:

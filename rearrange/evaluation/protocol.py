@@ -96,6 +96,8 @@ def run_protocol(
     video_dir: Path | None = None,
     journal: EpisodeJournal | None = None,
     progress: bool = True,
+    backend: str = "process",
+    ray_address: str | None = None,
 ) -> dict:
     """Evaluate on every setting; returns {setting name: summary with records}.
 
@@ -104,7 +106,8 @@ def run_protocol(
     shared by every setting (robot, ``max_steps``, and a trained network's ``env_overrides()``). The
     first ``video_failures`` failed episodes of each setting (by seed) are written to
     ``video_dir/failure_<setting>_seed<seed>.mp4``. With a ``journal``, its finished episodes are
-    not played again and each new one is appended to it as it finishes."""
+    not played again and each new one is appended to it as it finishes. ``backend`` and
+    ``ray_address``: as ``play_jobs``."""
     jobs = protocol_jobs(settings, episodes, seed, shapes, env_kwargs, video_dir if video_failures else None)
     done = dict(journal.done) if journal is not None else {}
     todo = [job for job in jobs if job.key not in done]
@@ -115,6 +118,8 @@ def run_protocol(
         video_failures=video_failures,
         progress=f"protocol ({len(settings)} settings)" if progress else None,
         on_record=None if journal is None else journal.append,
+        backend=backend,
+        ray_address=ray_address,
     )
     done.update({job.key: r for job, r in zip(todo, records)})
     results = {}
