@@ -27,6 +27,7 @@ nav:
   - Paper to code: paper-to-code.md
   - Reproduction: reproduction.md
   - Ablations: ablations.md
+  - Scaling out: scaling.md
   - Reusing the modules: reuse.md
   - Troubleshooting: troubleshooting.md
 
