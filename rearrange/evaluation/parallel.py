@@ -148,23 +148,56 @@ def _worker_main(conn, spec: PolicySpec, num_threads: int):
         player.close()
 
 
-class _Worker:
-    def __init__(self, ctx, spec: PolicySpec, num_threads: int):
-        self.conn, child = ctx.Pipe()
-        self.process = ctx.Process(target=_worker_main, args=(child, spec, num_threads), daemon=True)
-        self.process.start()
-        child.close()
-        self.job_index: int | None = None
+class _ProcessWorkers:
+    """Transport of ``_dispatch``: spawned processes of this machine, one Pipe each."""
 
-    def stop(self):
-        try:
-            self.conn.send(None)
-        except (BrokenPipeError, OSError):
-            pass
-        self.process.join(timeout=10)
-        if self.process.is_alive():
-            self.process.kill()
-            self.process.join()
+    label = "a worker"
+
+    def __init__(self, spec: PolicySpec, workers: int, ray_address=None):
+        self.ctx = mp.get_context("spawn")  # a forked SAPIEN renderer or torch thread pool is not safe
+        self.spec, self.threads = spec, max(1, (os.cpu_count() or 1) // workers)
+        self.running = []  # (process, conn)
+
+    def start(self):
+        conn, child = self.ctx.Pipe()
+        process = self.ctx.Process(target=_worker_main, args=(child, self.spec, self.threads), daemon=True)
+        process.start()
+        child.close()
+        worker = (process, conn)
+        self.running.append(worker)
+        return worker
+
+    def pid(self, worker) -> int:
+        return worker[0].pid
+
+    def send(self, worker, job: EpisodeJob):
+        worker[1].send(job)
+
+    def next_result(self, busy: list):
+        """(worker, ('record', dict) | ('error', text) | None): the first busy worker that answered
+        or died (None)."""
+        ready = set(wait([c for _, c in busy] + [p.sentinel for p, _ in busy]))
+        for process, conn in busy:
+            if conn in ready or process.sentinel in ready:
+                try:
+                    return (process, conn), (conn.recv() if conn.poll() else None)
+                except (EOFError, OSError):
+                    return (process, conn), None
+
+    def discard(self, worker):
+        worker[0].join()
+        self.running.remove(worker)
+
+    def close(self):
+        for process, conn in self.running:
+            try:
+                conn.send(None)
+            except (BrokenPipeError, OSError):
+                pass
+            process.join(timeout=10)
+            if process.is_alive():
+                process.kill()
+                process.join()
 
 
 def play_jobs(
@@ -218,8 +251,9 @@ def play_jobs(
             finally:
                 player.close()
         else:  # every failed job writes its video; those beyond the first video_failures are removed
-            play = _play_in_ray if backend == "ray" else _play_in_workers
-            play(jobs, policy, min(workers, len(jobs)), finished, max_attempts, on_dispatch, ray_address)
+            n = min(workers, len(jobs))
+            transport = (_RayActors if backend == "ray" else _ProcessWorkers)(policy, n, ray_address)
+            _dispatch(transport, jobs, n, finished, max_attempts, on_dispatch)
             failures = {}
             for job, record in zip(jobs, records):
                 if job.video_path is not None and not record.completed:
@@ -229,58 +263,46 @@ def play_jobs(
     return records
 
 
-def _play_in_workers(jobs, spec, workers, finished, max_attempts, on_dispatch, ray_address=None):
-    ctx = mp.get_context("spawn")  # a forked SAPIEN renderer or torch thread pool is not safe
-    threads = max(1, (os.cpu_count() or 1) // workers)
+def _dispatch(transport, jobs, workers, finished, max_attempts, on_dispatch):
+    """Keep ``workers`` workers of ``transport`` busy with one job each until every job has a
+    record; a worker that dies is replaced and its job played again (``max_attempts`` in all)."""
     pending = list(range(len(jobs)))[::-1]  # a stack: pop() gives job order
     attempts = [0] * len(jobs)
-    pool = [_Worker(ctx, spec, threads) for _ in range(workers)]
+    job_of = {}  # busy worker -> job index
 
     def dispatch(worker):
         if pending:
             i = pending.pop()
             attempts[i] += 1
-            worker.job_index = i
-            worker.conn.send(jobs[i])
+            job_of[worker] = i
+            transport.send(worker, jobs[i])
             if on_dispatch is not None:
-                on_dispatch(jobs[i], worker.process.pid)
+                on_dispatch(jobs[i], transport.pid(worker))
 
     try:
-        for worker in pool:
+        for _ in range(workers):
+            dispatch(transport.start())
+        while job_of:
+            worker, message = transport.next_result(list(job_of))
+            i = job_of.pop(worker)
+            if message is None:  # the worker died mid-episode: replace it, play its job again
+                transport.discard(worker)
+                if attempts[i] >= max_attempts:
+                    finished(i, died_record(jobs[i], attempts[i]))
+                else:
+                    pending.append(i)
+                if pending:
+                    dispatch(transport.start())
+                continue
+            kind, payload = message
+            if kind == "error":
+                raise RuntimeError(
+                    f"episode {jobs[i].group} seed {jobs[i].seed} failed in {transport.label}:\n{payload}"
+                )
+            finished(i, EpisodeRecord(**payload))
             dispatch(worker)
-        while any(w.job_index is not None for w in pool):
-            busy = [w for w in pool if w.job_index is not None]
-            ready = set(wait([w.conn for w in busy] + [w.process.sentinel for w in busy]))
-            for w in busy:
-                if w.conn not in ready and w.process.sentinel not in ready:
-                    continue
-                i = w.job_index
-                message = None
-                try:
-                    if w.conn.poll():
-                        message = w.conn.recv()
-                except (EOFError, OSError):
-                    message = None
-                if message is None:  # the worker died mid-episode: replace it, play its job again
-                    w.process.join()
-                    pool.remove(w)
-                    if attempts[i] >= max_attempts:
-                        finished(i, died_record(jobs[i], attempts[i]))
-                    else:
-                        pending.append(i)
-                    w = _Worker(ctx, spec, threads)
-                    pool.append(w)
-                    dispatch(w)
-                    continue
-                kind, payload = message
-                if kind == "error":
-                    raise RuntimeError(f"episode {jobs[i].group} seed {jobs[i].seed} failed in a worker:\n{payload}")
-                w.job_index = None
-                finished(i, EpisodeRecord(**payload))
-                dispatch(w)
     finally:
-        for w in pool:
-            w.stop()
+        transport.close()
 
 
 class _RayPlayer:
@@ -299,62 +321,52 @@ class _RayPlayer:
         return self.player.play(job).to_dict()
 
 
-def _play_in_ray(jobs, spec, workers, finished, max_attempts, on_dispatch, ray_address):
-    try:
-        import ray
-    except ImportError:
-        raise ValueError('backend="ray" needs Ray: pip install -e ".[ray]"') from None
+class _RayActors:
+    """Transport of ``_dispatch``: Ray actors (one CPU each) on the cluster at ``ray_address``
+    (None: a local one, started here and shut down by ``close``)."""
 
-    started = not ray.is_initialized()
-    if started:
-        ray.init(address=ray_address, include_dashboard=False, log_to_driver=False)
-    actor_class = ray.remote(num_cpus=1, max_restarts=0)(_RayPlayer)
-    threads = 1  # one core per actor (num_cpus=1)
-    pending = list(range(len(jobs)))[::-1]
-    attempts = [0] * len(jobs)
-    in_flight = {}  # ObjectRef -> (actor, pid, job index)
+    label = "a Ray actor"
 
-    def dispatch(actor, pid):
-        if pending:
-            i = pending.pop()
-            attempts[i] += 1
-            in_flight[actor.play.remote(jobs[i])] = (actor, pid, i)
-            if on_dispatch is not None:
-                on_dispatch(jobs[i], pid)
+    def __init__(self, spec: PolicySpec, workers: int, ray_address=None):
+        try:
+            import ray
+        except ImportError:
+            raise ValueError('backend="ray" needs Ray: pip install -e ".[ray]"') from None
+        self.ray, self.started = ray, not ray.is_initialized()
+        if self.started:
+            ray.init(address=ray_address, include_dashboard=False, log_to_driver=False)
+        self.actor_class = ray.remote(num_cpus=1, max_restarts=0)(_RayPlayer)
+        self.spec, self.running, self.in_flight = spec, {}, {}  # actor -> pid; ObjectRef -> actor
 
-    def new_actor():
-        actor = actor_class.remote(spec, threads)
-        return actor, ray.get(actor.pid.remote())
+    def start(self):
+        actor = self.actor_class.remote(self.spec, 1)  # one thread: one core per actor
+        self.running[actor] = self.ray.get(actor.pid.remote())
+        return actor
 
-    actors = [new_actor() for _ in range(workers)]
-    try:
-        for actor, pid in actors:
-            dispatch(actor, pid)
-        while in_flight:
-            (ref,), _ = ray.wait(list(in_flight), num_returns=1)
-            actor, pid, i = in_flight.pop(ref)
-            try:
-                payload = ray.get(ref)
-            except ray.exceptions.RayActorError:  # the actor died mid-episode: replace it, play the job again
-                actors.remove((actor, pid))
-                if attempts[i] >= max_attempts:
-                    finished(i, died_record(jobs[i], attempts[i]))
-                else:
-                    pending.append(i)
-                actors.append(new_actor())
-                dispatch(*actors[-1])
-                continue
-            except ray.exceptions.RayTaskError as err:
-                raise RuntimeError(
-                    f"episode {jobs[i].group} seed {jobs[i].seed} failed in a Ray actor:\n{err}"
-                ) from None
-            finished(i, EpisodeRecord(**payload))
-            dispatch(actor, pid)
-    finally:
-        for actor, _ in actors:
-            ray.kill(actor)
-        if started:
-            ray.shutdown()
+    def pid(self, actor) -> int:
+        return self.running[actor]
+
+    def send(self, actor, job: EpisodeJob):
+        self.in_flight[actor.play.remote(job)] = actor
+
+    def next_result(self, busy: list):
+        (ref,), _ = self.ray.wait(list(self.in_flight), num_returns=1)
+        actor = self.in_flight.pop(ref)
+        try:
+            return actor, ("record", self.ray.get(ref))
+        except self.ray.exceptions.RayActorError:
+            return actor, None
+        except self.ray.exceptions.RayTaskError as err:
+            return actor, ("error", str(err))
+
+    def discard(self, actor):
+        self.running.pop(actor)
+
+    def close(self):
+        for actor in self.running:
+            self.ray.kill(actor)
+        if self.started:
+            self.ray.shutdown()
 
 
 class EpisodeJournal:
