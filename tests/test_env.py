@@ -213,6 +213,58 @@ def test_a_push_that_knocks_a_placed_object_off_its_goal_earns_push_harmful():
         env.close()
 
 
+def test_push_singulated_needs_a_moved_object_that_was_in_clutter_and_got_farther():
+    from rearrange.envs.rewards import push_singulated
+
+    pair = np.array([[0.0, 0.0, 0.02], [0.05, 0.0, 0.02], [0.20, 0.20, 0.02]])
+    apart = pair.copy()
+    apart[1, 1] = 0.06  # object 1 pushed sideways: its gap to object 0 grows from 5 to ~7.8 cm
+    assert push_singulated(pair, apart, clutter_radius=0.08)
+    assert not push_singulated(pair, pair, clutter_radius=0.08)  # nothing moved
+    far = pair.copy()
+    far[2, 0] = 0.30  # the isolated object moved: it had no neighbour within 8 cm
+    assert not push_singulated(pair, far, clutter_radius=0.08)
+    closer = pair.copy()
+    closer[1, 0] = 0.035  # moved, but towards its neighbour
+    assert not push_singulated(pair, closer, clutter_radius=0.08)
+    assert push_singulated(pair, apart, clutter_radius=0.08) and not push_singulated(pair, apart, clutter_radius=0.04)
+    assert not push_singulated(pair[:1], apart[:1], clutter_radius=0.08)  # one object: no clutter
+
+
+def test_push_idle_pays_a_push_that_singulates_nothing_less_than_one_that_does():
+    """push_idle: an isolated object pushed earns push_idle; an object pushed out of a pair, push_success."""
+    rewards = RewardConfig(push_idle=-0.1)
+    env = RearrangeEnv(num_objects=3, seed=11, rewards=rewards)
+    try:
+        td = env.reset()
+        radii = [o.footprint_radius for o in env.scenario.objects]
+        poses = env.scenario.initial_poses.copy()
+        gap = radii[0] + radii[1] + 0.01
+        assert gap < rewards.clutter_radius
+        poses[:, :2] = [(-0.05, 0.0), (-0.05 + gap, 0.0), (0.12, 0.12)]  # a pair, and one alone
+        env.task.set_object_poses(poses)
+        env.task.settle()
+        row, col = _empty_pixel({"depth_heightmap": torch.as_tensor(env.task.heightmaps()[1])})
+        # a push into free space, so that the env's observation shows the objects where they now are
+        out = env.step(td.set("action", torch.tensor(encode_action(Primitive.PUSH, 0, row, col))))["next"]
+
+        action = _push_through(env, 2, out["depth_heightmap"].numpy())
+        assert action is not None
+        out = env.step(out.set("action", torch.tensor(action)))["next"]
+        assert out["push_success"].item() and out["reward"].item() == pytest.approx(-0.1)
+
+        positions = env.task.object_positions()
+        gap_before = np.linalg.norm(positions[1, :2] - positions[0, :2])
+        action = _push_through(env, 1, out["depth_heightmap"].numpy())
+        assert action is not None and decode_action(action, *env.action_shape[1:]).rotation != 0  # not into 0
+        out = env.step(out.set("action", torch.tensor(action)))["next"]
+        positions = env.task.object_positions()
+        assert np.linalg.norm(positions[1, :2] - positions[0, :2]) > gap_before + 0.01
+        assert out["push_success"].item() and out["reward"].item() == rewards.push_success
+    finally:
+        env.close()
+
+
 def test_object_leaving_the_table_terminates_without_exception(env):
     td = env.reset()
     poses = env.scenario.initial_poses.copy()

@@ -22,6 +22,13 @@ class RewardConfig:
     # (0.5, the default); the failure causes show them as the CPU recipe's main loss (docs/reproduction.md),
     # and with gamma = 0 only the immediate reward can tell the PUSH head that they undo work.
     push_harmful: float = 0.5
+    # ... when the push singulated nothing (``push_singulated``): no object that it moved had a
+    # neighbour within ``clutter_radius`` before and got farther from it. The paper uses PUSH "only to
+    # singulate cluttered objects"; its reward pays for any depth change (0.5, the default), which in
+    # spread-out scenes pays for pushes that do no work (the ``push_no_progress`` failures). 0.0 pays
+    # only for the pushes the paper means.
+    push_idle: float = 0.5
+    clutter_radius: float = 0.08  # m between object centres (x, y): closer neighbours are in clutter
     push_min_pixels: int = 300  # VPG's rule: at least this many 2 mm pixels (12 cm^2) changed ...
     push_min_change: float = 0.01  # ... by more than 1 cm ...
     push_max_change: float = 0.30  # ... and less than 30 cm
@@ -33,6 +40,8 @@ class RewardConfig:
             "grasp_placed",
             "push_success",
             "push_harmful",
+            "push_idle",
+            "clutter_radius",
             "push_min_change",
             "push_max_change",
             "completion_threshold",
@@ -40,6 +49,8 @@ class RewardConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
                 raise ValueError(f"{name}={value!r} must be a finite number")
+        if self.clutter_radius <= 0:
+            raise ValueError(f"clutter_radius={self.clutter_radius!r} must be > 0 (metres)")
         if self.completion_threshold <= 0:
             raise ValueError(f"completion_threshold={self.completion_threshold!r} must be > 0 (metres)")
         if self.push_min_pixels < 1:
@@ -81,6 +92,31 @@ def depth_changed(
     diff = np.abs(np.asarray(after) - np.asarray(before))
     changed = (diff > config.push_min_change) & (diff < config.push_max_change)
     return int(changed.sum()) > config.push_min_pixels * (0.002 / resolution) ** 2
+
+
+SINGULATION_MIN_MOVE = 0.01  # m: an object moved by a push (x, y) and a neighbour gap that grew
+
+
+def push_singulated(before: np.ndarray, after: np.ndarray, clutter_radius: float) -> bool:
+    """Did a PUSH singulate: did some object that it moved, and that had a neighbour within
+    ``clutter_radius`` (centre to centre, x, y) before, end farther from its nearest neighbour?
+
+    "Moved" and "farther" both mean by more than ``SINGULATION_MIN_MOVE``. Shapes: before, after
+    [N, 3] object positions (m); a scene of one object has nothing to singulate.
+    """
+    before, after = np.asarray(before, dtype=float)[:, :2], np.asarray(after, dtype=float)[:, :2]
+    if len(before) < 2:
+        return False
+
+    def nearest_gap(points):
+        gaps = np.linalg.norm(points[:, None] - points[None], axis=-1)
+        np.fill_diagonal(gaps, np.inf)
+        return gaps.min(axis=1)
+
+    gap_before, gap_after = nearest_gap(before), nearest_gap(after)
+    moved = np.linalg.norm(after - before, axis=-1) > SINGULATION_MIN_MOVE
+    freed = (gap_before < clutter_radius) & (gap_after > gap_before + SINGULATION_MIN_MOVE)
+    return bool((moved & freed).any())
 
 
 def is_completed(distances: np.ndarray, threshold: float) -> bool:

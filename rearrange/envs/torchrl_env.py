@@ -27,7 +27,7 @@ from . import task as _task  # noqa: F401  (registers TabletopRearrange-v1)
 from .actions import NUM_PRIMITIVES, Primitive, decode_action, num_actions
 from .objects import FAMILIES, SHAPE_SETS
 from .primitives import PUSH_BACKOFF, PUSH_SUPPORT_RADIUS, Primitives, RobotMotion
-from .rewards import RewardConfig, depth_changed, goal_distances, is_completed, place_reward
+from .rewards import RewardConfig, depth_changed, goal_distances, is_completed, place_reward, push_singulated
 from .robots import get_robot
 from .scenarios import MAX_OBJECTS, SCENARIO_KINDS, Scenario, make_scenario
 from .workspace import Workspace, pixel_to_world, world_to_pixel
@@ -304,6 +304,7 @@ class RearrangeEnv(EnvBase):
         x, y = (float(v) for v in pixel_to_world(row, col, self.workspace))
         before = self._obs
         distances_before = self.goal_distances()
+        positions_before = self.task.object_positions()
         grasp_success = push_success = False
         self.grasped_placed_object = False
         reward = 0.0
@@ -335,7 +336,14 @@ class RearrangeEnv(EnvBase):
             push_success = depth_changed(before["depth_heightmap"], depth, cfg.rewards, self.workspace.resolution)
             threshold = cfg.rewards.completion_threshold
             harmful = out_of_workspace or bool(((distances_before < threshold) & (distances >= threshold)).any())
-            reward = (cfg.rewards.push_harmful if harmful else cfg.rewards.push_success) if push_success else 0.0
+            if not push_success:
+                reward = 0.0
+            elif harmful:
+                reward = cfg.rewards.push_harmful
+            elif push_singulated(positions_before, self.task.object_positions(), cfg.rewards.clutter_radius):
+                reward = cfg.rewards.push_success
+            else:
+                reward = cfg.rewards.push_idle
         elif primitive == Primitive.GRASP:
             if grasp_success:
                 self.grasped_placed_object = bool(
