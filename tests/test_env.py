@@ -447,3 +447,28 @@ def test_num_objects_max_gives_each_seed_its_own_object_count():
     ):
         with pytest.raises(ValueError, match="num_objects_max"):
             RearrangeEnv(**bad)
+
+
+def test_an_episode_depends_on_its_seed_alone_not_on_the_episodes_before_it():
+    """Each reset rebuilds the scene: the same seed after different predecessors (other seeds,
+    other object counts, an episode left unfinished) gives the same record, step for step."""
+    from rearrange.evaluation.episodes import play_seed
+
+    def record(env, seed):
+        out = play_seed(env, OraclePolicy(env), seed).to_dict()
+        out.pop("wall_time_s")
+        return out
+
+    kwargs = dict(num_objects=2, num_objects_max=3, heightmap_pixels=64, num_rotations=8, max_steps=6)
+    fresh, used = RearrangeEnv(**kwargs), RearrangeEnv(**kwargs)
+    try:
+        alone = record(fresh, 30)
+        used.set_seed(31)
+        td = used.reset()
+        used.step(OraclePolicy(used)(td))  # an episode left after one primitive
+        record(used, 33)
+        assert record(used, 30) == alone
+        assert alone["primitives"] > 0
+    finally:
+        fresh.close()
+        used.close()

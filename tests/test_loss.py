@@ -157,3 +157,24 @@ def test_ablation_switches_pass_through_to_the_network():
         QNetConfig(backbone="densenet121", mode="fast", num_rotations=R), backbone="resnet18", grasp_correlation=False
     )
     assert built.value_network.config.backbone == "resnet18" and built.value_network.config.grasp_correlation is False
+
+
+def test_one_learning_step_equals_the_reference_computed_before_the_speed_ups():
+    """The training speed-ups change no loss: one learning step (train mode, executed-only, a PUSH, a
+    GRASP and a PLACE) on the fixed batch of tests/data/make_reference_q.py gives the loss terms and
+    trunk gradient norm committed from commit d21f05a, within float tolerance."""
+    import sys
+    from pathlib import Path
+
+    data = Path(__file__).parent / "data"
+    sys.path.insert(0, str(data))
+    try:
+        import make_reference_q as reference
+    finally:
+        sys.path.remove(str(data))
+    expected = torch.load(data / "reference_q.pt", weights_only=True)["loss"]
+    got = reference.reference_loss()
+    assert set(got) == set(expected)
+    assert all(float(expected[k]) > 0 for k in ("loss_push", "loss_grasp", "loss_place"))  # every term is live
+    for key, value in expected.items():
+        torch.testing.assert_close(got[key], value, rtol=1e-4, atol=1e-6)

@@ -297,3 +297,25 @@ def test_eq3_on_pixels_reads_the_heightmaps_similarity(mode):
     assert similarity.shape[-3] == 4  # the pooled colour and depth, not the trunks' channels
     assert not torch.allclose(grasp_same, grasp_other)
     assert not torch.allclose(grasp_other, grasp_shared)
+
+
+@pytest.mark.parametrize("mode", ["fast", "faithful"])
+def test_q_maps_equal_the_reference_computed_before_the_speed_ups(mode):
+    """The decision's speed-ups change no Q value: the network of tests/data/make_reference_q.py
+    (seeded weights, fixed inputs) gives the maps committed from commit d21f05a, within float
+    tolerance (1e-4 of the maps' range: channels-last convolutions sum in another order)."""
+    import sys
+    from pathlib import Path
+
+    data = Path(__file__).parent / "data"
+    sys.path.insert(0, str(data))
+    try:
+        import make_reference_q as reference
+    finally:
+        sys.path.remove(str(data))
+    expected = torch.load(data / "reference_q.pt", weights_only=True)[mode]
+    q = reference.reference_q(mode)[..., ::2, ::2]
+    assert q.shape == expected.shape
+    scale = float(expected.max() - expected.min())
+    assert scale > 1.0  # the maps are not flat: the comparison has something to compare
+    torch.testing.assert_close(q, expected, rtol=0.0, atol=1e-4 * scale)

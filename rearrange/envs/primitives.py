@@ -1,7 +1,11 @@
 """PUSH, GRASP and PLACE executed by the robot in physics, from (rotation, pixel) and the heightmap.
 
-The robot moves its TCP along straight Cartesian segments through ManiSkill's ``pd_ee_pose``
-controller (absolute end-effector targets, solved by IK every control step; no motion planner). Each
+The robot moves its TCP along straight Cartesian segments of waypoints, one per control step (no
+motion planner). Each waypoint is the absolute TCP pose that ManiSkill's ``pd_ee_pose`` controller
+takes, and it is solved the way that controller solves it on the CPU (SAPIEN's Pinocchio CLIK from
+the current joint positions, the controller's own model and joint masks), then driven as joint
+targets of the arm's PD drives. Calling the Pinocchio model directly, with numpy, skips the
+controller's batch-1 torch pose algebra, which took about half the time of a primitive. Each
 primitive starts and ends at the robot's rest pose, out of the camera's view. Nothing is teleported:
 objects move only by contact with the gripper.
 
@@ -15,7 +19,8 @@ from typing import Callable
 
 import numpy as np
 import torch
-from mani_skill.utils.geometry.rotation_conversions import matrix_to_euler_angles
+import sapien
+from transforms3d.quaternions import mat2quat
 
 from .task import TabletopRearrangeEnv, quaternion_yaw
 
@@ -54,14 +59,41 @@ class RobotMotion:
         self.on_control_step = on_control_step
         self.control_steps = 0
         self.gripper_target = self.spec.gripper_open
+        self._agent = None  # the ManiSkill agent that the handles below belong to (``_bind``)
+
+    def _bind(self):
+        """Handles on the current robot: its SAPIEN articulation and TCP link (read without torch) and
+        ``pd_ee_pose``'s Pinocchio model and joint orders. A reset rebuilds the scene and the agent
+        (ManiSkill's reconfiguration), so they are looked up again whenever the agent changed."""
+        agent = self.task.agent
+        if agent is self._agent:
+            return
+        controllers = agent.controller.controllers
+        self._arm, self._gripper = controllers["arm"], controllers["gripper"]
+        kinematics = self._arm.kinematics  # pd_ee_pose's solver: Pinocchio on the CPU
+        self._pinocchio = kinematics.pmodel
+        self._ik_link = kinematics.end_link_idx
+        self._ik_joints = kinematics.pmodel_active_joint_indices.cpu().numpy()  # articulation -> model order
+        self._ik_qmask = kinematics.qmask.cpu().numpy().astype(np.int32)
+        self._ik_arm = kinematics.pmodel_controlled_joint_indices.cpu().numpy()  # model order -> arm joints
+        self._robot = agent.robot._objs[0]
+        self._tcp = agent.tcp._objs[0]
+        base = agent.robot.pose
+        self._base_p = base.p[0].cpu().numpy().astype(np.float64)
+        base_yaw = float(quaternion_yaw(base.q[0].cpu().numpy()))
+        c, s = np.cos(-base_yaw), np.sin(-base_yaw)
+        self._to_base = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+        self._agent = agent
 
     # ---------------------------------------------------------------- low level
     def tcp_position(self) -> np.ndarray:
-        return self.task.agent.tcp.pose.p[0].cpu().numpy().astype(np.float64)
+        self._bind()
+        return np.asarray(self._tcp.entity_pose.p, dtype=np.float64)
 
     def tcp_yaw(self) -> float:
         """Yaw of the closing axis (TCP y axis) about world z."""
-        q = self.task.agent.tcp.pose.q[0].cpu().numpy().astype(np.float64)
+        self._bind()
+        q = np.asarray(self._tcp.entity_pose.q, dtype=np.float64)
         # the TCP y axis is R[:, 1]; its yaw is atan2 of its xy components
         w, x, y, z = q
         ry = np.array([2 * (x * y - w * z), 1 - 2 * (x * x + z * z)])
@@ -72,16 +104,26 @@ class RobotMotion:
         qpos = self.task.agent.robot.get_qpos()[0].cpu().numpy()
         return float(np.sum(qpos[-2:]))
 
+    def arm_joint_targets(self, position: np.ndarray, yaw: float) -> np.ndarray | None:
+        """Arm joint positions that put the TCP at ``position`` (world) pointing down with its closing
+        axis at ``yaw``: ``pd_ee_pose``'s CPU solve (100 CLIK iterations from the current joint
+        positions), or None where it does not converge (the drives then keep their targets)."""
+        self._bind()
+        target = sapien.Pose(
+            self._to_base @ (np.asarray(position, np.float64) - self._base_p),
+            mat2quat(self._to_base @ top_down_rotation(yaw)),
+        )
+        qpos = self._robot.get_qpos()[self._ik_joints]
+        result, success, _ = self._pinocchio.compute_inverse_kinematics(
+            self._ik_link, target, initial_qpos=qpos, active_qmask=self._ik_qmask, max_iterations=100
+        )
+        return np.asarray(result)[self._ik_arm] if success else None
+
     def _command(self, position: np.ndarray, yaw: float):
-        base = self.task.agent.robot.pose
-        base_p = base.p[0].cpu().numpy().astype(np.float64)
-        base_yaw = float(quaternion_yaw(base.q[0].cpu().numpy()))
-        c, s = np.cos(-base_yaw), np.sin(-base_yaw)
-        to_base = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-        rot = to_base @ top_down_rotation(yaw)
-        euler = matrix_to_euler_angles(torch.as_tensor(rot[None], dtype=torch.float32), "XYZ")[0].numpy()
-        action = np.concatenate([to_base @ (position - base_p), euler, [self.gripper_target]]).astype(np.float32)
-        self.task.control_step(action)
+        targets = self.arm_joint_targets(position, yaw)
+        if targets is not None:
+            self._arm.set_drive_targets(torch.as_tensor(targets, dtype=torch.float32)[None])
+        self.task.control_step(None)
         self.control_steps += 1
         if self.on_control_step is not None:
             self.on_control_step()
@@ -110,6 +152,8 @@ class RobotMotion:
     def set_gripper(self, target: float, steps: int = 12):
         position, yaw = self.tcp_position(), self.tcp_yaw()
         self.gripper_target = target
+        self._bind()
+        self._gripper.set_action(torch.tensor([[target]], dtype=torch.float32))
         for _ in range(steps):
             self._command(position, yaw)
 

@@ -12,6 +12,7 @@ then it lays out the initial arrangement. The settled goal positions are the goa
 
 from __future__ import annotations
 
+import gc
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,6 +29,8 @@ from .heightmaps import rgbd_to_heightmaps
 from .objects import build_object
 from .robots import ROBOTS, get_robot
 from .workspace import Workspace
+
+FULL_COLLECT_EVERY = 8  # scene rebuilds (resets) between full garbage collections (``_clear``)
 
 TABLE_HALF_SIZE = (0.45, 0.45, 0.02)  # the table top is larger than the workspace, centred on it
 CAMERA_HEIGHT = 1.0  # metres above the table; high and narrow keeps the view close to orthographic
@@ -91,6 +94,26 @@ class TabletopRearrangeEnv(BaseEnv):
         super().__init__(*args, robot_uids=self.robot_spec.agent_uid, **kwargs)
 
     # ------------------------------------------------------------------ ManiSkill configuration
+    def _clear(self):
+        """ManiSkill's ``BaseEnv._clear``, with its full ``gc.collect()`` only every
+        ``FULL_COLLECT_EVERY`` scene rebuilds on the CPU backend.
+
+        Every episode here has new objects, so every reset rebuilds the scene (``reconfiguration_freq``
+        1), and the full collection after each took 0.26 s of a 0.4 s reset. The old scene's
+        reference cycles outlive an episode, so only a full collection frees them (without one,
+        memory grew by about 0.5 MB per reset); one every few rebuilds bounds that."""
+        if self._sim_device.is_cuda():
+            return super()._clear()
+        self._close_viewer()
+        self.agent = None
+        self._sensors = dict()
+        self._human_render_cameras = dict()
+        self.scene = None
+        self._hidden_objects = []
+        self._rebuilds = getattr(self, "_rebuilds", 0) + 1
+        if self._rebuilds % FULL_COLLECT_EVERY == 0:
+            gc.collect()
+
     @property
     def _default_sim_config(self):
         return SimConfig(sim_freq=100, control_freq=20)

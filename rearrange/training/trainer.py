@@ -123,6 +123,8 @@ class Trainer:
 
         self.iteration = 0
         self.episodes = 0
+        # wall seconds of this process's iterations in their three parts (``rearrange bench train``)
+        self.seconds = dict(env=0.0, decision=0.0, learn=0.0)
         w = cfg.logging.window
         self.grasps, self.grasps_after_push, self.pushes = deque(maxlen=w), deque(maxlen=w), deque(maxlen=w)
         self.episode_outcomes: deque = deque(maxlen=20)  # (completed, steps)
@@ -306,18 +308,24 @@ class Trainer:
         with tqdm(total=target, initial=self.iteration, desc=f"train {cfg.name}", unit="it", dynamic_ncols=True) as bar:
             while self.iteration < target:
                 td = self.td
+                clock = time.perf_counter()
                 self.act(td)
                 primitive = int(decode_action(int(td["action"]), *self.env.action_shape[1:]).primitive)
+                clock = self._lap("decision", clock)
                 transition = self.env.step(td)
                 nxt = transition["next"]
+                clock = self._lap("env", clock)
                 losses = self.learn(transition)
+                self._lap("learn", clock)
                 self.policy[-1].step()  # anneal epsilon
                 self._record_outcome(primitive, nxt)
                 self.iteration += 1
                 if bool(nxt["done"]):
                     self.episodes += 1
                     self.episode_outcomes.append((bool(nxt["completed"]), int(self.env.steps)))
+                    clock = time.perf_counter()
                     self.td = self.env.reset()
+                    self._lap("env", clock)
                     self.qnet.reset_goal_cache()
                     self.previous_primitive = None
                 else:
@@ -337,6 +345,11 @@ class Trainer:
                 bar.update(1)
         self.logger.close()
         return self.run_dir
+
+    def _lap(self, part: str, since: float) -> float:
+        now = time.perf_counter()
+        self.seconds[part] += now - since
+        return now
 
     def close(self):
         self.env.close()
