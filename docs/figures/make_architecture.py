@@ -182,7 +182,7 @@ def draw() -> plt.Figure:
         41,
         "RearrangeEnv.step",
         "decode_action(action)\n→ (primitive, k, row, col)\n\npixel_to_world: (x, y)\nyaw θ_k = 2πk / R\n\n"
-        "Primitives.push / grasp /\nplace: Cartesian waypoints\nthrough ManiSkill's\npd_ee_pose controller,\nphysics, re-render\n\n"
+        "Primitives.push / grasp /\nplace: Cartesian waypoints,\npd_ee_pose's IK -> arm\njoint targets,\nphysics, re-render\n\n"
         "→ next: heightmaps, reward,\ngrasp_success, push_success,\ncompleted, done",
         SIM,
     )

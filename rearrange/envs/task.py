@@ -223,7 +223,8 @@ class TabletopRearrangeEnv(BaseEnv):
         return self._rest_tcp_position
 
     def control_step(self, action: np.ndarray | None):
-        """One control step (pd_ee_pose arm target + gripper target; None keeps the drive targets),
+        """One control step: a ``pd_ee_pose`` action (arm target + gripper target) or None, which keeps
+        the drive targets that were set (the primitives set them themselves, ``RobotMotion``);
         physics only, no rendering."""
         self._step_action(None if action is None else torch.as_tensor(action, dtype=torch.float32)[None])
 
