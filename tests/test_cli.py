@@ -1,12 +1,15 @@
 """The command line: eval JSON, demo video, env benchmark, and clear errors."""
 
 import json
+from pathlib import Path
 
 import cv2
 import imageio.v2 as imageio
 import pytest
 
 from rearrange.cli import main
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def _read_mp4(path):
@@ -120,3 +123,21 @@ def test_bad_configuration_is_a_clear_error(capsys):
     assert "--num-objects: 0 is out of range" in capsys.readouterr().err
     assert main(["eval", "--scenario", "swap", "--num-objects", "4", "--episodes", "1"]) == 2
     assert "exactly 3" in capsys.readouterr().err
+
+
+def test_bench_train_splits_real_iterations_into_env_decision_and_learning(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # nothing may be written where it runs
+    argv = ["bench", "train", "--config", str(REPO / "experiments" / "cpu.yaml"), "--iterations", "3", "--warmup", "1"]
+    argv += ["--threads", "1", "--json", "env.heightmap_pixels=64", "env.num_objects=1"]
+    assert main(argv) == 0
+    row = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    parts = row["ms_per_iteration"]
+    assert set(parts) == {"env", "decision", "learn"} and all(ms > 0 for ms in parts.values())
+    assert row["iterations_per_s"] == pytest.approx(1000 / sum(parts.values()), rel=0.01)
+    assert sum(row["share"].values()) == pytest.approx(1.0, abs=0.01)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bench_train_refuses_a_bad_iteration_count(capsys):
+    assert main(["bench", "train", "--config", str(REPO / "experiments" / "cpu.yaml"), "--iterations", "0"]) == 2
+    assert "--iterations=0" in capsys.readouterr().err
