@@ -9,3 +9,5 @@ runs:
   - config: ../levers/objects_3to5.yaml
   - config: ../levers/eq3_pixels.yaml
   - config: ../levers/goal_aware.yaml
+  - config: ../levers/push_idle.yaml
+  - config: ../levers/push_idle_eq3_pixels.yaml
