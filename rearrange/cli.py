@@ -280,7 +280,10 @@ def cmd_sweep(args) -> int:
 BENCHMARKS = {
     "env": ("rearrange.bench.env", "primitives per second of the simulation (physics + rendering)"),
     "decide": ("rearrange.bench.decide", "time of one network decision per backbone and rotation mode"),
-    "train": ("rearrange.bench.train", "training iterations per second of a config, split into env, decision, learning"),
+    "train": (
+        "rearrange.bench.train",
+        "training iterations per second of a config, split into env, decision, learning",
+    ),
 }
 
 
@@ -382,7 +385,9 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--sweep-dir", default=None, help="default runs/sweep_NAME")
     sweep.set_defaults(func=cmd_sweep)
 
-    bench = sub.add_parser("bench", help="benchmarks: env (primitives/s), decide (network decision time), train (iterations/s)")
+    bench = sub.add_parser(
+        "bench", help="benchmarks: env (primitives/s), decide (network decision time), train (iterations/s)"
+    )
     bench_sub = bench.add_subparsers(dest="benchmark", required=True)
     for name, (module, help_text) in BENCHMARKS.items():
         b = bench_sub.add_parser(name, help=help_text)

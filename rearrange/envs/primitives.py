@@ -18,8 +18,8 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-import torch
 import sapien
+import torch
 from transforms3d.quaternions import mat2quat
 
 from .task import TabletopRearrangeEnv, quaternion_yaw
@@ -47,7 +47,6 @@ def top_down_rotation(yaw: float) -> np.ndarray:
 class MotionResult:
     reached: bool
     error: float  # final TCP position error (m)
-    steps: int
 
 
 class RobotMotion:
@@ -136,18 +135,15 @@ class RobotMotion:
         turn = (yaw - start_yaw + np.pi) % (2 * np.pi) - np.pi
         # wrist rotation is in the commanded yaw itself; interpolate it with the position
         n = int(max(np.ceil(np.linalg.norm(position - start) / speed), np.ceil(abs(turn) / MAX_TURN), 1))
-        steps = 0
         for i in range(1, n + 1):
             a = i / n
             self._command(start + a * (position - start), start_yaw + a * turn if abs(turn) > 1e-9 else yaw)
-            steps += 1
         for _ in range(settle_steps):
             if np.linalg.norm(self.tcp_position() - position) < POSITION_TOLERANCE:
                 break
             self._command(position, yaw)
-            steps += 1
         error = float(np.linalg.norm(self.tcp_position() - position))
-        return MotionResult(error < POSITION_TOLERANCE, error, steps)
+        return MotionResult(error < POSITION_TOLERANCE, error)
 
     def set_gripper(self, target: float, steps: int = 12):
         position, yaw = self.tcp_position(), self.tcp_yaw()

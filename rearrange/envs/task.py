@@ -208,7 +208,6 @@ class TabletopRearrangeEnv(BaseEnv):
         self.agent.robot.set_qpos(qpos)
         self.agent.robot.set_qvel(torch.zeros_like(qpos))
         self.hold_robot_still()
-        self._rest_tcp_position = self.agent.tcp.pose.p[0].cpu().numpy().astype(np.float64)
 
     def hold_robot_still(self):
         """Reset the controllers to the current joint positions and drive there. (PhysX keeps its
@@ -216,11 +215,6 @@ class TabletopRearrangeEnv(BaseEnv):
         self.agent.controller.reset()
         for controller in self.agent.controller.controllers.values():
             controller.set_drive_targets(controller._target_qpos)
-
-    @property
-    def rest_tcp_position(self) -> np.ndarray:
-        """Where the TCP is at the rest configuration (computed once per robot load)."""
-        return self._rest_tcp_position
 
     def control_step(self, action: np.ndarray | None):
         """One control step: a ``pd_ee_pose`` action (arm target + gripper target) or None, which keeps

@@ -220,9 +220,6 @@ class RotationFrames:
     def step_angles(self) -> list[float]:
         return [s * 2.0 * math.pi / self.num_rotations for s in range(self.steps_per_frame)]
 
-    def rotation_index(self, frame: int, step: int) -> int:
-        return frame * self.steps_per_frame + step
-
     def to_frames(self, x: torch.Tensor) -> torch.Tensor:
         """[N, C, H, W] -> [N, F, C, Hc, Wc]: frame f is the (padded) map rotated by -phi_f."""
         canvas = pad_center(x, *self.canvas)

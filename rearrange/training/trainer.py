@@ -35,23 +35,6 @@ from .replay import compress, decompress, make_replay_buffer
 from .tracking import RunLogger
 
 PRIORITY_WEIGHT = "priority_weight"  # TorchRL's key for a prioritized sample's importance weight (the loss reads it)
-SCALARS = (
-    "loss",
-    "loss_push",
-    "loss_grasp",
-    "loss_place",
-    "reward",
-    "epsilon",
-    "grasp_success_rate",
-    "grasp_after_push_success_rate",
-    "push_success_rate",
-    "completion_rate",
-    "episode_steps",
-    "episodes",
-    "iterations_per_s",
-    "replay_size",
-    "rss_mb",
-)
 
 
 def resolve_device(name: str) -> torch.device:

@@ -73,7 +73,13 @@ def reference_q(mode: str) -> torch.Tensor:
     x = reference_inputs()
     with torch.no_grad():
         return network(
-            x["color"], x["depth"], x["goal_color"], x["goal_depth"], x["grasp_color"], x["grasp_depth"], x["grasp_pixel"]
+            x["color"],
+            x["depth"],
+            x["goal_color"],
+            x["goal_depth"],
+            x["grasp_color"],
+            x["grasp_depth"],
+            x["grasp_pixel"],
         )
 
 
