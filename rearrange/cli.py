@@ -34,15 +34,16 @@ def _int_in(minimum: int, maximum: int | None = None):
 def _add_env_arguments(p: argparse.ArgumentParser, num_objects: int = 5):
     from rearrange.envs.objects import SHAPE_SETS
     from rearrange.envs.robots import ROBOTS
-    from rearrange.envs.scenarios import MAX_OBJECTS, SCENARIO_KINDS
+    from rearrange.envs.scenarios import FIXED_OBJECT_COUNTS, MAX_OBJECTS, SCENARIO_KINDS
 
+    fixed = ", ".join(f"{kind} has {n}" for kind, n in FIXED_OBJECT_COUNTS.items())
     p.add_argument("--robot", default="panda", choices=sorted(ROBOTS))
     p.add_argument("--scenario", default="general", choices=SCENARIO_KINDS)
     p.add_argument(
         "--num-objects",
         type=_int_in(1, MAX_OBJECTS),
         default=None,
-        help=f"objects per scene (default {num_objects}; swap has 3, clutter 5)",
+        help=f"objects per scene (default {num_objects}; {fixed})",
     )
     p.add_argument(
         "--shapes",
@@ -57,9 +58,11 @@ def _add_env_arguments(p: argparse.ArgumentParser, num_objects: int = 5):
 
 
 def _env_kwargs(args) -> dict:
+    from rearrange.envs.scenarios import FIXED_OBJECT_COUNTS
+
     n = args.num_objects
     if n is None:
-        n = {"swap": 3, "clutter": 5}.get(args.scenario, 5)
+        n = FIXED_OBJECT_COUNTS.get(args.scenario, 5)
     return dict(
         robot=args.robot,
         scenario=args.scenario,

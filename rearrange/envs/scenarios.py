@@ -22,6 +22,16 @@ from .objects import ObjectSpec, sample_objects
 from .workspace import Workspace
 
 SCENARIO_KINDS = ("general", "swap", "clutter")
+FIXED_OBJECT_COUNTS = {"swap": 3, "clutter": 5}  # the paper's challenging tasks (Table II) have these counts
+
+
+def check_object_count(kind: str, num_objects: int) -> None:
+    """ValueError unless ``num_objects`` is what scenario ``kind`` allows (swap 3, clutter 5)."""
+    required = FIXED_OBJECT_COUNTS.get(kind)
+    if required is not None and num_objects != required:
+        raise ValueError(f"scenario={kind!r} has exactly {required} objects, got num_objects={num_objects}")
+
+
 MAX_OBJECTS = 10  # objects per scene the env supports (its privileged per-object keys have this length)
 EDGE_MARGIN = 0.03  # free band between an object's bounding circle and the workspace edge (m)
 GAP = 0.012  # minimum gap between bounding circles in spread-out arrangements (m)
@@ -151,9 +161,7 @@ def make_scenario(
     workspace = workspace or Workspace()
     if kind not in SCENARIO_KINDS:
         raise ValueError(f"scenario={kind!r} is not a scenario kind; allowed: {', '.join(SCENARIO_KINDS)}")
-    required = {"swap": 3, "clutter": 5}.get(kind)
-    if required is not None and num_objects != required:
-        raise ValueError(f"scenario={kind!r} has exactly {required} objects, got num_objects={num_objects}")
+    check_object_count(kind, num_objects)
     if not (isinstance(num_objects, (int, np.integer)) and 1 <= num_objects <= 10):
         raise ValueError(f"num_objects={num_objects!r} must be an integer in [1, 10]")
     rng = np.random.default_rng([int(seed), SCENARIO_KINDS.index(kind), int(num_objects)])

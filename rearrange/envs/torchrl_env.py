@@ -29,7 +29,7 @@ from .objects import FAMILIES, SHAPE_SETS
 from .primitives import PUSH_BACKOFF, PUSH_SUPPORT_RADIUS, Primitives, RobotMotion
 from .rewards import RewardConfig, depth_changed, goal_distances, is_completed, place_reward, push_singulated
 from .robots import get_robot
-from .scenarios import MAX_OBJECTS, SCENARIO_KINDS, Scenario, make_scenario
+from .scenarios import MAX_OBJECTS, SCENARIO_KINDS, Scenario, check_object_count, make_scenario
 from .workspace import Workspace, pixel_to_world, world_to_pixel
 
 OBSERVATION_KEYS = (
@@ -88,11 +88,7 @@ class EnvConfig:
             value = getattr(self, name)
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"{name}={value!r} must be a positive integer")
-        required = {"swap": 3, "clutter": 5}.get(self.scenario)
-        if required is not None and self.num_objects != required:
-            raise ValueError(
-                f"scenario={self.scenario!r} has exactly {required} objects, got num_objects={self.num_objects}"
-            )
+        check_object_count(self.scenario, self.num_objects)
         if self.num_objects > MAX_OBJECTS:
             raise ValueError(f"num_objects={self.num_objects} must be at most {MAX_OBJECTS}")
         if self.num_objects_max is not None:
