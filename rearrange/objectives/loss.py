@@ -41,6 +41,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
+import torch.nn.functional as F
 from tensordict import TensorDict, TensorDictBase, TensorDictParams
 from tensordict.nn import TensorDictModule, dispatch
 from tensordict.utils import NestedKey
@@ -57,10 +58,11 @@ _PRIMITIVE_LOSS_KEYS = {Primitive.PUSH: "loss_push", Primitive.GRASP: "loss_gras
 def huber_loss(predicted: torch.Tensor, label: torch.Tensor, delta: float = 1.0) -> torch.Tensor:
     """Eq. 2, element-wise: 1/2 (Q - y)^2 if |Q - y| < delta, else delta * (|Q - y| - delta / 2).
 
-    With delta = 1 (the paper) this is exactly Eq. 2. Shapes: any, broadcast -> same.
+    With delta = 1 (the paper) this is exactly Eq. 2: torch's ``huber_loss`` without reduction.
+    Shapes: any, broadcast -> same.
     """
-    error = (predicted - label).abs()
-    return torch.where(error < delta, 0.5 * error.pow(2), delta * (error - 0.5 * delta))
+    predicted, label = torch.broadcast_tensors(predicted, label)
+    return F.huber_loss(predicted, label, reduction="none", delta=delta)
 
 
 class RearrangementLoss(LossModule):
