@@ -21,6 +21,7 @@ import torch
 from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.sensors.camera import CameraConfig
 from mani_skill.utils import sapien_utils
+from mani_skill.utils.geometry import rotation_conversions
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.pose import Pose
 from mani_skill.utils.structs.types import SimConfig
@@ -37,16 +38,17 @@ CAMERA_HEIGHT = 1.0  # metres above the table; high and narrow keeps the view cl
 
 
 def yaw_quaternion(yaw) -> np.ndarray:
-    """[..., 4] wxyz quaternions of rotations by ``yaw`` about world z."""
-    yaw = np.asarray(yaw, dtype=np.float64)
-    return np.stack([np.cos(yaw / 2), np.zeros_like(yaw), np.zeros_like(yaw), np.sin(yaw / 2)], axis=-1)
+    """[..., 4] wxyz quaternions of rotations by ``yaw`` about world z (ManiSkill's rotation_conversions)."""
+    yaw = torch.as_tensor(np.asarray(yaw, dtype=np.float64))
+    axis_angle = torch.stack([torch.zeros_like(yaw), torch.zeros_like(yaw), yaw], dim=-1)
+    return rotation_conversions.axis_angle_to_quaternion(axis_angle).numpy()
 
 
 def quaternion_yaw(q) -> np.ndarray:
-    """Yaw about world z of wxyz quaternions [..., 4]."""
-    q = np.asarray(q, dtype=np.float64)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    """Yaw about world z of wxyz quaternions [..., 4]: the first angle of their intrinsic z-y-x Euler
+    angles (ManiSkill's rotation_conversions)."""
+    matrix = rotation_conversions.quaternion_to_matrix(torch.as_tensor(np.asarray(q, dtype=np.float64)))
+    return rotation_conversions.matrix_to_euler_angles(matrix, "ZYX")[..., 0].numpy()
 
 
 @dataclass
