@@ -84,3 +84,24 @@ def test_sweep_runs_trains_every_grid_point_and_summarizes(tmp_path):
     assert (tmp_path / "summary.md").read_text().count("| cpu_") == 2
     again = run_sweep(EXPERIMENTS / "sweeps" / "cpu_smoke.yaml", tmp_path)  # finished runs are skipped
     assert again == summary
+
+
+def test_env_section_is_env_config_without_seed_and_rotations():
+    """The training config's env section and the env's own config have the same fields and defaults
+    (but the two that come from elsewhere): a field added to one must be added to the other."""
+    from dataclasses import MISSING, fields
+
+    from rearrange.envs.torchrl_env import EnvConfig
+    from rearrange.training.config import EnvSection
+
+    def defaults(cls):
+        return {
+            f.name: f.default if f.default is not MISSING else f.default_factory()
+            for f in fields(cls)
+            if f.name not in ("seed", "num_rotations")
+        }
+
+    assert defaults(EnvSection) == defaults(EnvConfig)
+    cfg = load_config(None, ["env.num_objects=4", "env.rewards.push_idle=0.0", "model.num_rotations=8"])
+    env = cfg.env_config(seed=7)
+    assert (env.num_objects, env.rewards.push_idle, env.num_rotations, env.seed) == (4, 0.0, 8, 7)

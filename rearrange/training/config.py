@@ -42,7 +42,9 @@ def _probability(section: str, obj, *names):
 
 @dataclass
 class EnvSection:
-    """The training environment (``RearrangeEnv`` arguments)."""
+    """The training environment: ``EnvConfig``'s fields but ``seed`` (the env's scenario seeds come
+    from the run's ``seed``) and ``num_rotations`` (``model.num_rotations``), with the same defaults
+    (a test checks that the two stay in step). ``TrainConfig.env_config`` builds the ``EnvConfig``."""
 
     robot: str = "panda"
     scenario: str = "general"
@@ -168,21 +170,9 @@ class TrainConfig:
         """The ``EnvConfig`` of this run's training env (scenario seed ``seed``)."""
         from rearrange.envs.torchrl_env import EnvConfig
 
-        e = self.env
-        kwargs = dict(
-            robot=e.robot,
-            scenario=e.scenario,
-            num_objects=e.num_objects,
-            num_objects_max=e.num_objects_max,
-            shapes=e.shapes,
-            seed=seed,
-            num_rotations=self.model.num_rotations,
-            heightmap_pixels=e.heightmap_pixels,
-            workspace_size=e.workspace_size,
-            camera_pixels=e.camera_pixels,
-            max_steps=e.max_steps,
-            rewards=e.rewards,
-        )
+        # EnvSection is EnvConfig without the two fields that come from elsewhere in the run's config
+        kwargs = {f.name: getattr(self.env, f.name) for f in fields(EnvSection)}
+        kwargs.update(seed=seed, num_rotations=self.model.num_rotations)
         kwargs.update(overrides)
         return EnvConfig(**kwargs)
 
