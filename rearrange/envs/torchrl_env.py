@@ -171,6 +171,16 @@ class RearrangeEnv(EnvBase):
         self._episode = 0
         self.scenario: Scenario | None = None
         self._obs: dict[str, np.ndarray] = {}
+        self._start_episode_bookkeeping()
+
+    def _start_episode_bookkeeping(self):
+        """The per-episode state, as at the start of an episode (``_reset`` starts each one here)."""
+        self.steps = 0
+        self.held_object: int | None = None
+        # the last step was a successful GRASP of an object already within completion_threshold of its goal
+        self.grasped_placed_object = False
+        self._hang = 0.0  # GRASP: TCP height while closing, which PLACE needs
+        self._pre_grasp_distances: np.ndarray | None = None  # goal distances before the last GRASP (Eq. 1)
 
     # ------------------------------------------------------------------ specs
     @property
@@ -241,12 +251,7 @@ class RearrangeEnv(EnvBase):
         goal_color, goal_depth = self.task.heightmaps(self.task.goal_rgbd)
         color, depth = self.task.heightmaps()
         zeros_c, zeros_d = np.zeros_like(color), np.zeros_like(depth)
-        self.steps = 0
-        self.held_object: int | None = None
-        # the last step was a successful GRASP of an object already within completion_threshold of its goal
-        self.grasped_placed_object = False
-        self._hang = 0.0
-        self._pre_grasp_distances = None
+        self._start_episode_bookkeeping()
         self._obs = dict(
             color_heightmap=color,
             depth_heightmap=depth,
@@ -401,10 +406,10 @@ class RearrangeEnv(EnvBase):
             base_seed=self._base_seed,
             episode=self._episode,
             scenario_seed=None if self.scenario is None else self.scenario.seed,
-            steps=getattr(self, "steps", 0),
-            held_object=getattr(self, "held_object", None),
-            hang=getattr(self, "_hang", 0.0),
-            pre_grasp_distances=getattr(self, "_pre_grasp_distances", None),
+            steps=self.steps,
+            held_object=self.held_object,
+            hang=self._hang,
+            pre_grasp_distances=self._pre_grasp_distances,
             grasp_yaw=self.primitives.grasp_yaw,
             gripper_target=self.motion.gripper_target,
             obs={k: v.copy() for k, v in self._obs.items()},
