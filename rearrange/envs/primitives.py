@@ -22,7 +22,7 @@ import sapien
 import torch
 from transforms3d.quaternions import mat2quat
 
-from .task import TabletopRearrangeEnv, quaternion_yaw
+from .task import TabletopRearrangeEnv
 
 TRAVEL_HEIGHT = 0.20  # TCP height for moving across the workspace (m)
 MAX_SPEED = 0.03  # Cartesian waypoint spacing per control step when travelling (m)
@@ -77,9 +77,9 @@ class RobotMotion:
         self._ik_arm = kinematics.pmodel_controlled_joint_indices.cpu().numpy()  # model order -> arm joints
         self._robot = agent.robot._objs[0]
         self._tcp = agent.tcp._objs[0]
-        base = agent.robot.pose
-        self._base_p = base.p[0].cpu().numpy().astype(np.float64)
-        base_yaw = float(quaternion_yaw(base.q[0].cpu().numpy()))
+        # from the spec, not read back from the simulator: a restored scene reads it back a float
+        # rounding apart, and a resumed run must move exactly as an uninterrupted one
+        self._base_p, base_yaw = self.task.robot_base()
         c, s = np.cos(-base_yaw), np.sin(-base_yaw)
         self._to_base = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
         self._agent = agent
@@ -103,10 +103,11 @@ class RobotMotion:
         qpos = self.task.agent.robot.get_qpos()[0].cpu().numpy()
         return float(np.sum(qpos[-2:]))
 
-    def arm_joint_targets(self, position: np.ndarray, yaw: float) -> np.ndarray | None:
+    def arm_joint_targets(self, position: np.ndarray, yaw: float) -> np.ndarray:
         """Arm joint positions that put the TCP at ``position`` (world) pointing down with its closing
         axis at ``yaw``: ``pd_ee_pose``'s CPU solve (100 CLIK iterations from the current joint
-        positions), or None where it does not converge (the drives then keep their targets)."""
+        positions). Where that does not converge, the current joint positions, as ``pd_ee_pose``
+        does (the arm holds where it is instead of keeping an older target)."""
         self._bind()
         target = sapien.Pose(
             self._to_base @ (np.asarray(position, np.float64) - self._base_p),
@@ -116,12 +117,10 @@ class RobotMotion:
         result, success, _ = self._pinocchio.compute_inverse_kinematics(
             self._ik_link, target, initial_qpos=qpos, active_qmask=self._ik_qmask, max_iterations=100
         )
-        return np.asarray(result)[self._ik_arm] if success else None
+        return np.asarray(result if success else qpos)[self._ik_arm]
 
     def _command(self, position: np.ndarray, yaw: float):
-        targets = self.arm_joint_targets(position, yaw)
-        if targets is not None:
-            self._arm.set_drive_targets(torch.as_tensor(targets, dtype=torch.float32)[None])
+        self._arm.set_drive_targets(torch.as_tensor(self.arm_joint_targets(position, yaw), dtype=torch.float32)[None])
         self.task.control_step(None)
         self.control_steps += 1
         if self.on_control_step is not None:

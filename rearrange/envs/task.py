@@ -136,11 +136,15 @@ class TabletopRearrangeEnv(BaseEnv):
         pose = sapien_utils.look_at(eye=[cx + 0.55, cy + 0.6, 0.62], target=[cx - 0.2, cy, 0.16])
         return CameraConfig("render_camera", pose, 384, 384, 1.1, 0.01, 10, shader_pack="minimal")
 
-    def _load_agent(self, options: dict):
+    def robot_base(self) -> tuple[np.ndarray, float]:
+        """Where the robot's fixed base stands: position (world, m) and yaw (rad), from its spec."""
         spec = self.robot_spec
         cx, cy = self.workspace.center
-        p = [cx + spec.base_offset[0], cy + spec.base_offset[1], spec.base_offset[2]]
-        super()._load_agent(options, sapien.Pose(p=p, q=yaw_quaternion(spec.base_yaw).tolist()))
+        return np.array([cx + spec.base_offset[0], cy + spec.base_offset[1], spec.base_offset[2]]), float(spec.base_yaw)
+
+    def _load_agent(self, options: dict):
+        position, yaw = self.robot_base()
+        super()._load_agent(options, sapien.Pose(p=position.tolist(), q=yaw_quaternion(yaw).tolist()))
 
     def _load_scene(self, options: dict):
         cx, cy = self.workspace.center
