@@ -147,16 +147,16 @@ def test_estimator_and_key_options_are_validated():
         table_loss(table, delta=0)
 
 
-def test_ablation_switches_pass_through_to_the_network():
-    qnet = RearrangeQNet(backbone="resnet18", mode="fast", num_rotations=R)
-    RearrangementLoss(qnet, grasp_correlation="off", place_depth_correlation=False)
-    assert qnet.grasp_correlation is False and qnet.place_depth_correlation is False
-    with pytest.raises(ValueError, match="backbone='vgg16' cannot be changed on a built network"):
-        RearrangementLoss(qnet, backbone="vgg16")
-    built = RearrangementLoss(
-        QNetConfig(backbone="densenet121", mode="fast", num_rotations=R), backbone="resnet18", grasp_correlation=False
-    )
-    assert built.value_network.config.backbone == "resnet18" and built.value_network.config.grasp_correlation is False
+def test_the_loss_takes_a_built_network_and_declares_what_it_writes():
+    """As TorchRL's DQNLoss: a built network in (the switches are the network's own), out_keys = the
+    keys of its output."""
+    with pytest.raises(ValueError, match="build the network first"):
+        RearrangementLoss(QNetConfig(backbone="resnet18", mode="fast", num_rotations=R))
+    with pytest.raises(ValueError, match="must be a TensorDictModule"):
+        RearrangementLoss(nn.Linear(2, 2))
+    table, td = batch()
+    loss, _ = table_loss(table)
+    assert sorted(loss(td).keys()) == sorted(loss.out_keys)
 
 
 def test_one_learning_step_equals_the_reference_computed_before_the_speed_ups():

@@ -69,14 +69,13 @@ class RearrangementLoss(LossModule):
     """Masked per-primitive Huber TD loss for the PUSH / GRASP / PLACE Q maps (module doc).
 
     Args:
-        value_network: a ``RearrangeQNet`` (or any ``TensorDictModule`` writing ``action_value``
-            [*B, 3, R, H, W]); or a ``QNetConfig``, from which a ``RearrangeQNet`` is built.
+        value_network: a built ``RearrangeQNet`` (or any ``TensorDictModule`` writing
+            ``action_value`` [*B, 3, R, H, W]). The loss does not configure it, as TorchRL's
+            ``DQNLoss`` does not: the ablation switches (``grasp_correlation``,
+            ``place_depth_correlation``) and the backbone are the network's own (``QNetConfig``, or
+            ``qnet.grasp_correlation = False`` on a built one).
 
     Keyword Args:
-        grasp_correlation, place_depth_correlation: ablation switches set on the network (None: keep).
-            They are set on the ``value_network`` passed in, so they also change what every other user
-            of that network (an actor, a target copy made before) computes.
-        backbone: with a config, replaces its backbone; with a built network it must match it.
         symmetric_grasp: also train GRASP at rotation k + R/2 (R must be even).
         delta: the Huber threshold (Eq. 2 has 1).
         delay_value: keep a separate copy of the parameters as the target network of the TD(0) label,
@@ -85,8 +84,9 @@ class RearrangementLoss(LossModule):
         executed_only: evaluate the online network at the executed element(s) only when it provides
             ``executed_values`` (module doc); False always computes the full ``action_value`` maps.
 
-    Output keys: ``loss`` (= sum of the next three), ``loss_push``, ``loss_grasp``, ``loss_place``,
-    and ``count_push``, ``count_grasp``, ``count_place`` (samples of each primitive, not losses).
+    Output keys (``out_keys``): ``loss`` (= sum of the next three), ``loss_push``, ``loss_grasp``,
+    ``loss_place``, and ``count_push``, ``count_grasp``, ``count_place`` (samples of each primitive,
+    not losses).
     """
 
     @dataclass
@@ -118,7 +118,7 @@ class RearrangementLoss(LossModule):
     tensor_keys: _AcceptedKeys
     default_keys = _AcceptedKeys
     default_value_estimator = None  # labels are the immediate reward until make_value_estimator is called
-    out_keys = ["loss", "loss_push", "loss_grasp", "loss_place"]
+    out_keys = ["loss", "loss_push", "loss_grasp", "loss_place", "count_push", "count_grasp", "count_place"]
 
     value_network: TensorDictModule
     value_network_params: TensorDictParams
@@ -126,18 +126,24 @@ class RearrangementLoss(LossModule):
 
     def __init__(
         self,
-        value_network: TensorDictModule | QNetConfig,
+        value_network: TensorDictModule,
         *,
-        grasp_correlation: bool | str | None = None,
-        place_depth_correlation: bool | str | None = None,
-        backbone: str | None = None,
         symmetric_grasp: bool = False,
         delta: float = 1.0,
         delay_value: bool = False,
         executed_only: bool = True,
     ):
         super().__init__()
-        value_network = _with_switches(value_network, grasp_correlation, place_depth_correlation, backbone)
+        if isinstance(value_network, QNetConfig):
+            raise ValueError(
+                "value_network is a QNetConfig: build the network first, RearrangeQNet(config), and pass "
+                "it (the loss does not build or configure networks)"
+            )
+        if not isinstance(value_network, TensorDictModule):
+            raise ValueError(
+                f"value_network={type(value_network).__name__} must be a TensorDictModule writing "
+                f"action_value (e.g. RearrangeQNet)"
+            )
         if isinstance(delta, bool) or not isinstance(delta, (int, float)) or delta <= 0:
             raise ValueError(f"delta={delta!r} must be a number > 0")
         if not isinstance(executed_only, bool):
@@ -297,37 +303,3 @@ class RearrangementLoss(LossModule):
         td_error = (predicted - label).abs().detach()
         tensordict.set(keys.priority, td_error.to(tensordict.device) if tensordict.device else td_error, inplace=True)
         return TensorDict(out, batch_size=[])
-
-
-def _with_switches(value_network, grasp_correlation, place_depth_correlation, backbone) -> TensorDictModule:
-    """Build or adjust the network so that the loss's ablation switches hold."""
-    from rearrange.modules.qnet import RearrangeQNet  # the loss module itself needs no trunk code
-
-    if isinstance(value_network, QNetConfig):
-        overrides = {
-            name: value
-            for name, value in (
-                ("grasp_correlation", grasp_correlation),
-                ("place_depth_correlation", place_depth_correlation),
-                ("backbone", backbone),
-            )
-            if value is not None
-        }
-        return RearrangeQNet(value_network, **overrides)
-    if not isinstance(value_network, TensorDictModule):
-        raise ValueError(
-            f"value_network={type(value_network).__name__} must be a TensorDictModule writing "
-            f"action_value (e.g. RearrangeQNet) or a QNetConfig"
-        )
-    config = getattr(value_network, "config", None)
-    if backbone is not None and (config is None or config.backbone != backbone):
-        raise ValueError(
-            f"backbone={backbone!r} cannot be changed on a built network "
-            f"(it has {getattr(config, 'backbone', None)!r}): pass a QNetConfig instead"
-        )
-    for name, value in (("grasp_correlation", grasp_correlation), ("place_depth_correlation", place_depth_correlation)):
-        if value is not None:
-            if not hasattr(value_network, name):
-                raise ValueError(f"{name}={value!r} given but the value network has no such switch")
-            setattr(value_network, name, value)
-    return value_network
