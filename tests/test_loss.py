@@ -10,7 +10,7 @@ from torch import nn
 from torchrl.objectives import HardUpdate, ValueEstimators
 
 from rearrange.envs.actions import encode_action
-from rearrange.modules import QNetConfig, RearrangeQNet
+from rearrange.modules import QNetConfig
 from rearrange.objectives import RearrangementLoss, huber_loss
 
 R, SIZE = 4, 4
