@@ -28,6 +28,7 @@ from mani_skill.utils.structs.types import SimConfig
 
 from .heightmaps import rgbd_to_heightmaps
 from .objects import build_object
+from .rewards import goal_distances, is_completed
 from .robots import ROBOTS, get_robot
 from .workspace import Workspace
 
@@ -194,16 +195,15 @@ class TabletopRearrangeEnv(BaseEnv):
         self.settle()
 
     def evaluate(self) -> dict:
-        """ManiSkill's success/fail info: success when every object is within
-        ``completion_threshold`` of its goal; fail when one left the workspace."""
-        positions = self.object_positions()
-        if len(positions) == 0:
-            return {}
-        errors = np.linalg.norm(positions - self.goal_positions, axis=1)
+        """ManiSkill's success/fail info, the one place that decides both (``RearrangeEnv.step`` reads
+        it): ``success`` when every object is within ``completion_threshold`` of its goal (Sec. IV-B;
+        a scene without objects counts as done), ``fail`` when one left the workspace; and the
+        privileged ``goal_distances`` [N] (m) they come from."""
+        distances = goal_distances(self.object_positions(), self.goal_positions)
         return dict(
-            success=torch.tensor([bool(errors.max() < self.completion_threshold)]),
+            success=torch.tensor([is_completed(distances, self.completion_threshold)]),
             fail=torch.tensor([bool(self.objects_out_of_workspace().any())]),
-            max_goal_error=torch.tensor([float(errors.max())]),
+            goal_distances=torch.as_tensor(distances),
         )
 
     # ------------------------------------------------------------------ state access

@@ -27,7 +27,7 @@ from . import task as _task  # noqa: F401  (registers TabletopRearrange-v1)
 from .actions import NUM_PRIMITIVES, Primitive, decode_action, num_actions
 from .objects import FAMILIES, SHAPE_SETS
 from .primitives import PUSH_BACKOFF, PUSH_SUPPORT_RADIUS, Primitives, RobotMotion
-from .rewards import RewardConfig, depth_changed, goal_distances, is_completed, place_reward, push_singulated
+from .rewards import RewardConfig, depth_changed, goal_distances, place_reward, push_singulated
 from .robots import get_robot
 from .scenarios import MAX_OBJECTS, SCENARIO_KINDS, Scenario, check_object_count, make_scenario
 from .workspace import Workspace, pixel_to_world, world_to_pixel
@@ -330,9 +330,10 @@ class RearrangeEnv(EnvBase):
         self.task.settle(3)
 
         color, depth = self.task.heightmaps()
-        distances = self.goal_distances()
+        evaluation = self.task.evaluate()  # the task decides success and failure (ManiSkill's pattern)
+        distances = evaluation["goal_distances"].numpy()
         holding = bool(self._obs["holding"][0])
-        out_of_workspace = self.object_out_of_workspace()
+        out_of_workspace = bool(evaluation["fail"])
         if primitive == Primitive.PUSH:
             push_success = depth_changed(before["depth_heightmap"], depth, cfg.rewards, self.workspace.resolution)
             threshold = cfg.rewards.completion_threshold
@@ -381,7 +382,7 @@ class RearrangeEnv(EnvBase):
         self._obs = obs
         self.steps += 1
 
-        completed = (not holding) and is_completed(distances, cfg.rewards.completion_threshold)
+        completed = (not holding) and bool(evaluation["success"])
         terminated = completed or out_of_workspace
         truncated = (not terminated) and self.steps >= cfg.episode_step_limit(self.scenario.seed)
         outcome = dict(
@@ -494,10 +495,6 @@ class RearrangeEnv(EnvBase):
     def goal_distances(self) -> np.ndarray:
         """[N] distance of every object to its goal (privileged; for rewards and metrics)."""
         return goal_distances(self.task.object_positions(), self.task.goal_positions)
-
-    def object_out_of_workspace(self) -> bool:
-        """An object left the workspace: fell off the table, or was pushed out of the camera's view."""
-        return bool(self.task.objects_out_of_workspace().any())
 
     def _lifted_object(self) -> int | None:
         z = self.task.object_positions()[:, 2]
