@@ -217,10 +217,10 @@ def test_a_plain_rollout_gives_the_records_of_run_episode(small_env):
 
 def test_privileged_keys_are_never_inputs_of_the_policy():
     from rearrange.envs.torchrl_env import PRIVILEGED_KEYS
-    from rearrange.modules import QNetConfig, RearrangeActor, RearrangeQNet
+    from rearrange.modules import QNetConfig, RearrangeActor, RearrangeQNet, action_spec
 
     qnet = RearrangeQNet(QNetConfig(backbone="resnet18", num_rotations=4, mode="fast"))
-    actor = RearrangeActor(qnet, (64, 64))
+    actor = RearrangeActor(qnet, action_spec(4, 64, 64))
     for module in (qnet, actor):
         inputs = {k if isinstance(k, str) else k[-1] for k in module.in_keys}
         assert inputs and not inputs & set(PRIVILEGED_KEYS), inputs & set(PRIVILEGED_KEYS)

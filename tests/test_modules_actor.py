@@ -7,7 +7,14 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 
 from rearrange.envs.actions import Primitive, decode_action, encode_action
-from rearrange.modules import RearrangeActor, RearrangeQNet, add_exploration, mask_action_values, random_observation
+from rearrange.modules import (
+    RearrangeActor,
+    RearrangeQNet,
+    action_spec,
+    add_exploration,
+    mask_action_values,
+    random_observation,
+)
 
 R, SIZE = 4, 8
 
@@ -26,7 +33,7 @@ class FixedQ(nn.Module):
 def fixed_actor(q):
     return RearrangeActor(
         TensorDictModule(FixedQ(q), in_keys=["color_heightmap"], out_keys=["action_value"]),
-        heightmap_size=(SIZE, SIZE),
+        action_spec(R, SIZE, SIZE),
         num_rotations=R,
     )
 
@@ -71,7 +78,7 @@ def test_exploration_draws_only_legal_primitives():
 
 def test_actor_runs_the_real_network_on_a_batch():
     qnet = RearrangeQNet(backbone="resnet18", mode="fast", num_rotations=R).eval()
-    actor = RearrangeActor(qnet, heightmap_size=(32, 32))
+    actor = RearrangeActor(qnet, action_spec(R, 32, 32))
     td = random_observation([2, 3], 32)
     with torch.no_grad():
         out = actor(td)
@@ -97,3 +104,12 @@ def test_rotation_mask_makes_single_place_rotations_illegal():
     best = decode_action(masked.argmax(-1), R, SIZE, SIZE)
     assert int(best.primitive) == 2 and int(best.rotation) == 2
     assert decode_action(mask_action_values(q, holding)[0].argmax(-1), R, SIZE, SIZE).rotation == 1
+
+
+def test_actor_takes_the_env_action_spec_and_refuses_one_that_does_not_fit():
+    qnet = RearrangeQNet(backbone="resnet18", mode="fast", num_rotations=R)
+    assert RearrangeActor(qnet, action_spec(R, 32, 32)).action_dims == (R, 32, 32)
+    with pytest.raises(ValueError, match="not 3 \\* R \\* H \\* H"):
+        RearrangeActor(qnet, action_spec(R + 2, 32, 32))
+    with pytest.raises(ValueError, match="must be the flat action's Categorical spec"):
+        RearrangeActor(qnet, (32, 32))

@@ -9,7 +9,7 @@ from torchrl.data import LazyTensorStorage, TensorDictPrioritizedReplayBuffer
 from torchrl.objectives import SoftUpdate, ValueEstimators
 
 from rearrange.envs.actions import decode_action
-from rearrange.modules import RearrangeActor, RearrangeQNet, add_exploration, random_observation
+from rearrange.modules import RearrangeActor, RearrangeQNet, action_spec, add_exploration, random_observation
 from rearrange.objectives import RearrangementLoss
 
 R, SIZE = 4, 64  # not 32: the train-mode loss needs > 1 value per BatchNorm channel (1 x 1 maps at 32)
@@ -38,7 +38,7 @@ def test_dqn_style_training_with_prioritized_replay_and_soft_updates():
     np.random.seed(0)  # TorchRL's prioritized sampler draws with np.random: seeded, the test is deterministic
     generator = torch.Generator().manual_seed(0)
     qnet = RearrangeQNet(backbone="resnet18", mode="fast", num_rotations=R, fast_frames=1)  # small and quick
-    policy = add_exploration(RearrangeActor(qnet, heightmap_size=(SIZE, SIZE)), eps_init=0.5, eps_end=0.1)
+    policy = add_exploration(RearrangeActor(qnet, action_spec(R, SIZE, SIZE)), eps_init=0.5, eps_end=0.1)
     loss = RearrangementLoss(qnet, delay_value=True, symmetric_grasp=True)
     loss.make_value_estimator(ValueEstimators.TD0, gamma=0.5)
     target_update = SoftUpdate(loss, eps=0.9)

@@ -15,6 +15,8 @@ random action is drawn uniformly among the *legal* flat actions only.
 
 from __future__ import annotations
 
+import math
+
 import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from tensordict.utils import NestedKey
@@ -64,8 +66,11 @@ class PrimitiveMask(nn.Module):
 
 
 def action_spec(num_rotations: int, height: int, width: int, device=None) -> Categorical:
-    """The categorical spec of the flat action: n = 3 * R * H * W, int64, shape []."""
+    """The categorical spec of the flat action: n = 3 * R * H * W, int64, shape [] (``RearrangeEnv``'s)."""
     return Categorical(num_actions(num_rotations, height, width), shape=(), dtype=torch.int64, device=device)
+
+
+_flat_action_spec = action_spec  # the constructor's argument of the same name shadows the function
 
 
 class RearrangeActor(TensorDictSequential):
@@ -73,7 +78,9 @@ class RearrangeActor(TensorDictSequential):
 
     Args:
         qnet: a ``RearrangeQNet`` (or any module writing ``action_value`` [*B, 3, R, H, W]).
-        heightmap_size: (H, W), which fixes the size of the action spec.
+        action_spec: the flat action's ``Categorical`` spec, e.g. ``env.action_spec`` or
+            ``action_spec(R, H, W)``: its ``n = 3 * R * H * W`` fixes the (square) map size. The actor
+            keeps a copy without the env's live mask (it masks from the observation's keys).
         num_rotations: R; defaults to ``qnet.config.num_rotations``.
         action_value_key, primitive_mask_key, action_key: tensordict key names.
         rotation_mask_key: the env's legal (primitive, rotation) pairs [*B, 3, R] (``"rotation_mask"``):
@@ -84,7 +91,7 @@ class RearrangeActor(TensorDictSequential):
     def __init__(
         self,
         qnet: TensorDictModule,
-        heightmap_size: tuple[int, int] = (224, 224),
+        action_spec: Categorical,
         num_rotations: int | None = None,
         *,
         action_value_key: NestedKey = "action_value",
@@ -97,8 +104,19 @@ class RearrangeActor(TensorDictSequential):
     ):
         if num_rotations is None:
             num_rotations = qnet.config.num_rotations
-        height, width = heightmap_size
-        spec = action_spec(num_rotations, height, width, device)
+        if not isinstance(action_spec, Categorical):
+            raise ValueError(
+                f"action_spec={type(action_spec).__name__} must be the flat action's Categorical spec "
+                f"(env.action_spec, or rearrange.modules.action_spec(R, H, W))"
+            )
+        n = int(action_spec.space.n)
+        side = math.isqrt(n // (NUM_PRIMITIVES * num_rotations))
+        if NUM_PRIMITIVES * num_rotations * side * side != n:
+            raise ValueError(
+                f"action_spec has n={n} actions, which is not 3 * R * H * H for R={num_rotations} and square maps"
+            )
+        height = width = side
+        spec = _flat_action_spec(num_rotations, height, width, device)
         mask_keys = [primitive_mask_key] + ([rotation_mask_key] if rotation_mask_key is not None else [])
         masker = TensorDictModule(
             PrimitiveMask(), in_keys=[action_value_key, *mask_keys], out_keys=[masked_action_value_key, action_mask_key]
@@ -125,7 +143,7 @@ def add_exploration(
     """``actor`` followed by an ``EGreedyModule`` over legal actions; call ``policy[-1].step()`` to anneal."""
     # a spec of its own: EGreedyModule writes each call's mask into its spec
     explore = EGreedyModule(
-        action_spec(*actor.action_dims, device=device),
+        _flat_action_spec(*actor.action_dims, device=device),
         eps_init=float(eps_init),
         eps_end=float(eps_end),
         annealing_num_steps=annealing_num_steps,

@@ -59,7 +59,7 @@ class TrainedPolicy:
         self._build(state["qnet"], path, state["iteration"])
 
     def _build(self, qnet_state: dict, source, iteration: int) -> None:
-        from rearrange.modules import RearrangeActor
+        from rearrange.modules import RearrangeActor, action_spec
         from rearrange.training.trainer import build_qnet
 
         # its weights come from the file: no ImageNet file is needed to rebuild it
@@ -67,7 +67,8 @@ class TrainedPolicy:
         self.qnet.load_state_dict(qnet_state)
         self.qnet.eval()
         p = self.config.env.heightmap_pixels
-        self.actor = RearrangeActor(self.qnet, (p, p), rotation_mask_key="rotation_mask", device=self.device)
+        spec = action_spec(self.config.model.num_rotations, p, p)
+        self.actor = RearrangeActor(self.qnet, spec, rotation_mask_key="rotation_mask", device=self.device)
         self.checkpoint, self.iteration = source, iteration
         self._episode = None
 

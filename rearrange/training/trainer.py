@@ -79,8 +79,9 @@ class Trainer:
         self.qnet = build_qnet(cfg.model if resume_from is None else replace(cfg.model, weights=None), self.device)
         # training scenarios come from their own seed range, disjoint from evaluation's default seeds
         self.env = make_env(cfg, seed=1_000_000 + 10_000 * cfg.seed)
-        p = cfg.env.heightmap_pixels
-        self.actor = RearrangeActor(self.qnet, (p, p), rotation_mask_key="rotation_mask", device=self.device)
+        self.actor = RearrangeActor(
+            self.qnet, self.env.action_spec, rotation_mask_key="rotation_mask", device=self.device
+        )
         x = cfg.exploration
         self.policy = add_exploration(self.actor, x.eps_init, x.eps_end, x.anneal_iterations, device=self.device)
         self.loss = RearrangementLoss(
