@@ -70,3 +70,17 @@ def test_decide_accepts_space_or_comma_separated_lists():
     assert parser.parse_args(["--modes", "fast", "faithful"]).modes == ["fast", "faithful"]
     assert parser.parse_args(["--modes", "fast,faithful"]).modes == ["fast", "faithful"]
     assert decide.run(parser.parse_args(["--train-step", "--batch", "0"])) == 2
+
+
+def test_decide_config_measures_the_network_a_config_trains(capsys):
+    from pathlib import Path
+
+    config = str(Path(__file__).resolve().parents[1] / "experiments" / "cpu.yaml")
+    parser = decide.add_arguments(argparse.ArgumentParser())
+    args = parser.parse_args(["--config", config, "--repeats", "1", "--warmup", "0", "--threads", "1", "--json"])
+    assert decide.run(args) == 0
+    (row,) = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    # experiments/cpu.yaml: resnet18, fast, 128 px, R = 8 (not the command's defaults: 224 px, R = 16)
+    assert (row["backbone"], row["mode"], row["size"], row["rotations"]) == ("resnet18", "fast", 128, 8)
+    assert row["config"] == config and row["median_ms"] > 0
+    assert decide.run(parser.parse_args(["--config", config, "--train-step"])) == 2

@@ -82,7 +82,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         help="time one loss forward+backward, full maps vs executed-only, instead of a decision",
     )
     parser.add_argument("--batch", type=int, default=4, help="transitions per training step (--train-step)")
+    parser.add_argument(
+        "--config",
+        default=None,
+        help="a training config YAML: measure exactly the network it trains (backbone, stride, place "
+        "features, mode, R, heightmap size) instead of --backbones/--modes/--size/--rotations",
+    )
     return parser
+
+
+def _config_job(path: str) -> dict:
+    """The network fields and heightmap size of training config ``path`` (weights: none, random init)."""
+    from dataclasses import asdict, replace
+
+    from rearrange.training import load_config
+
+    cfg = load_config(path)
+    model = asdict(replace(cfg.model, weights=None))
+    return dict(
+        backbone=model["backbone"],
+        mode=model["mode"],
+        size=cfg.env.heightmap_pixels,
+        rotations=model["num_rotations"],
+        fast_frames=model["fast_frames"],
+        model=model,
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -101,24 +125,36 @@ def run(args: argparse.Namespace) -> int:
     if train_step and batch < 1:
         print(f"--batch={batch} must be >= 1", file=sys.stderr)
         return 2
+    if train_step and getattr(args, "config", None) is not None:
+        print(
+            "--config times a decision; a config's training iterations: rearrange bench train --config", file=sys.stderr
+        )
+        return 2
     context = mp.get_context("spawn")
-    rows = []
-    for backbone in args.backbones:
-        for mode in args.modes:
-            job = dict(
+    common = dict(device=args.device, repeats=args.repeats, warmup=args.warmup, threads=args.threads)
+    if getattr(args, "config", None) is not None:
+        jobs = [dict(_config_job(args.config), **common)]
+    else:
+        jobs = [
+            dict(
                 backbone=backbone,
                 mode=mode,
                 size=args.size,
                 rotations=args.rotations,
                 fast_frames=args.fast_frames,
-                device=args.device,
-                repeats=args.repeats,
-                warmup=args.warmup,
-                threads=args.threads,
+                **common,
             )
-            if train_step:
-                job.update(train_step=True, batch=batch)
-            rows.append(_in_fresh_process(context, job))
+            for backbone in args.backbones
+            for mode in args.modes
+        ]
+    rows = []
+    for job in jobs:
+        if train_step:
+            job.update(train_step=True, batch=batch)
+        row = _in_fresh_process(context, job)
+        if getattr(args, "config", None) is not None:
+            row["config"] = args.config
+        rows.append(row)
     (_print_train_table if train_step else _print_table)(rows)
     if args.json:
         print(json.dumps(rows))
@@ -149,7 +185,7 @@ def _measure_into(sender, job: dict) -> None:
         sender.close()
 
 
-def _measure(backbone, mode, size, rotations, fast_frames, device, repeats, warmup, threads) -> dict:
+def _measure(backbone, mode, size, rotations, fast_frames, device, repeats, warmup, threads, model=None) -> dict:
     import torch
     from tqdm import tqdm
 
@@ -160,7 +196,12 @@ def _measure(backbone, mode, size, rotations, fast_frames, device, repeats, warm
         torch.set_num_threads(threads)
     base_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # runtime, before any model
     torch.manual_seed(0)
-    config = QNetConfig(backbone=backbone, mode=mode, num_rotations=rotations, fast_frames=fast_frames, device=device)
+    if model is not None:  # a training config's network, field for field (--config)
+        config = QNetConfig(**dict(model, device=device))
+    else:
+        config = QNetConfig(
+            backbone=backbone, mode=mode, num_rotations=rotations, fast_frames=fast_frames, device=device
+        )
     network = RearrangeQNetwork(config).eval()
     goal = _scene(size, device)
     calls = warmup + repeats
