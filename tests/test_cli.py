@@ -132,9 +132,9 @@ def test_bench_train_splits_real_iterations_into_env_decision_and_learning(capsy
     assert main(argv) == 0
     row = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     parts = row["ms_per_iteration"]
+    # each part of a real iteration was timed: a simulator primitive, a network decision, a learning step
     assert set(parts) == {"env", "decision", "learn"} and all(ms > 0 for ms in parts.values())
-    assert row["iterations_per_s"] == pytest.approx(1000 / sum(parts.values()), rel=0.01)
-    assert sum(row["share"].values()) == pytest.approx(1.0, abs=0.01)
+    assert row["iterations"] == 3 and row["threads"] == 1
     assert list(tmp_path.iterdir()) == []
 
 

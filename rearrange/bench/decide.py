@@ -125,15 +125,16 @@ def run(args: argparse.Namespace) -> int:
     if train_step and batch < 1:
         print(f"--batch={batch} must be >= 1", file=sys.stderr)
         return 2
-    if train_step and getattr(args, "config", None) is not None:
+    config_path = getattr(args, "config", None)
+    if train_step and config_path is not None:
         print(
             "--config times a decision; a config's training iterations: rearrange bench train --config", file=sys.stderr
         )
         return 2
     context = mp.get_context("spawn")
     common = dict(device=args.device, repeats=args.repeats, warmup=args.warmup, threads=args.threads)
-    if getattr(args, "config", None) is not None:
-        jobs = [dict(_config_job(args.config), **common)]
+    if config_path is not None:
+        jobs = [dict(_config_job(config_path), **common)]
     else:
         jobs = [
             dict(
@@ -152,8 +153,8 @@ def run(args: argparse.Namespace) -> int:
         if train_step:
             job.update(train_step=True, batch=batch)
         row = _in_fresh_process(context, job)
-        if getattr(args, "config", None) is not None:
-            row["config"] = args.config
+        if config_path is not None:
+            row["config"] = config_path
         rows.append(row)
     (_print_train_table if train_step else _print_table)(rows)
     if args.json:

@@ -82,6 +82,7 @@ class TabletopRearrangeEnv(BaseEnv):
         self.workspace = workspace or Workspace()
         self.camera_pixels = camera_pixels
         self.settle_steps = settle_steps
+        self._rebuilds = 0  # scene rebuilds so far (``_clear``)
         self.completion_threshold = completion_threshold
         self.scenario = None  # set by reset(options={"scenario": ...})
         self.objects = []
@@ -113,7 +114,7 @@ class TabletopRearrangeEnv(BaseEnv):
         self._human_render_cameras = dict()
         self.scene = None
         self._hidden_objects = []
-        self._rebuilds = getattr(self, "_rebuilds", 0) + 1
+        self._rebuilds += 1
         if self._rebuilds % FULL_COLLECT_EVERY == 0:
             gc.collect()
 

@@ -304,8 +304,8 @@ class RearrangeEnv(EnvBase):
         yaw = rotation * 2 * np.pi / cfg.num_rotations
         x, y = (float(v) for v in pixel_to_world(row, col, self.workspace))
         before = self._obs
-        distances_before = self.goal_distances()
         positions_before = self.task.object_positions()
+        distances_before = goal_distances(positions_before, self.task.goal_positions)
         grasp_success = push_success = False
         self.grasped_placed_object = False
         reward = 0.0

@@ -70,15 +70,12 @@ def action_spec(num_rotations: int, height: int, width: int, device=None) -> Cat
     return Categorical(num_actions(num_rotations, height, width), shape=(), dtype=torch.int64, device=device)
 
 
-_flat_action_spec = action_spec  # the constructor's argument of the same name shadows the function
-
-
 class RearrangeActor(TensorDictSequential):
     """Greedy actor: Q network -> primitive mask -> argmax. Works on any batch shape.
 
     Args:
         qnet: a ``RearrangeQNet`` (or any module writing ``action_value`` [*B, 3, R, H, W]).
-        action_spec: the flat action's ``Categorical`` spec, e.g. ``env.action_spec`` or
+        spec: the flat action's ``Categorical`` spec, e.g. ``env.action_spec`` or
             ``action_spec(R, H, W)``: its ``n = 3 * R * H * W`` fixes the (square) map size. The actor
             keeps a copy without the env's live mask (it masks from the observation's keys).
         num_rotations: R; defaults to ``qnet.config.num_rotations``.
@@ -91,7 +88,7 @@ class RearrangeActor(TensorDictSequential):
     def __init__(
         self,
         qnet: TensorDictModule,
-        action_spec: Categorical,
+        spec: Categorical,
         num_rotations: int | None = None,
         *,
         action_value_key: NestedKey = "action_value",
@@ -104,19 +101,19 @@ class RearrangeActor(TensorDictSequential):
     ):
         if num_rotations is None:
             num_rotations = qnet.config.num_rotations
-        if not isinstance(action_spec, Categorical):
+        if not isinstance(spec, Categorical):
             raise ValueError(
-                f"action_spec={type(action_spec).__name__} must be the flat action's Categorical spec "
+                f"spec={type(spec).__name__} must be the flat action's Categorical spec "
                 f"(env.action_spec, or rearrange.modules.action_spec(R, H, W))"
             )
-        n = int(action_spec.space.n)
+        n = int(spec.space.n)
         side = math.isqrt(n // (NUM_PRIMITIVES * num_rotations))
         if NUM_PRIMITIVES * num_rotations * side * side != n:
             raise ValueError(
-                f"action_spec has n={n} actions, which is not 3 * R * H * H for R={num_rotations} and square maps"
+                f"spec has n={n} actions, which is not 3 * R * H * H for R={num_rotations} and square maps"
             )
         height = width = side
-        spec = _flat_action_spec(num_rotations, height, width, device)
+        spec = action_spec(num_rotations, height, width, device)  # the actor's own, without a live mask
         mask_keys = [primitive_mask_key] + ([rotation_mask_key] if rotation_mask_key is not None else [])
         masker = TensorDictModule(
             PrimitiveMask(), in_keys=[action_value_key, *mask_keys], out_keys=[masked_action_value_key, action_mask_key]
@@ -143,7 +140,7 @@ def add_exploration(
     """``actor`` followed by an ``EGreedyModule`` over legal actions; call ``policy[-1].step()`` to anneal."""
     # a spec of its own: EGreedyModule writes each call's mask into its spec
     explore = EGreedyModule(
-        _flat_action_spec(*actor.action_dims, device=device),
+        action_spec(*actor.action_dims, device=device),
         eps_init=float(eps_init),
         eps_end=float(eps_end),
         annealing_num_steps=annealing_num_steps,
