@@ -6,9 +6,13 @@
 #   (the paper pushes "only to singulate cluttered objects");
 # - model.grasp_similarity_features: pixels (levers/push_idle_eq3_pixels.yaml, row 8): Eq. 3's
 #   similarity compares the pooled heightmaps, so that the GRASP head leaves placed objects alone;
+# - policy.skip_tried_radius: 0.02 (levers/skip_tried.yaml, row 9): the actor does not repeat, within
+#   2 cm, an action already taken from a scene that looks like the current one (docs/api.md,
+#   tried_actions), in training and in evaluation: the failed episodes of the recipe without it mostly
+#   ended repeating one action until the step limit;
 # - 3500 iterations instead of 1500: within the hour of this 2-core CPU (docs/reproduction.md gives
 #   the measured time).
 # Everything else is experiments/cpu.yaml (its header says what that reduces from the paper, and why).
-base: levers/push_idle_eq3_pixels.yaml
+base: levers/skip_tried.yaml
 name: cpu_recipe
 iterations: 3500

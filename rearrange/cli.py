@@ -109,6 +109,7 @@ def _open_policy(args):
         device=args.device,
         trust_checkpoint=args.trust_checkpoint,
         seed=args.seed,
+        skip_tried_radius=args.skip_tried_radius,
     )
     opened = spec.open()
     if spec.trained:
@@ -128,6 +129,26 @@ def _add_policy_arguments(p: argparse.ArgumentParser):
         action="store_true",
         help="read a checkpoint of an earlier version (format 1, pickled): only for runs you made",
     )
+    p.add_argument(
+        "--skip-tried-radius",
+        default="trained",
+        type=_skip_radius,
+        metavar="{trained,off,M}",
+        help="a trained policy skips repeats (within M metres) of actions that changed nothing since the "
+        "scene last changed: 'trained' (default) as its run's policy.skip_tried_radius, 'off', or M",
+    )
+
+
+def _skip_radius(text: str):
+    if text in ("trained", "off"):
+        return text
+    try:
+        radius = float(text)
+    except ValueError:
+        radius = float("nan")
+    if not radius >= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not 'trained', 'off' or a radius >= 0 in metres")
+    return radius
 
 
 def cmd_export(args) -> int:

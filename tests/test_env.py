@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+from tensordict.nn import TensorDictModule
 from torchrl.collectors import Collector  # torchrl 0.15 renamed SyncDataCollector to Collector
 from torchrl.envs.utils import check_env_specs
 
@@ -10,7 +11,9 @@ from rearrange.envs import RearrangeEnv
 from rearrange.envs.actions import Primitive, decode_action, encode_action
 from rearrange.envs.primitives import PUSH_BACKOFF, PUSH_SUPPORT_RADIUS
 from rearrange.envs.rewards import RewardConfig
+from rearrange.envs.torchrl_env import TRIED_HISTORY
 from rearrange.envs.workspace import world_to_pixel
+from rearrange.modules import RearrangeActor
 from rearrange.policies import OraclePolicy, RandomLegalPolicy
 
 KEYS = (
@@ -160,6 +163,18 @@ def test_grasping_an_object_already_at_its_goal_earns_grasp_placed():
         out = env.step(out.set("action", torch.tensor(again)))["next"]
         assert out["grasp_success"].item() and env.held_object == held
         assert out["reward"].item() == 0.25 and env.grasped_placed_object
+        # put back at its goal, the scene looks as it did before that GRASP: the GRASP is a tried action
+        assert again not in out["tried_actions"].tolist()
+        out = env.step(policy(out))["next"]
+        assert env.goal_distances()[held] < env.config.rewards.completion_threshold
+        assert again in out["tried_actions"].tolist()
+        # a restored episode keeps what was tried where: an empty PUSH after the restore leaves the
+        # scene as it was before that GRASP, so both are tried actions of it
+        restored = env.restore_episode(env.save_episode())
+        row, col = _empty_pixel(restored)
+        push = encode_action(Primitive.PUSH, 0, row, col)
+        out = env.step(restored.set("action", torch.tensor(push)))["next"]
+        assert {again, push} <= set(out["tried_actions"].tolist())
     finally:
         env.close()
 
@@ -167,8 +182,10 @@ def test_grasping_an_object_already_at_its_goal_earns_grasp_placed():
 def test_push_success_signal_both_ways(env):
     td = env.reset()
     row, col = _empty_pixel(td)
-    out = env.step(td.set("action", torch.tensor(encode_action(Primitive.PUSH, 0, row, col))))["next"]
+    empty_push = encode_action(Primitive.PUSH, 0, row, col)
+    out = env.step(td.set("action", torch.tensor(empty_push)))["next"]
     assert not out["push_success"].item() and out["reward"].item() == 0.0
+    assert out["tried_actions"].tolist() == [empty_push] + [-1] * (TRIED_HISTORY - 1)  # it changed nothing
     # push an object through its centre, from free table behind it (beyond the radius within which
     # the env lifts a push over what it finds), whichever episode the module's env is on
     depth = out["depth_heightmap"].numpy()
@@ -180,6 +197,33 @@ def test_push_success_signal_both_ways(env):
     moved = np.linalg.norm(env.task.object_positions()[i][:2] - before[:2])
     assert moved > 0.02
     assert out["push_success"].item() and out["reward"].item() == 0.5
+    assert (out["tried_actions"] == -1).all()  # the scene changed: nothing is known to change nothing
+
+
+def test_an_actor_skipping_tried_actions_does_not_repeat_a_push_that_changed_nothing(env):
+    """With Q maps that do not change with the scene, a greedy actor repeats an empty PUSH forever;
+    with skip_tried_radius it takes the best action outside the skipped disc instead."""
+    radius = 3
+    for skip, second_is_first in ((None, True), (radius, False)):
+        td = env.reset()
+        row, col = _empty_pixel(td)
+        q = torch.zeros(env.action_shape)
+        rows, cols = torch.meshgrid(*(torch.arange(n, dtype=torch.float32) for n in q.shape[-2:]), indexing="ij")
+        # the best action: a push through empty table, and next to it the next best
+        q[Primitive.PUSH, 0] = 1.0 - ((rows - row) ** 2 + (cols - col) ** 2).sqrt() / 1e3
+        net = TensorDictModule(
+            lambda color, q=q: q.expand(*color.shape[:-3], *q.shape), ["color_heightmap"], ["action_value"]
+        )
+        actor = RearrangeActor(net, env.action_spec, env.config.num_rotations, skip_tried_radius=skip)
+        first = actor(td)
+        assert int(first["action"]) == encode_action(Primitive.PUSH, 0, row, col)
+        out = env.step(first)["next"]
+        second = int(actor(out)["action"])
+        assert (second == int(first["action"])) is second_is_first
+        if skip is not None:  # the best outside the disc of the same primitive and rotation
+            primitive, rotation, r, c = decode_action(second)
+            assert (primitive, rotation) == (Primitive.PUSH, 0)
+            assert radius**2 < (r - row) ** 2 + (c - col) ** 2 <= (radius + 1) ** 2
 
 
 def _push_through(env, i, depth):

@@ -14,6 +14,7 @@ from rearrange.modules import (
     add_exploration,
     mask_action_values,
     random_observation,
+    tried_repeats,
 )
 
 R, SIZE = 4, 8
@@ -113,3 +114,28 @@ def test_actor_takes_the_env_action_spec_and_refuses_one_that_does_not_fit():
         RearrangeActor(qnet, action_spec(R + 2, 32, 32))
     with pytest.raises(ValueError, match="must be the flat action's Categorical spec"):
         RearrangeActor(qnet, (32, 32))
+
+
+def test_tried_repeats_cover_a_disc_of_the_same_primitive_and_rotation_and_both_grasp_turns():
+    push = encode_action(Primitive.PUSH, 1, 2, 2, R, SIZE, SIZE)
+    grasp = encode_action(Primitive.GRASP, 1, 6, 6, R, SIZE, SIZE)
+    skipped = tried_repeats(torch.tensor([[push, grasp, -1], [-1, -1, -1]]), (3, R, SIZE, SIZE), radius=1)
+    assert skipped.shape == (2, 3, R, SIZE, SIZE) and not skipped[1].any()
+    push_disc = skipped[0, Primitive.PUSH, 1]
+    assert push_disc.sum() == 5 and push_disc[2, 2] and push_disc[1, 2] and push_disc[2, 3] and not push_disc[1, 1]
+    assert not skipped[0, Primitive.PUSH, [0, 2, 3]].any()  # another push direction may still do something
+    grasp_rotations = skipped[0, Primitive.GRASP].flatten(1).any(-1).tolist()
+    assert grasp_rotations == [False, True, False, True]  # k and k + R/2 are one parallel-jaw grasp
+    assert not skipped[0, Primitive.PLACE].any()
+
+
+def test_skipping_never_leaves_a_sample_without_a_legal_action():
+    q = torch.randn(1, 3, R, SIZE, SIZE)
+    holding = torch.tensor([[False, False, True]])
+    everything = torch.ones(1, 3, R, SIZE, SIZE, dtype=torch.bool)
+    masked, mask = mask_action_values(q, holding, skipped=everything)
+    assert torch.equal(mask, mask_action_values(q, holding)[1])  # nothing left to skip to: mask as without
+    some = torch.zeros_like(everything)
+    some[0, Primitive.PLACE, :, :4] = True
+    _, mask = mask_action_values(q, holding, skipped=some)
+    assert mask.sum() == R * SIZE * SIZE // 2

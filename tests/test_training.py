@@ -43,7 +43,9 @@ def test_resume_is_exact_against_an_uninterrupted_run(tmp_path):
     the actions after the resume equal those of one uninterrupted run of the same seed."""
 
     def config(iterations):
-        return load_config(CPU_YAML, SMALL + [f"iterations={iterations}", "checkpoint_every=4"])
+        # with the actor's skip rule on, the env's record of tried actions must survive the resume too
+        overrides = [f"iterations={iterations}", "checkpoint_every=4", "policy.skip_tried_radius=0.02"]
+        return load_config(CPU_YAML, SMALL + overrides)
 
     whole = Trainer(config(10), tmp_path / "whole")
     whole.run()

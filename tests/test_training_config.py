@@ -52,6 +52,8 @@ def test_overrides_apply_with_yaml_types():
         (["model.backbone=alexnet"], "backbone='alexnet' is not supported"),
         (["loss.gamma=1.5"], r"loss.gamma=1.5 must be in \[0, 1\)"),
         (["logging.wandb=sometimes"], "logging.wandb='sometimes'"),
+        (["policy.skip_tried_radius=-0.01"], "policy.skip_tried_radius=-0.01 must be >= 0"),
+        (["policy.skip_tried_radius=near"], "policy.skip_tried_radius='near' has the wrong type"),
         (["iterations"], "must look like section.key=value"),
     ],
 )

@@ -323,6 +323,28 @@ def test_export_writes_a_small_policy_file_that_eval_and_demo_use(trained_run, t
     assert "not a rearrange policy file" in capsys.readouterr().err
 
 
+def test_a_trained_policy_plays_with_the_skip_tried_radius_it_is_given(trained_run):
+    from rearrange.modules.actor import PrimitiveMask
+    from rearrange.policies.spec import PolicySpec
+
+    def skip_radius(spec):
+        opened = spec.open()
+        masker = next(m for m in opened.for_env(None).actor.modules() if isinstance(m, PrimitiveMask))
+        return masker.skip_tried_radius, opened.identity
+
+    assert skip_radius(PolicySpec(checkpoint=str(trained_run))) == (
+        None,
+        skip_radius(PolicySpec(checkpoint=str(trained_run), skip_tried_radius="off"))[1],
+    )
+    radius, identity = skip_radius(PolicySpec(checkpoint=str(trained_run), skip_tried_radius=0.014))
+    assert radius == pytest.approx(0.014 * 64 / 0.448)  # metres -> pixels of the run's 64-pixel heightmaps
+    assert "skipping tried actions within 0.014 m" in identity  # a resumed protocol will not mix the two
+    with pytest.raises(ValueError, match="is for a trained policy"):
+        PolicySpec("oracle", skip_tried_radius=0.02)
+    with pytest.raises(ValueError, match="give 'trained', 'off' or a radius"):
+        PolicySpec(checkpoint=str(trained_run), skip_tried_radius="near")
+
+
 def test_trained_policy_protocol_on_two_workers_gives_the_records_of_one(trained_run, tmp_path):
     records = {}
     for workers in ("1", "2"):

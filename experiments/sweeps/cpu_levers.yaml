@@ -11,3 +11,4 @@ runs:
   - config: ../levers/goal_aware.yaml
   - config: ../levers/push_idle.yaml
   - config: ../levers/push_idle_eq3_pixels.yaml
+  - config: ../levers/skip_tried.yaml

@@ -216,6 +216,17 @@ class TabletopRearrangeEnv(BaseEnv):
         self.agent.robot.set_qvel(torch.zeros_like(qpos))
         self.hold_robot_still()
 
+    def sleeping_objects(self) -> list[bool]:
+        """Which objects PhysX has put to sleep (at rest, skipped by the solver until touched)."""
+        return [bool(actor._bodies[0].is_sleeping) for actor in self.objects]
+
+    def set_sleeping_objects(self, sleeping: list[bool]):
+        """Put the objects to sleep or wake them as ``sleeping_objects()`` said: setting a pose wakes a
+        body, and a sleeping body answers a light touch differently, so a restored state keeps them."""
+        for actor, asleep in zip(self.objects, sleeping):
+            body = actor._bodies[0]
+            body.put_to_sleep() if asleep else body.wake_up()
+
     def hold_robot_still(self):
         """Reset the controllers to the current joint positions and drive there. (PhysX keeps its
         old drive targets until told otherwise.)"""

@@ -8,8 +8,12 @@ Panda's wrist spans about half a turn; PUSH and GRASP only while not holding) ar
 ``primitive_mask`` [3], ``rotation_mask`` [3, R] and the action spec's mask, so TorchRL's random
 policy and ``check_env_specs`` draw legal actions only.
 
-Illegal or malformed actions raise ``ValueError`` before anything moves: the simulation is left
-exactly as it was.
+``tried_actions`` [TRIED_HISTORY] lists the actions already taken in this episode from a scene that
+looks like the current one: the same holding state, and a depth heightmap that ``depth_changed``
+(PUSH's success rule) does not tell apart (most recent last, -1 padded). The simulation is
+deterministic, so such an action would lead where it led before: a PUSH that moved nothing, a GRASP
+that missed, a placed object grasped and put back. A policy may skip them
+(``RearrangeActor(skip_tried_radius=...)``).
 """
 
 from __future__ import annotations
@@ -43,7 +47,9 @@ OBSERVATION_KEYS = (
     "holding",
     "primitive_mask",
     "rotation_mask",
+    "tried_actions",
 )
+TRIED_HISTORY = 16  # the most recent actions that ``tried_actions`` keeps
 OUTCOME_KEYS = (
     "grasp_success",
     "push_success",
@@ -181,6 +187,7 @@ class RearrangeEnv(EnvBase):
         self.grasped_placed_object = False
         self._hang = 0.0  # GRASP: TCP height while closing, which PLACE needs
         self._pre_grasp_distances: np.ndarray | None = None  # goal distances before the last GRASP (Eq. 1)
+        self._visited: list[tuple[np.ndarray, bool, int]] = []  # (depth, holding, action) of each step
 
     # ------------------------------------------------------------------ specs
     @property
@@ -205,6 +212,9 @@ class RearrangeEnv(EnvBase):
             holding=flag.clone(),
             primitive_mask=Categorical(2, shape=(3,), dtype=torch.bool),
             rotation_mask=Categorical(2, shape=(3, r), dtype=torch.bool),
+            tried_actions=Bounded(
+                -1, num_actions(r, p, p) - 1, shape=(TRIED_HISTORY,), dtype=torch.int64
+            ),  # -1: no entry
             grasp_success=flag.clone(),
             push_success=flag.clone(),
             completed=flag.clone(),
@@ -263,6 +273,7 @@ class RearrangeEnv(EnvBase):
             holding=np.zeros(1, bool),
             primitive_mask=np.array([True, True, False]),
             rotation_mask=self._rotation_mask(holding=False),
+            tried_actions=np.full(TRIED_HISTORY, -1, np.int64),
         )
         outcome = self._no_outcome()
         self._update_action_mask(self._obs["rotation_mask"])
@@ -366,6 +377,7 @@ class RearrangeEnv(EnvBase):
             holding=np.array([holding]),
             primitive_mask=np.array([not holding, not holding, holding]),
             rotation_mask=self._rotation_mask(holding),
+            tried_actions=self._tried_actions(before, depth, holding, tensordict.get("action")),
         )
         if primitive == Primitive.GRASP and grasp_success:
             obs.update(
@@ -399,6 +411,20 @@ class RearrangeEnv(EnvBase):
             outcome, done=terminated or truncated, terminated=terminated, truncated=truncated, reward=reward
         )
 
+    def _tried_actions(self, before: dict, depth: np.ndarray, holding: bool, action) -> np.ndarray:
+        """``tried_actions`` of the scene after ``action`` (module doc); records the step it ends."""
+        self._visited.append(
+            (before["depth_heightmap"].astype(np.float16), bool(before["holding"][0]), int(torch.as_tensor(action)))
+        )
+        cfg, resolution = self.config.rewards, self.workspace.resolution
+        tried = [
+            taken
+            for seen, was_holding, taken in self._visited
+            if was_holding == holding and not depth_changed(seen.astype(np.float32), depth, cfg, resolution)
+        ]
+        tried = list(dict.fromkeys(reversed(tried)))[:TRIED_HISTORY][::-1]  # unique, the most recent kept
+        return np.array(tried + [-1] * (TRIED_HISTORY - len(tried)), np.int64)
+
     # ------------------------------------------------------------------ save / restore
     def save_episode(self) -> dict:
         """Everything needed to continue the current episode exactly (for training checkpoints):
@@ -411,8 +437,11 @@ class RearrangeEnv(EnvBase):
             held_object=self.held_object,
             hang=self._hang,
             pre_grasp_distances=self._pre_grasp_distances,
+            visited=[(depth.copy(), held, action) for depth, held, action in self._visited],
             grasp_yaw=self.primitives.grasp_yaw,
             gripper_target=self.motion.gripper_target,
+            drive_targets=self.task.agent.robot.get_drive_targets().cpu().numpy(),
+            sleeping=self.task.sleeping_objects() if self.scenario is not None else [],
             obs={k: v.copy() for k, v in self._obs.items()},
             sim=self.task.get_state_dict() if self.scenario is not None else None,
         )
@@ -432,22 +461,43 @@ class RearrangeEnv(EnvBase):
             self.workspace,
         )
         self._gym.reset(seed=state["scenario_seed"], options=dict(scenario=self.scenario))
-        self.task.set_state_dict(state["sim"])
+        self._set_simulation_state(state["sim"])
         self.task.hold_robot_still()
         # keep squeezing what the gripper holds: drive the fingers to the saved target, not to where they are
         self.motion.gripper_target = state["gripper_target"]
         self.task.agent.controller.controllers["gripper"].set_action(
             torch.tensor([[state["gripper_target"]]], dtype=torch.float32)
         )
+        if "drive_targets" in state:  # the joints' exact targets: holding the pose reached is a force apart
+            robot = self.task.agent.robot
+            robot.set_joint_drive_targets(torch.as_tensor(state["drive_targets"]), joints=robot.active_joints)
+        if "sleeping" in state:
+            self.task.set_sleeping_objects(state["sleeping"])
         self.steps, self.held_object, self._hang = state["steps"], state["held_object"], state["hang"]
         self._pre_grasp_distances = state["pre_grasp_distances"]
+        self._visited = [(depth.copy(), held, action) for depth, held, action in state.get("visited", [])]
         self.primitives.grasp_yaw = state["grasp_yaw"]
         self._obs = {k: v.copy() for k, v in state["obs"].items()}
         if "rotation_mask" not in self._obs:  # saved before PLACE rotations had a mask
             self._obs["rotation_mask"] = self._rotation_mask(bool(self._obs["holding"][0]))
+        if "tried_actions" not in self._obs:  # saved before the env kept them
+            self._obs["tried_actions"] = np.full(TRIED_HISTORY, -1, np.int64)
         self._update_action_mask(self._obs["rotation_mask"])
         outcome = self._no_outcome()
         return self._tensordict(outcome, done=False, terminated=False, truncated=False)
+
+    def _set_simulation_state(self, sim: dict):
+        """``task.set_state_dict(sim)``, but the robot's fixed root stays where this episode's reset
+        put it: PhysX reads a root pose back a float rounding (1e-8 m) away from the one it was given,
+        each set moves the base by that, and a GRASP's contacts grow it into millimetres. The robot
+        gets only its saved joint positions and velocities."""
+        robot = self.task.agent.robot
+        articulations = dict(sim["articulations"])
+        saved = torch.as_tensor(articulations.pop(robot.name)).reshape(1, -1)
+        self.task.set_state_dict({**sim, "articulations": articulations})
+        dof = robot.max_dof
+        robot.set_qpos(saved[:, 13 : 13 + dof])
+        robot.set_qvel(saved[:, 13 + dof : 13 + 2 * dof])
 
     # ------------------------------------------------------------------ helpers
     def _tensordict(self, outcome: dict, done: bool, terminated: bool, truncated: bool, reward=None):

@@ -3,7 +3,14 @@
 Everything here works on TensorDicts or tensors alone; nothing imports the simulator.
 """
 
-from rearrange.modules.actor import PrimitiveMask, RearrangeActor, action_spec, add_exploration, mask_action_values
+from rearrange.modules.actor import (
+    PrimitiveMask,
+    RearrangeActor,
+    action_spec,
+    add_exploration,
+    mask_action_values,
+    tried_repeats,
+)
 from rearrange.modules.backbones import (
     FeatureExtractor,
     PixelFeatures,
@@ -60,4 +67,5 @@ __all__ = [
     "action_spec",
     "add_exploration",
     "mask_action_values",
+    "tried_repeats",
 ]

@@ -9,6 +9,12 @@
 3. TorchRL's ``QValueModule`` in categorical mode -> ``action`` int64 [*B] (the flat index of
    ``rearrange.envs.actions.encode_action``) and ``chosen_action_value`` [*B, 1].
 
+``skip_tried_radius`` (off by default): also masks every action that repeats one of the env's
+``tried_actions`` (an action since the last change of the scene that changed nothing): the same
+primitive and rotation (for GRASP, either of its two symmetric rotations) within that many pixels. The
+simulation is deterministic, so such a repeat would change nothing again; without the rule a greedy
+policy whose Q maps do not change with the scene repeats it until the step limit.
+
 ``add_exploration(actor)`` appends TorchRL's ``EGreedyModule`` with ``action_mask_key="action_mask"``, so a
 random action is drawn uniformly among the *legal* flat actions only.
 """
@@ -24,15 +30,44 @@ from torch import nn
 from torchrl.data import Categorical
 from torchrl.modules import EGreedyModule, QValueModule
 
-from rearrange.envs.actions import NUM_PRIMITIVES, num_actions
+from rearrange.envs.actions import NUM_PRIMITIVES, Primitive, decode_action, num_actions
+
+
+def tried_repeats(tried_actions: torch.Tensor, action_shape: tuple[int, int, int, int], radius: float):
+    """The repeats of actions that changed nothing: [*B, K] flat indices (-1: none) -> bool [*B, 3, R, H, W].
+
+    True at every (primitive, rotation, row, col) of the same primitive and rotation as an entry, and
+    within ``radius`` pixels of its (row, col); a GRASP entry also covers rotation k + R / 2, the same
+    parallel-jaw grasp turned by half a turn.
+    """
+    primitives, rotations, height, width = action_shape
+    batch = tried_actions.shape[:-1]
+    entries = tried_actions.reshape(-1, tried_actions.shape[-1])
+    out = torch.zeros(entries.shape[0], primitives, rotations, height, width, dtype=torch.bool, device=entries.device)
+    rows = torch.arange(height, device=entries.device)[:, None]
+    cols = torch.arange(width, device=entries.device)[None, :]
+    for sample, entry in (entries >= 0).nonzero().tolist():
+        primitive, rotation, row, col = (
+            int(v) for v in decode_action(int(entries[sample, entry]), rotations, height, width)
+        )
+        disc = (rows - row) ** 2 + (cols - col) ** 2 <= radius**2
+        turns = [rotation, (rotation + rotations // 2) % rotations] if primitive == Primitive.GRASP else [rotation]
+        for k in turns:
+            out[sample, primitive, k] |= disc
+    return out.reshape(*batch, primitives, rotations, height, width)
 
 
 def mask_action_values(
-    action_value: torch.Tensor, primitive_mask: torch.Tensor, rotation_mask: torch.Tensor | None = None
+    action_value: torch.Tensor,
+    primitive_mask: torch.Tensor,
+    rotation_mask: torch.Tensor | None = None,
+    skipped: torch.Tensor | None = None,
 ):
     """Q maps [*B, 3, R, H, W] and legal primitives bool [*B, 3] (and optionally the legal
     (primitive, rotation) pairs bool [*B, 3, R], the env's ``rotation_mask``) -> (flat masked Q,
     flat mask) [*B, 3RHW]. Illegal entries get -inf. A sample with nothing legal is an error.
+    ``skipped`` bool [*B, 3, R, H, W] (``tried_repeats``): legal actions masked too, unless that
+    would leave a sample with none.
     """
     if primitive_mask.shape[-1] != NUM_PRIMITIVES or action_value.shape[-4] != NUM_PRIMITIVES:
         raise ValueError(
@@ -52,17 +87,37 @@ def mask_action_values(
             "primitive_mask (with rotation_mask) allows no action for some sample: at least one must be True"
         )
     mask = legal[..., None, None].expand_as(action_value)
+    if skipped is not None:
+        kept = mask & ~skipped.to(device=mask.device)
+        something_left = kept.flatten(-4).any(-1)[..., None, None, None, None]
+        mask = torch.where(something_left, kept, mask)
     masked = action_value.masked_fill(~mask, float("-inf"))
     return masked.flatten(-4), mask.flatten(-4)
 
 
 class PrimitiveMask(nn.Module):
-    """``mask_action_values`` as a module (wrap it in a ``TensorDictModule``)."""
+    """``mask_action_values`` as a module (wrap it in a ``TensorDictModule``).
 
-    def forward(
-        self, action_value: torch.Tensor, primitive_mask: torch.Tensor, rotation_mask: torch.Tensor | None = None
-    ):
-        return mask_action_values(action_value, primitive_mask, rotation_mask)
+    ``skip_tried_radius`` (pixels; None: off): the module takes the env's ``tried_actions``
+    as its last input and skips their repeats (``tried_repeats``).
+    """
+
+    def __init__(self, skip_tried_radius: float | None = None):
+        super().__init__()
+        if skip_tried_radius is not None and not skip_tried_radius >= 0:
+            raise ValueError(f"skip_tried_radius={skip_tried_radius!r} must be >= 0 pixels or None (off)")
+        self.skip_tried_radius = skip_tried_radius
+
+    def forward(self, action_value: torch.Tensor, primitive_mask: torch.Tensor, *masks: torch.Tensor):
+        if self.skip_tried_radius is None:
+            rotation_mask, tried_actions = (masks[0] if masks else None), None
+        else:
+            *rest, tried_actions = masks
+            rotation_mask = rest[0] if rest else None
+        skipped = None
+        if tried_actions is not None:
+            skipped = tried_repeats(tried_actions, tuple(action_value.shape[-4:]), self.skip_tried_radius)
+        return mask_action_values(action_value, primitive_mask, rotation_mask, skipped)
 
 
 def action_spec(num_rotations: int, height: int, width: int, device=None) -> Categorical:
@@ -83,6 +138,8 @@ class RearrangeActor(TensorDictSequential):
         rotation_mask_key: the env's legal (primitive, rotation) pairs [*B, 3, R] (``"rotation_mask"``):
             give it when acting in ``RearrangeEnv``, whose wrist cannot execute every PLACE rotation
             (the env refuses those); None masks by primitive only (e.g. a task of your own).
+        skip_tried_radius: pixels (None: off): skip repeats of the env's ``tried_actions``
+            (module doc), read from ``tried_actions_key``.
     """
 
     def __init__(
@@ -97,6 +154,8 @@ class RearrangeActor(TensorDictSequential):
         masked_action_value_key: NestedKey = "masked_action_value",
         action_mask_key: NestedKey = "action_mask",
         rotation_mask_key: NestedKey | None = None,
+        skip_tried_radius: float | None = None,
+        tried_actions_key: NestedKey = "tried_actions",
         device=None,
     ):
         if num_rotations is None:
@@ -115,8 +174,12 @@ class RearrangeActor(TensorDictSequential):
         height = width = side
         spec = action_spec(num_rotations, height, width, device)  # the actor's own, without a live mask
         mask_keys = [primitive_mask_key] + ([rotation_mask_key] if rotation_mask_key is not None else [])
+        if skip_tried_radius is not None:
+            mask_keys.append(tried_actions_key)
         masker = TensorDictModule(
-            PrimitiveMask(), in_keys=[action_value_key, *mask_keys], out_keys=[masked_action_value_key, action_mask_key]
+            PrimitiveMask(skip_tried_radius),
+            in_keys=[action_value_key, *mask_keys],
+            out_keys=[masked_action_value_key, action_mask_key],
         )
         greedy = QValueModule(
             action_value_key=masked_action_value_key,

@@ -30,7 +30,10 @@ class TrainedPolicy:
         device: str = "auto",
         checkpoint: str | Path | None = None,
         trust_checkpoint: bool = False,
+        skip_tried_radius: tuple = (),
     ):
+        """``skip_tried_radius``: () keeps the run's ``policy.skip_tried_radius``; (r,) plays
+        with r instead (metres, None: off)."""
         from rearrange.training.checkpoint import CheckpointManager
         from rearrange.training.config import RESUME_OVERRIDABLE, config_differences, config_from_dict
         from rearrange.training.trainer import resolve_device
@@ -56,25 +59,25 @@ class TrainedPolicy:
                 f"{config_file} disagrees with its checkpoint {path}: "
                 + "; ".join(d.replace(" now", f" in {config_file.name}") for d in differences)
             )
-        self._build(state["qnet"], path, state["iteration"])
+        self._build(state["qnet"], path, state["iteration"], skip_tried_radius)
 
-    def _build(self, qnet_state: dict, source, iteration: int) -> None:
-        from rearrange.modules import RearrangeActor, action_spec
-        from rearrange.training.trainer import build_qnet
+    def _build(self, qnet_state: dict, source, iteration: int, skip_tried_radius: tuple = ()) -> None:
+        from rearrange.training.config import PolicySection
+        from rearrange.training.trainer import build_actor, build_qnet
 
         # its weights come from the file: no ImageNet file is needed to rebuild it
         self.qnet = build_qnet(replace(self.config.model, weights=None), self.device)
         self.qnet.load_state_dict(qnet_state)
         self.qnet.eval()
-        p = self.config.env.heightmap_pixels
-        spec = action_spec(self.config.model.num_rotations, p, p)
-        self.actor = RearrangeActor(self.qnet, spec, rotation_mask_key="rotation_mask", device=self.device)
+        if skip_tried_radius:
+            self.config = replace(self.config, policy=PolicySection(skip_tried_radius[0]))
+        self.actor = build_actor(self.config, self.qnet, self.device)
         self.checkpoint, self.iteration = source, iteration
         self._episode = None
 
     @classmethod
-    def from_policy_file(cls, path: str | Path, device: str = "auto") -> "TrainedPolicy":
-        """The policy of a file written by ``export_policy``."""
+    def from_policy_file(cls, path: str | Path, device: str = "auto", skip_tried_radius: tuple = ()) -> "TrainedPolicy":
+        """The policy of a file written by ``export_policy`` (``skip_tried_radius`` as ``__init__``)."""
         from rearrange.training.checkpoint import CheckpointError, load_tensors
         from rearrange.training.config import config_from_dict
         from rearrange.training.trainer import resolve_device
@@ -90,7 +93,7 @@ class TrainedPolicy:
         policy = cls.__new__(cls)
         policy.device = resolve_device(device)
         policy.config = config_from_dict(blob["config"])
-        policy._build(blob["qnet"], path, blob["iteration"])
+        policy._build(blob["qnet"], path, blob["iteration"], skip_tried_radius)
         return policy
 
     def export(self, path: str | Path) -> Path:

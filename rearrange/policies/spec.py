@@ -19,7 +19,8 @@ POLICY_NAMES = ("oracle", "random")
 @dataclass(frozen=True)
 class PolicySpec:
     """``name`` ('oracle' or 'random'), unless ``checkpoint`` (a run directory) or ``policy_file``
-    (of ``rearrange export``) is given; ``seed`` seeds the random policy."""
+    (of ``rearrange export``) is given; ``seed`` seeds the random policy. ``skip_tried_radius``
+    of a trained policy: 'trained' (its run's ``policy.skip_tried_radius``), 'off', or metres."""
 
     name: str = "oracle"
     checkpoint: str | None = None
@@ -27,12 +28,24 @@ class PolicySpec:
     device: str = "auto"
     trust_checkpoint: bool = False
     seed: int = 0
+    skip_tried_radius: float | str = "trained"
 
     def __post_init__(self):
         if self.checkpoint and self.policy_file:
             raise ValueError("give --checkpoint RUN_DIR or --policy-file FILE, not both")
         if not (self.checkpoint or self.policy_file) and self.name not in POLICY_NAMES:
             raise ValueError(f"policy {self.name!r} is unknown: choose one of {', '.join(POLICY_NAMES)}")
+        radius = self.skip_tried_radius
+        if isinstance(radius, str):
+            if radius not in ("trained", "off"):
+                raise ValueError(f"skip_tried_radius={radius!r}: give 'trained', 'off' or a radius in metres")
+        elif isinstance(radius, bool) or not isinstance(radius, (int, float)) or not radius >= 0:
+            raise ValueError(f"skip_tried_radius={radius!r} must be a radius >= 0 (m), 'trained' or 'off'")
+        if radius != "trained" and not self.trained:
+            raise ValueError(
+                f"skip_tried_radius={radius!r} is for a trained policy (--checkpoint or --policy-file), "
+                f"not the {self.name} policy"
+            )
 
     @property
     def trained(self) -> bool:
@@ -44,13 +57,18 @@ class PolicySpec:
             return OpenPolicy(self.name, {}, self.name, lambda env: _scripted(self.name, env, self.seed))
         from .checkpoint import TrainedPolicy
 
+        skip = {"trained": (), "off": (None,)}.get(self.skip_tried_radius, (self.skip_tried_radius,))
         if self.checkpoint:
-            trained = TrainedPolicy(self.checkpoint, device=self.device, trust_checkpoint=self.trust_checkpoint)
+            trained = TrainedPolicy(
+                self.checkpoint, device=self.device, trust_checkpoint=self.trust_checkpoint, skip_tried_radius=skip
+            )
             label = f"checkpoint {Path(self.checkpoint).name}"
         else:
-            trained = TrainedPolicy.from_policy_file(self.policy_file, device=self.device)
+            trained = TrainedPolicy.from_policy_file(self.policy_file, device=self.device, skip_tried_radius=skip)
             label = f"policy file {Path(self.policy_file).name}"
         identity = f"{trained.checkpoint} (iteration {trained.iteration})"
+        if trained.config.policy.skip_tried_radius is not None:
+            identity += f", skipping tried actions within {trained.config.policy.skip_tried_radius} m"
         return OpenPolicy(label, trained.env_overrides(), identity, lambda env: trained)
 
 

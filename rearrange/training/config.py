@@ -97,6 +97,24 @@ class ExplorationSection:
 
 
 @dataclass
+class PolicySection:
+    """How the Q maps become actions, in training and in evaluation (``RearrangeActor``)."""
+
+    # skip repeats of the env's ``tried_actions``, within this radius (m); None: off (the paper)
+    skip_tried_radius: Union[float, None] = None
+
+    def __post_init__(self):
+        if self.skip_tried_radius is not None:
+            _at_least("policy.", self, 0.0, "skip_tried_radius")
+
+    def skip_radius_pixels(self, workspace_size: float, heightmap_pixels: int) -> float | None:
+        """``skip_tried_radius`` in heightmap pixels (None: off)."""
+        if self.skip_tried_radius is None:
+            return None
+        return self.skip_tried_radius * heightmap_pixels / workspace_size
+
+
+@dataclass
 class LossSection:
     symmetric_grasp: bool = True
     gamma: float = 0.0  # 0: labels are the immediate reward (the paper); > 0: TD(0) with a target net
@@ -138,6 +156,7 @@ class TrainConfig:
     optim: OptimSection = field(default_factory=OptimSection)
     replay: ReplaySection = field(default_factory=ReplaySection)
     exploration: ExplorationSection = field(default_factory=ExplorationSection)
+    policy: PolicySection = field(default_factory=PolicySection)
     loss: LossSection = field(default_factory=LossSection)
     logging: LoggingSection = field(default_factory=LoggingSection)
 

@@ -26,7 +26,7 @@ from torchrl.objectives.utils import ValueEstimators
 
 from rearrange.envs import RearrangeEnv
 from rearrange.envs.actions import Primitive, decode_action
-from rearrange.modules import QNetConfig, RearrangeActor, RearrangeQNet, add_exploration
+from rearrange.modules import QNetConfig, RearrangeActor, RearrangeQNet, action_spec, add_exploration
 from rearrange.objectives import RearrangementLoss
 
 from .checkpoint import CheckpointManager
@@ -57,6 +57,18 @@ def build_qnet(model: QNetConfig, device: torch.device) -> RearrangeQNet:
     return RearrangeQNet(replace(model, device=str(device)))
 
 
+def build_actor(cfg: TrainConfig, qnet: RearrangeQNet, device: torch.device) -> RearrangeActor:
+    """The greedy actor of a run's config (its ``policy`` section) over ``RearrangeEnv``'s actions."""
+    p = cfg.env.heightmap_pixels
+    return RearrangeActor(
+        qnet,
+        action_spec(cfg.model.num_rotations, p, p),
+        rotation_mask_key="rotation_mask",
+        skip_tried_radius=cfg.policy.skip_radius_pixels(cfg.env.workspace_size, p),
+        device=device,
+    )
+
+
 class Trainer:
     """Owns the env, the Q network, the actor, the loss, the optimizer, the replay buffer, the
     logger and the checkpoints of one run directory."""
@@ -79,9 +91,7 @@ class Trainer:
         self.qnet = build_qnet(cfg.model if resume_from is None else replace(cfg.model, weights=None), self.device)
         # training scenarios come from their own seed range, disjoint from evaluation's default seeds
         self.env = make_env(cfg, seed=1_000_000 + 10_000 * cfg.seed)
-        self.actor = RearrangeActor(
-            self.qnet, self.env.action_spec, rotation_mask_key="rotation_mask", device=self.device
-        )
+        self.actor = build_actor(cfg, self.qnet, self.device)
         x = cfg.exploration
         self.policy = add_exploration(self.actor, x.eps_init, x.eps_end, x.anneal_iterations, device=self.device)
         self.loss = RearrangementLoss(
