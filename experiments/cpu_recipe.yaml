@@ -10,9 +10,12 @@
 #   2 cm, an action already taken from a scene that looks like the current one (docs/api.md,
 #   tried_actions), in training and in evaluation: the failed episodes of the recipe without it mostly
 #   ended repeating one action until the step limit;
+# - model.place_outside_forbidden: true (levers/place_outside.yaml, row 10): Eq. 4's occupancy term
+#   counts the cells beyond the heightmap as forbidden, so that PLACE does not hang objects over the
+#   workspace's edge;
 # - 3500 iterations instead of 1500: within the hour of this 2-core CPU (docs/reproduction.md gives
 #   the measured time).
 # Everything else is experiments/cpu.yaml (its header says what that reduces from the paper, and why).
-base: levers/skip_tried.yaml
+base: levers/place_outside.yaml
 name: cpu_recipe
 iterations: 3500

@@ -140,6 +140,10 @@ def test_eq4_depth_term_is_the_overlap_fraction_and_subtracts():
     assert abs(overlap[0, 0, 2, 3].item() - 1 / 9) < 1e-6 and overlap[0, 0, 0, 0] == 0.0
     similarity = torch.ones(1, 1, 5, 5)
     assert place_value_map(similarity, overlap)[0, 0, 2, 2] == 1 - 1 / 9
+    # with the cells beyond the map forbidden, a corner placement hangs 5 of its 9 cells over the edge
+    outside = depth_occupancy_correlation(footprint, forbidden, outside=1.0)
+    assert abs(outside[0, 0, 0, 0].item() - 5 / 9) < 1e-6 and abs(outside[0, 0, 0, 2].item() - 3 / 9) < 1e-6
+    assert torch.equal(outside[..., 1:4, 1:4], overlap[..., 1:4, 1:4])  # inside, nothing changes
     assert torch.equal(place_value_map(similarity, None), similarity)
 
 

@@ -107,6 +107,9 @@ class QNetConfig:
         centre_correlations: compare centred features (each map minus its per-channel spatial mean) in
             Eq. 3's similarity and Eq. 4's template match, as zero-mean normalised cross-correlation;
             False compares the raw post-ReLU features (see ``rearrange.modules.correlation``).
+        place_outside_forbidden: Eq. 4's occupancy term counts the cells beyond the heightmap as
+            forbidden (off: as free, so that a PLACE half over the workspace's edge looks free; this
+            project's lever, docs/ablations.md).
         place_crop_cells: odd side, in feature cells, of the template cropped around grasp_pixel.
         occupancy_height: metres above the table from which a heightmap cell counts as occupied.
         occupancy_stride: heightmap pixels per cell of the occupancy grid Eq. 4's depth term uses.
@@ -132,6 +135,7 @@ class QNetConfig:
     grasp_similarity_features: str = "shared"
     place_depth_correlation: Switch = True
     centre_correlations: bool = True
+    place_outside_forbidden: bool = False
     place_crop_cells: int = 3
     occupancy_height: float = 0.01
     occupancy_stride: int = 4

@@ -124,17 +124,21 @@ def occupancy_grid(depth: torch.Tensor, height_threshold: float, stride: int) ->
     return (tallest > height_threshold).to(depth.dtype)
 
 
-def depth_occupancy_correlation(footprints: torch.Tensor, forbidden: torch.Tensor) -> torch.Tensor:
+def depth_occupancy_correlation(
+    footprints: torch.Tensor, forbidden: torch.Tensor, outside: float = 0.0
+) -> torch.Tensor:
     """Eq. 4's depth term: the fraction of each footprint that lands on forbidden cells when centred at p.
 
     ``out[n, k, p] = sum_u M_nk(u) forbidden_n(p + u) / sum_u M_nk(u)`` (0 for an empty footprint).
     Shapes: footprints [N, K, m, m] (m odd) in [0, 1], forbidden [N, 1, ho, wo] -> [N, K, ho, wo].
+    ``outside``: the forbidden value of cells beyond the map (0: free; 1: forbidden, so that a
+    placement hanging over the edge of the workspace, out of the camera's view, is penalised for the
+    part that hangs over).
     """
     n, k, size, _ = footprints.shape
     height, width = forbidden.shape[-2:]
-    overlap = F.conv2d(
-        forbidden.reshape(1, n, height, width), footprints.reshape(n * k, 1, size, size), padding=size // 2, groups=n
-    ).view(n, k, height, width)
+    padded = F.pad(forbidden.reshape(1, n, height, width), (size // 2,) * 4, value=float(outside))
+    overlap = F.conv2d(padded, footprints.reshape(n * k, 1, size, size), groups=n).view(n, k, height, width)
     area = footprints.flatten(2).sum(-1).clamp_min(_EPS)
     return overlap / area[..., None, None]
 

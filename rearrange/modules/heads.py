@@ -155,6 +155,7 @@ class PlaceHead(nn.Module):
         no crop is turned: the yaw change comes from pairing frames; with F = 1 it is all crop turning.
         Q_k(p) = scale * place_value_map(similarity_k(p), depth_occupancy_k(p)) + bias.
         ``centred``: templates and goal windows are cut from ``centre``-d feature maps.
+        ``outside_forbidden``: cells beyond the heightmap count as forbidden in the occupancy term.
 
     Rotation semantics: rotating every input (and grasp_pixel) by a frame angle rotates each Q_k in
     the plane and leaves k unchanged (k is a change of yaw, not an absolute angle).
@@ -171,9 +172,11 @@ class PlaceHead(nn.Module):
         goal_match_dilation: int = 1,
         device=None,
         centred: bool = True,
+        outside_forbidden: bool = False,
     ):
         super().__init__()
         self.num_rotations = num_rotations
+        self.outside_forbidden = outside_forbidden
         self.centred = centred
         self.crop_cells = crop_cells
         self.place_depth_correlation = place_depth_correlation
@@ -263,5 +266,5 @@ class PlaceHead(nn.Module):
             grid_similarity.detach(), footprints, self.goal_match_temperature, self.goal_match_dilation
         )
         forbidden = forbidden_cells(current, goal, own_goal)
-        occupancy = depth_occupancy_correlation(footprints, forbidden)
+        occupancy = depth_occupancy_correlation(footprints, forbidden, outside=float(self.outside_forbidden))
         return F.interpolate(occupancy, size=(height, width), mode="bilinear", align_corners=False)

@@ -114,6 +114,7 @@ class RearrangeQNetwork(nn.Module):
             config.goal_match_dilation,
             self.device_,
             config.centre_correlations,
+            config.place_outside_forbidden,
         )
         # Eq. 4's own features: a frozen copy of the shared trunks as built, or the pooled heightmaps
         self.place_trunks = None
