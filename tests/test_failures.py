@@ -8,6 +8,7 @@ from tensordict import TensorDict
 from rearrange.envs.actions import Primitive, encode_action
 from rearrange.envs.scenarios import MAX_OBJECTS
 from rearrange.evaluation import FAILURE_CAUSES, episode_facts, failure_cause, record_from_episode, summarize
+from rearrange.evaluation.failures import LOOP_REPEATS, longest_repeat
 
 R, P = 4, 8  # rotations and heightmap side of the actions below (the pixel does not matter here)
 THRESHOLD = 0.05
@@ -182,6 +183,17 @@ def test_summary_counts_every_failure_once():
     causes = summarize(records)["failure_causes"]
     assert list(causes) == list(FAILURE_CAUSES)
     assert causes["grasp_failures"] == 1 and causes["out_of_workspace"] == 1 and sum(causes.values()) == 2
+
+
+def test_an_episode_repeating_one_action_counts_as_stuck_in_a_loop():
+    assert longest_repeat([3, 3, 1, 3, 3, 3, 2]) == 3 and longest_repeat([]) == 0 and longest_repeat([4]) == 1
+    far = [[0.1, 0.1, 0], [0.3, 0.1, 0]]
+    loop = [(PUSH, False, -1)] * LOOP_REPEATS  # the same PUSH (the same flat action) again and again
+    varied = [(PUSH, False, -1), (GRASP, False, -1)] * LOOP_REPEATS
+    episodes = [episode(GOALS, [far] * (len(steps) + 1), steps) for steps in (loop, varied, loop[:-1])]
+    records = [record_from_episode(ep, (R, P, P), THRESHOLD, "general", seed) for seed, ep in enumerate(episodes)]
+    assert [r.diagnostics["longest_repeat"] for r in records] == [LOOP_REPEATS, 1, LOOP_REPEATS - 1]
+    assert summarize(records)["looping_failures"] == 1
 
 
 @pytest.fixture(scope="module")

@@ -26,7 +26,7 @@ from tensordict import TensorDictBase
 from rearrange.envs.actions import Primitive, decode_action
 from rearrange.envs.torchrl_env import OUTCOME_KEYS, PRIVILEGED_KEYS
 
-from .failures import count_causes, episode_facts, failure_cause
+from .failures import LOOP_REPEATS, count_causes, episode_facts, failure_cause
 
 
 @dataclass
@@ -132,6 +132,7 @@ def record_from_episode(
                 "blocked_goals",
                 "never_lifted",
                 "final_distances",
+                "longest_repeat",
             )
         },
         **counts,
@@ -251,6 +252,10 @@ def summarize(records: list[EpisodeRecord]) -> dict:
         "place_within_threshold_rate": float(np.mean(place_errors < threshold)) if len(place_errors) else None,
         "out_of_workspace_episodes": sum(r.terminated_reason == "out_of_workspace" for r in records),
         "unreached_motions": sum(r.unreached_motions for r in records),
+        # failed episodes that took one action LOOP_REPEATS times in a row or more (stuck in a loop)
+        "looping_failures": sum(
+            not r.completed and r.diagnostics.get("longest_repeat", 0) >= LOOP_REPEATS for r in records
+        ),
         "failure_causes": count_causes([r.failure_cause for r in records]),
         "mean_wall_time_s": float(np.mean([r.wall_time_s for r in records])) if n else 0.0,
     }

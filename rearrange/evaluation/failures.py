@@ -5,6 +5,11 @@ The cause is decided from an episode's TensorDict alone (a rollout, ``[T]`` step
 keys, and the privileged keys ``object_positions``, ``goal_positions``, ``object_mask`` and
 ``held_object`` (``rearrange.envs.torchrl_env.PRIVILEGED_KEYS``), which the policy never sees.
 
+Beside the cause, ``episode_facts`` reports ``longest_repeat``, the most times one action was taken
+in a row: an episode that ends repeating an action (``LOOP_REPEATS`` times or more) is stuck in a
+loop whatever its cause, since the simulation is deterministic and a greedy policy that sees the
+same scene takes the same action (``policy.skip_tried_radius`` breaks such loops).
+
 ``FAILURE_CAUSES`` lists the causes in their order of precedence: a failed episode gets the first
 one whose condition holds, so each failure gets exactly one. "Placed" means within the completion
 threshold of its goal; "misplaced", beyond it.
@@ -52,6 +57,16 @@ BLOCK_RADIUS = 0.03  # m: another object's centre this close (in x, y) to a goal
 MIN_REPEATS = 2  # a behaviour counts as the cause when it happened at least this often
 PUSH_SHARE = 1 / 3  # ... and, for pushes, made up at least this share of the primitives
 NEAR_FACTOR = 2.0  # "near": within this many completion thresholds
+LOOP_REPEATS = 5  # one action taken this many times in a row: the episode is stuck in a loop
+
+
+def longest_repeat(actions: list[int]) -> int:
+    """The most times one flat action occurs in a row in ``actions`` (0 for none)."""
+    best = run = 0
+    for i, action in enumerate(actions):
+        run = run + 1 if i and action == actions[i - 1] else 1
+        best = max(best, run)
+    return best
 
 
 def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], threshold: float) -> dict:
@@ -109,6 +124,7 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
     last = episode[-1]["next"]
     return dict(
         primitives=len(primitives),
+        longest_repeat=longest_repeat(episode["action"].reshape(-1).tolist()),
         pushes=primitives.count(Primitive.PUSH),
         grasps=primitives.count(Primitive.GRASP),
         failed_grasps=failed_grasps,

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .episodes import summarize
-from .failures import FAILURE_CAUSES
+from .failures import FAILURE_CAUSES, LOOP_REPEATS
 from .parallel import EpisodeJob, EpisodeJournal, play_jobs
 
 
@@ -197,11 +197,12 @@ def markdown_report(results: dict, label: str, reference: dict | None = None, re
         "## Diagnostics (ours)",
         "",
         "Re-grasps = successful GRASPs of an object already within the completion threshold of its goal; "
-        "PLACE error = the placed object's goal distance after each PLACE.",
+        "PLACE error = the placed object's goal distance after each PLACE; stuck in a loop = "
+        f"one action taken {LOOP_REPEATS} or more times in a row.",
         "",
         "| setting | re-grasps of placed objects | median PLACE error | PLACEs within threshold | "
-        "motions short of their target |",
-        "|---|---|---|---|---|",
+        "motions short of their target | failed episodes stuck in a loop |",
+        "|---|---|---|---|---|---|",
     ]
     for name, r in results.items():
         regrasp, error, within = (
@@ -210,7 +211,8 @@ def markdown_report(results: dict, label: str, reference: dict | None = None, re
         rows.append(
             f"| {name} | {'–' if regrasp is None else f'{100 * regrasp:.1f}%'} | "
             f"{'–' if error is None else f'{100 * error:.1f} cm'} | "
-            f"{'–' if within is None else f'{100 * within:.1f}%'} | {r.get('unreached_motions', 0)} |"
+            f"{'–' if within is None else f'{100 * within:.1f}%'} | {r.get('unreached_motions', 0)} | "
+            f"{r.get('looping_failures', '–')} |"
         )
     rows += [
         "",
