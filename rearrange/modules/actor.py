@@ -10,10 +10,11 @@
    ``rearrange.envs.actions.encode_action``) and ``chosen_action_value`` [*B, 1].
 
 ``skip_tried_radius`` (off by default): also masks every action that repeats one of the env's
-``tried_actions`` (an action since the last change of the scene that changed nothing): the same
-primitive and rotation (for GRASP, either of its two symmetric rotations) within that many pixels. The
-simulation is deterministic, so such a repeat would change nothing again; without the rule a greedy
-policy whose Q maps do not change with the scene repeats it until the step limit.
+``tried_actions`` (an action already taken in this episode from a scene that looks like the current
+one): the same primitive and rotation (for GRASP, either of its two symmetric rotations) within that
+many pixels. The simulation is deterministic, so such a repeat would lead where it led before; without
+the rule, a greedy policy whose Q maps do not change with the scene repeats an action that changed
+nothing until the step limit.
 
 ``add_exploration(actor)`` appends TorchRL's ``EGreedyModule`` with ``action_mask_key="action_mask"``, so a
 random action is drawn uniformly among the *legal* flat actions only.
@@ -34,7 +35,7 @@ from rearrange.envs.actions import NUM_PRIMITIVES, Primitive, decode_action, num
 
 
 def tried_repeats(tried_actions: torch.Tensor, action_shape: tuple[int, int, int, int], radius: float):
-    """The repeats of actions that changed nothing: [*B, K] flat indices (-1: none) -> bool [*B, 3, R, H, W].
+    """The repeats of tried actions: [*B, K] flat indices (-1: none) -> bool [*B, 3, R, H, W].
 
     True at every (primitive, rotation, row, col) of the same primitive and rotation as an entry, and
     within ``radius`` pixels of its (row, col); a GRASP entry also covers rotation k + R / 2, the same
