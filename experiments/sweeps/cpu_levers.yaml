@@ -13,3 +13,4 @@ runs:
   - config: ../levers/push_idle_eq3_pixels.yaml
   - config: ../levers/skip_tried.yaml
   - config: ../levers/place_outside.yaml
+  - config: ../levers/grasp_placed.yaml
