@@ -35,10 +35,12 @@ def read(path: Path) -> dict[str, list[float]]:
 def plot(paths: list[Path], out: Path) -> Path:
     fig = Figure(figsize=(11, 3.8))
     axes = fig.subplots(1, len(PANELS))
-    for path in paths:
+    # ten colours, then the same ten dashed: every run keeps a style of its own
+    styles = [(f"C{i % 10}", "-" if i < 10 else "--") for i in range(len(paths))]
+    for path, (color, line) in zip(paths, styles):
         data = read(path)
         for ax, (key, title) in zip(axes, PANELS):
-            ax.plot(data["iteration"], [100 * v for v in data[key]], label=path.stem, lw=1.2)
+            ax.plot(data["iteration"], [100 * v for v in data[key]], label=path.stem, lw=1.2, color=color, ls=line)
             ax.set_title(title, fontsize=10)
     for ax in axes:
         ax.set_xlabel("iteration")
