@@ -14,3 +14,5 @@ runs:
   - config: ../levers/skip_tried.yaml
   - config: ../levers/place_outside.yaml
   - config: ../levers/grasp_placed.yaml
+  - config: ../levers/objects_3to7.yaml
+  - config: ../levers/discounted.yaml
