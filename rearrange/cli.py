@@ -134,8 +134,8 @@ def _add_policy_arguments(p: argparse.ArgumentParser):
         default="trained",
         type=_skip_radius,
         metavar="{trained,off,M}",
-        help="a trained policy skips repeats (within M metres) of actions that changed nothing since the "
-        "scene last changed: 'trained' (default) as its run's policy.skip_tried_radius, 'off', or M",
+        help="a trained policy skips repeats (within M metres) of actions already taken from a scene that "
+        "looks like the current one: 'trained' (default) as its run's policy.skip_tried_radius, 'off', or M",
     )
 
 

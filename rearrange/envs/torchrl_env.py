@@ -14,6 +14,9 @@ looks like the current one: the same holding state, and a depth heightmap that `
 deterministic, so such an action would lead where it led before: a PUSH that moved nothing, a GRASP
 that missed, a placed object grasped and put back. A policy may skip them
 (``RearrangeActor(skip_tried_radius=...)``).
+
+Illegal or malformed actions raise ``ValueError`` before anything moves: the simulation is left
+exactly as it was.
 """
 
 from __future__ import annotations
