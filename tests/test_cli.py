@@ -123,6 +123,10 @@ def test_bad_configuration_is_a_clear_error(capsys):
     assert "--num-objects: 0 is out of range" in capsys.readouterr().err
     assert main(["eval", "--scenario", "swap", "--num-objects", "4", "--episodes", "1"]) == 2
     assert "exactly 3" in capsys.readouterr().err
+    assert main(["eval", "--skip-tried-radius", "near", "--episodes", "1"]) == 2  # refused before anything runs
+    assert "'near' is not 'trained', 'off' or a radius" in capsys.readouterr().err
+    assert main(["eval", "--skip-tried-radius", "0.02", "--episodes", "1"]) == 2  # the oracle has no such rule
+    assert "is for a trained policy" in capsys.readouterr().err
 
 
 def test_bench_train_splits_real_iterations_into_env_decision_and_learning(capsys, tmp_path, monkeypatch):
