@@ -423,7 +423,7 @@ class RearrangeEnv(EnvBase):
         tried = [
             taken
             for seen, was_holding, taken in self._visited
-            if was_holding == holding and not depth_changed(seen.astype(np.float32), depth, cfg, resolution)
+            if was_holding == holding and not depth_changed(seen, depth, cfg, resolution)
         ]
         tried = list(dict.fromkeys(reversed(tried)))[:TRIED_HISTORY][::-1]  # unique, the most recent kept
         return np.array(tried + [-1] * (TRIED_HISTORY - len(tried)), np.int64)
