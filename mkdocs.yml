@@ -24,6 +24,7 @@ nav:
   - Conventions: conventions.md
   - Architecture: architecture.md
   - API: api.md
+  - Scene files: scenes.md
   - Paper to code: paper-to-code.md
   - Reproduction: reproduction.md
   - Ablations: ablations.md

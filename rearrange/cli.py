@@ -1,4 +1,4 @@
-"""Command line: ``rearrange demo | eval | train | export | sweep | bench``.
+"""Command line: ``rearrange demo | eval | train | export | sweep | bench | scene``.
 
 Bad input (an unknown or out-of-range value, a malformed or missing file, a checkpoint that cannot be
 used) ends with exit status 2 and one line naming the value and what is allowed, before anything
@@ -59,11 +59,12 @@ def _add_env_arguments(p: argparse.ArgumentParser, num_objects: int = 5):
 
 def _env_kwargs(args) -> dict:
     from rearrange.envs.scenarios import FIXED_OBJECT_COUNTS
+    from rearrange.envs.scene_files import scene_paths
 
     n = args.num_objects
     if n is None:
         n = FIXED_OBJECT_COUNTS.get(args.scenario, 5)
-    return dict(
+    kwargs = dict(
         robot=args.robot,
         scenario=args.scenario,
         num_objects=n,
@@ -71,6 +72,10 @@ def _env_kwargs(args) -> dict:
         seed=args.seed,
         max_steps=args.max_steps,
     )
+    scenes = getattr(args, "scenes", None) or ([args.scene] if getattr(args, "scene", None) else None)
+    if scenes:
+        kwargs["scenes"] = tuple(str(p) for p in scene_paths(scenes))
+    return kwargs
 
 
 def cmd_demo(args) -> int:
@@ -175,6 +180,8 @@ def cmd_eval(args) -> int:
         )
     if args.resume and not args.protocol:
         raise ValueError("--resume continues an interrupted --protocol evaluation: give --protocol")
+    if args.scenes and args.protocol:
+        raise ValueError("--scenes plays the given scene files, --protocol the paper's generated settings: give one")
     workers = resolve_workers(args.workers)
     spec, opened = _open_policy(args)
     if args.protocol:
@@ -183,6 +190,12 @@ def cmd_eval(args) -> int:
     first = kwargs.pop("seed")
     out = Path(args.out) if args.out else None
     group = f"{kwargs['scenario']}-{kwargs['num_objects']}"
+    if "scenes" in kwargs:  # one episode per scene file unless --episodes says otherwise
+        from rearrange.envs.torchrl_env import EnvConfig
+
+        EnvConfig(**kwargs)  # every scene file is checked before anything plays
+        group = f"scenes ({len(kwargs['scenes'])} files)"
+        args.episodes = args.episodes if args.episodes_given else len(kwargs["scenes"])
     jobs = [
         EpisodeJob.of(group, kwargs, s, out and out.with_name(f"{out.stem}_failure_seed{s}.mp4"))
         for s in range(first, first + args.episodes)
@@ -301,6 +314,30 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def cmd_scene_export(args) -> int:
+    from rearrange.envs.scene_files import save_scene
+    from rearrange.envs.torchrl_env import EnvConfig
+
+    config = EnvConfig(**_env_kwargs(args))
+    path = save_scene(config.episode_scenario(args.seed), args.out)
+    print(f"wrote {path}: scenario {config.scenario} with {config.num_objects} objects, seed {args.seed}")
+    return 0
+
+
+def cmd_scene_generate(args) -> int:
+    from rearrange.envs.mesh_scenes import write_mesh_scenes
+
+    text = args.num_objects.strip()
+    low, _, high = text.partition("-")
+    try:
+        counts = (int(low), int(high or low))
+    except ValueError:
+        raise ValueError(f"--num-objects {text!r} must be N or LO-HI, e.g. 8-10") from None
+    paths = write_mesh_scenes(args.out, args.count, counts, args.arrangement, args.seed)
+    print(f"wrote {len(paths)} scene files ({args.arrangement}, {text} objects) and their meshes into {args.out}")
+    return 0
+
+
 BENCHMARKS = {
     "env": ("rearrange.bench.env", "primitives per second of the simulation (physics + rendering)"),
     "decide": ("rearrange.bench.decide", "time of one network decision per backbone and rotation mode"),
@@ -318,6 +355,12 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="run one episode and write a video of it")
     _add_env_arguments(demo)
     _add_policy_arguments(demo)
+    demo.add_argument(
+        "--scene",
+        default=None,
+        metavar="FILE",
+        help="play this scene file (docs/scenes.md) instead of a seeded scenario",
+    )
     demo.add_argument("--out", default="outputs/demo.mp4", help="video path (.mp4 or .gif)")
     demo.add_argument("--fps", type=_int_in(1), default=8)
     demo.add_argument("--no-motion", action="store_true", help="one frame per primitive (no robot motion frames)")
@@ -331,6 +374,14 @@ def build_parser() -> argparse.ArgumentParser:
         type=_int_in(1),
         default=None,
         help="episodes (per setting with --protocol; default 20, protocol 50)",
+    )
+    ev.add_argument(
+        "--scenes",
+        nargs="+",
+        default=None,
+        metavar="PATH",
+        help="play scene files (docs/scenes.md; files or directories of them) instead of seeded scenarios: "
+        "one episode per file by default, and the summary lists each scene's results",
     )
     ev.add_argument("--out", default=None, help="JSON results path")
     ev.add_argument(
@@ -409,6 +460,24 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--sweep-dir", default=None, help="default runs/sweep_NAME")
     sweep.set_defaults(func=cmd_sweep)
 
+    scene = sub.add_parser("scene", help="scene files: export a seeded scenario, or generate mesh scenes")
+    scene_sub = scene.add_subparsers(dest="scene_command", required=True)
+    export_scene = scene_sub.add_parser("export", help="write a seeded scenario as a scene file that reproduces it")
+    _add_env_arguments(export_scene)
+    export_scene.add_argument("--out", required=True, help="the scene file to write (.yaml, .yml or .json)")
+    export_scene.set_defaults(func=cmd_scene_export)
+    generate = scene_sub.add_parser(
+        "generate", help="write seeded scene files of generated block meshes (with the meshes) into a directory"
+    )
+    generate.add_argument("--out", required=True, metavar="DIR", help="directory for the scene files and meshes/")
+    generate.add_argument("--count", type=_int_in(1), default=20, help="scene files to write (default 20)")
+    generate.add_argument(
+        "--num-objects", default="8-10", help="objects per scene: N or a range LO-HI within 1-10 (default 8-10)"
+    )
+    generate.add_argument("--arrangement", default="spread", choices=["spread", "clutter"])
+    generate.add_argument("--seed", type=_int_in(0), default=0, help="seed of the first scene")
+    generate.set_defaults(func=cmd_scene_generate)
+
     bench = sub.add_parser(
         "bench", help="benchmarks: env (primitives/s), decide (network decision time), train (iterations/s)"
     )
@@ -428,6 +497,7 @@ def main(argv: list[str] | None = None) -> int:
         return int(exit_.code or 0)
     if args.command == "eval":
         args.shapes_given = any(a == "--shapes" or a.startswith("--shapes=") for a in argv)
+        args.episodes_given = args.episodes is not None
         if args.episodes is None:
             args.episodes = 50 if args.protocol else 20
     try:

@@ -6,6 +6,7 @@ import pytest
 from rearrange.envs.objects import FAMILIES, TEST_FAMILIES, TRAIN_FAMILIES, sample_object
 from rearrange.envs.scenarios import CLUTTER_THRESHOLD, EDGE_MARGIN, GAP, clutter_coefficient, make_scenario
 from rearrange.envs.workspace import Workspace
+from rearrange.policies.oracle import PAD_BAND, grasp_candidates
 
 WS = Workspace()
 
@@ -29,8 +30,19 @@ def test_family_split_is_fixed_and_disjoint():
     for family in FAMILIES:
         for _ in range(20):
             spec = sample_object(family, rng)
-            assert 0.02 <= spec.grasp_width <= 0.065, (family, spec.grasp_width)  # fits an 8 cm stroke
             assert 0.015 <= spec.height <= 0.065
+            # standing upright, it has a grasp that an 8 cm stroke holds with room to spare: the jaws
+            # close on points 2 to 6.5 cm apart, at the heights the pads touch
+            points = spec.surface_points()
+            grasps = grasp_candidates(points, 16, 0.065, lambda xy, h=spec.height: max(h - 0.02, 0.012))
+            assert grasps, family
+            x, y, k = grasps[0]
+            axis = np.array([np.cos(k * np.pi / 8), np.sin(k * np.pi / 8)])
+            z = max(spec.height - 0.02, 0.012)
+            near = np.abs((points[:, :2] - (x, y)) @ np.array([-axis[1], axis[0]])) <= 0.008
+            touched = near & (points[:, 2] >= z + PAD_BAND[0]) & (points[:, 2] <= z + PAD_BAND[1])
+            extent = np.ptp(points[touched, :2] @ axis)
+            assert 0.015 <= extent <= 0.065, (family, extent)
     with pytest.raises(ValueError, match="unknown shape family 'blob'"):
         sample_object("blob", rng)
 

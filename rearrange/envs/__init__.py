@@ -16,6 +16,9 @@ _LAZY = {
     "world_to_pixel": "workspace",
     "clutter_coefficient": "scenarios",
     "make_scenario": "scenarios",
+    "load_scene": "scene_files",
+    "save_scene": "scene_files",
+    "SceneError": "scene_files",
 }
 
 

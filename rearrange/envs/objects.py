@@ -1,20 +1,26 @@
-"""Object shape families: random sizes a parallel-jaw gripper can hold, random colours.
+"""Objects: ten built-in shape families (random sizes a parallel-jaw gripper can hold, random
+colours) and meshes from files.
 
-Every object is a rigid body made of boxes, cylinders and convex prisms, described in its own frame:
-the origin is the centre of its footprint's bounding box at the bottom face (so an object resting on
-the table at pose (x, y, 0, yaw) has its origin at (x, y, 0)). The object's *position* used for goal
-errors and completion is that origin.
+Every object is a rigid body described in its own frame. A built-in family is made of boxes,
+cylinders and convex prisms; its origin is the centre of its footprint's bounding box at the bottom
+face (so an object resting on the table at pose (x, y, 0, yaw) has its origin at (x, y, 0)). A mesh
+object (``Mesh``: OBJ, STL, PLY, GLB) has its origin at the centre of its bounding box; it looks like
+its file, and collides as a convex decomposition of it (CoACD, cached on disk by the file's hash), so
+that an L-shaped or hollow object does not collide as its convex hull. The object's *position* used
+for goal errors and completion is its origin.
 
 ``TRAIN_FAMILIES`` and ``TEST_FAMILIES`` are a fixed split: the paper evaluates on shapes unseen in
-training. Each object also carries a *grasp hint* (a point and a closing axis in its frame) that only
-the privileged oracle reads; the learned policy never sees it.
+training. Nothing here tells the oracle how to grasp an object: it plans from the geometry
+(``ObjectSpec.surface_points``) and the simulator's poses.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import os
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -62,19 +68,38 @@ class Prism:
         return np.vstack([lo, hi])
 
 
-Part = Box | Cylinder | Prism
+@dataclass(frozen=True)
+class Mesh:
+    """A mesh file (OBJ, STL, PLY, GLB: what ``trimesh`` reads), scaled by ``scale`` (file units ->
+    metres) and centred on its bounding box's centre."""
+
+    path: str  # absolute
+    scale: float = 1.0
+
+    def geometry(self):
+        """The scaled, centred ``trimesh.Trimesh`` (read once per file, size and modification time)."""
+        stat = os.stat(self.path)
+        return _load_mesh(self.path, float(self.scale), stat.st_size, stat.st_mtime_ns)
+
+
+Part = Box | Cylinder | Prism | Mesh
+
+DEFAULT_DENSITY = 1000.0  # kg / m^3 (solid plastic or wood): a 4 cm cube weighs 64 g
+DEFAULT_FRICTION = (1.0, 0.9)  # static, dynamic: rubber-like, so that the gripper's pads hold
 
 
 @dataclass(frozen=True)
 class ObjectSpec:
-    """One object: its family, parts (in the object frame), colour and privileged grasp hint."""
+    """One object: its family (a built-in one, or 'mesh'), parts in the object frame, colour, the
+    family's dimensions ``size`` (``FAMILY_DIMENSIONS``; empty for a mesh) and optional physical
+    properties (None: ``DEFAULT_DENSITY``, ``DEFAULT_FRICTION``)."""
 
     family: str
     parts: tuple[Part, ...]
     color: tuple[float, float, float]
-    grasp_point: tuple[float, float]  # object frame (x, y) where the oracle grasps
-    grasp_axis: float | None  # closing-axis angle in the object frame (rad); None: any angle works
-    grasp_width: float  # object width across the jaws at the grasp point (m)
+    size: tuple[float, ...] = ()
+    mass: float | None = None  # kg
+    friction: float | None = None  # static friction coefficient (the dynamic one is 0.9 of it)
     footprint_radius: float = field(init=False)
     height: float = field(init=False)
 
@@ -82,6 +107,21 @@ class ObjectSpec:
         pts = np.vstack([_part_points(p) for p in self.parts])
         object.__setattr__(self, "footprint_radius", float(np.max(np.linalg.norm(pts[:, :2], axis=1))))
         object.__setattr__(self, "height", float(pts[:, 2].max()))
+
+    def surface_points(self, count: int = 600) -> np.ndarray:
+        """[M, 3] points on the object's surface in its frame (its vertices and ``count`` samples spread
+        evenly over its parts, the same every call): the geometry the oracle plans grasps from."""
+        return _surface_points(self, count)
+
+    def convex_parts(self) -> list[np.ndarray]:
+        """The vertices [V, 3] of each convex piece the object collides as, in its frame."""
+        pieces = []
+        for part in self.parts:
+            if isinstance(part, Mesh):
+                pieces += [np.asarray(p.vertices) for p in convex_decomposition(part)]
+            else:
+                pieces.append(np.asarray(_part_mesh(part).vertices))
+        return pieces
 
 
 def _part_points(part: Part) -> np.ndarray:
@@ -99,7 +139,59 @@ def _part_points(part: Part) -> np.ndarray:
                 np.c_[ring + c[:2], np.full(16, c[2] + part.half_height)],
             ]
         )
+    if isinstance(part, Mesh):
+        return np.asarray(part.geometry().vertices)
     return part.vertices()
+
+
+def _part_mesh(part: Part):
+    """A part as a ``trimesh.Trimesh`` in the object frame."""
+    import trimesh
+
+    if isinstance(part, Box):
+        return trimesh.creation.box(extents=2 * np.asarray(part.half_size), transform=_translation(part.center))
+    if isinstance(part, Cylinder):
+        return trimesh.creation.cylinder(
+            radius=part.radius, height=2 * part.half_height, sections=24, transform=_translation(part.center)
+        )
+    if isinstance(part, Mesh):
+        return part.geometry()
+    return trimesh.convex.convex_hull(part.vertices())
+
+
+def _translation(offset) -> np.ndarray:
+    matrix = np.eye(4)
+    matrix[:3, 3] = offset
+    return matrix
+
+
+@functools.lru_cache(maxsize=256)
+def _surface_points(spec: ObjectSpec, count: int) -> np.ndarray:
+    import trimesh
+
+    meshes = [_part_mesh(p) for p in spec.parts]
+    areas = np.array([m.area for m in meshes])
+    points = [np.asarray(m.vertices) for m in meshes]
+    for mesh, area in zip(meshes, areas):
+        n = max(int(round(count * area / areas.sum())), 8)
+        points.append(trimesh.sample.sample_surface_even(mesh, n, seed=0)[0])
+    return np.vstack(points)
+
+
+@functools.lru_cache(maxsize=256)
+def _load_mesh(path: str, scale: float, size: int, mtime_ns: int):
+    import trimesh
+
+    try:
+        mesh = trimesh.load(path, force="mesh")
+    except Exception as error:  # trimesh raises many kinds for unreadable files
+        raise ValueError(f"mesh {path!r} could not be read: {error}") from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise ValueError(f"mesh {path!r} has no triangles")
+    mesh = mesh.copy()
+    mesh.apply_scale(scale)
+    mesh.apply_translation(-mesh.bounds.mean(axis=0))
+    return mesh
 
 
 def _random_color(rng: np.random.Generator) -> tuple[float, float, float]:
@@ -116,62 +208,120 @@ def _regular_polygon(n: int, radius: float, phase: float = 0.0):
     return tuple((float(radius * np.cos(t)), float(radius * np.sin(t))) for t in a)
 
 
-def sample_object(family: str, rng: np.random.Generator) -> ObjectSpec:
-    """Draw one object of ``family`` with random size and colour. Every size keeps the width across
-    the oracle's grasp axis between 2 and 6.5 cm, inside a parallel-jaw gripper's 8 cm stroke."""
+# The dimensions (m) that make one object of each family, in the order a scene file's ``size`` lists
+# them (docs/scenes.md); ``sample_object`` draws them, ``family_object`` builds from them.
+FAMILY_DIMENSIONS = {
+    "cube": ("x", "y", "z"),
+    "cuboid": ("x", "y", "z"),
+    "cylinder": ("radius", "height"),
+    "triangular_prism": ("length", "base", "height"),
+    "half_cylinder": ("length", "radius"),
+    "hexagonal_prism": ("radius", "height"),
+    "arch": ("length", "depth", "height", "leg"),
+    "l_block": ("length", "width_y", "arm", "height"),
+    "cross": ("length", "width", "height"),
+    "t_block": ("length", "stem", "width", "height"),
+}
+
+
+def _sample_dimensions(family: str, rng: np.random.Generator) -> tuple[float, ...]:
+    """Random dimensions of ``family`` (``FAMILY_DIMENSIONS`` order). Every size keeps the width across
+    the family's natural grasp between 2 and 6.5 cm, inside a parallel-jaw gripper's 8 cm stroke."""
     u = rng.uniform
-    color = _random_color(rng)
     if family == "cube":
         s = u(0.035, 0.05)
-        return ObjectSpec(family, (Box((0, 0, s / 2), (s / 2,) * 3),), color, (0, 0), 0.0, s)
+        return (s, s, s)
     if family == "cuboid":
-        a, b, h = u(0.05, 0.075), u(0.03, 0.042), u(0.03, 0.05)
-        return ObjectSpec(family, (Box((0, 0, h / 2), (a / 2, b / 2, h / 2)),), color, (0, 0), math.pi / 2, b)
+        return (u(0.05, 0.075), u(0.03, 0.042), u(0.03, 0.05))
     if family == "cylinder":
-        r, h = u(0.017, 0.025), u(0.035, 0.06)
-        return ObjectSpec(family, (Cylinder((0, 0, h / 2), r, h / 2),), color, (0, 0), None, 2 * r)
-    if family == "triangular_prism":  # a roof lying on its rectangular face, ridge along x
-        length, base, h = u(0.04, 0.06), u(0.035, 0.05), u(0.025, 0.04)
-        tri = ((-base / 2, 0.0), (base / 2, 0.0), (0.0, h))
-        return ObjectSpec(family, (Prism(tri, length, axis="x"),), color, (0, 0), 0.0, length)
-    if family == "half_cylinder":  # lying on its flat face, axis along x
-        length, r = u(0.04, 0.06), u(0.018, 0.025)
-        arc = tuple((float(r * np.cos(t)), float(r * np.sin(t))) for t in np.linspace(0, np.pi, 12))
-        return ObjectSpec(family, (Prism(arc, length, axis="x"),), color, (0, 0), 0.0, length)
+        return (u(0.017, 0.025), u(0.035, 0.06))
+    if family == "triangular_prism":
+        return (u(0.04, 0.06), u(0.035, 0.05), u(0.025, 0.04))
+    if family == "half_cylinder":
+        return (u(0.04, 0.06), u(0.018, 0.025))
     if family == "hexagonal_prism":
-        r, h = u(0.018, 0.025), u(0.035, 0.055)
-        return ObjectSpec(family, (Prism(_regular_polygon(6, r), h),), color, (0, 0), 0.0, 2 * r)
-    if family == "arch":  # two legs and a lintel, spanning x; grasped across the legs' outer faces
-        length, depth, h = u(0.045, 0.06), u(0.025, 0.035), u(0.035, 0.05)
-        leg, top = u(0.012, 0.016), 0.012
+        return (u(0.018, 0.025), u(0.035, 0.055))
+    if family == "arch":
+        return (u(0.045, 0.06), u(0.025, 0.035), u(0.035, 0.05), u(0.012, 0.016))
+    if family == "l_block":
+        return (u(0.058, 0.07), u(0.035, 0.05), u(0.02, 0.025), u(0.025, 0.045))
+    if family == "cross":
+        return (u(0.045, 0.06), u(0.018, 0.025), u(0.025, 0.045))
+    if family == "t_block":
+        return (u(0.05, 0.06), u(0.03, 0.045), u(0.018, 0.025), u(0.025, 0.045))
+    raise ValueError(f"unknown shape family {family!r}; allowed: {', '.join(FAMILIES)}")
+
+
+def family_object(family: str, size, color) -> ObjectSpec:
+    """The object of ``family`` with dimensions ``size`` (``FAMILY_DIMENSIONS[family]``, metres) and
+    RGB ``color`` in [0, 1]. Raises ValueError naming the family's dimensions if ``size`` does not fit."""
+    if family not in FAMILY_DIMENSIONS:
+        raise ValueError(f"unknown shape family {family!r}; allowed: {', '.join(FAMILIES)}")
+    names = FAMILY_DIMENSIONS[family]
+    size = tuple(float(v) for v in size)
+    if len(size) != len(names) or not all(np.isfinite(v) and v > 0 for v in size):
+        raise ValueError(
+            f"size={list(size)} of a {family}: expected {len(names)} positive lengths in metres, {list(names)}"
+        )
+    return ObjectSpec(family, _family_parts(family, size), tuple(float(c) for c in color), size)
+
+
+def _family_parts(family: str, size: tuple[float, ...]) -> tuple[Part, ...]:
+    """The parts of a ``family`` object with dimensions ``size`` (checked by the caller)."""
+    if family in ("cube", "cuboid"):
+        x, y, z = size
+        return (Box((0, 0, z / 2), (x / 2, y / 2, z / 2)),)
+    if family == "cylinder":
+        r, h = size
+        return (Cylinder((0, 0, h / 2), r, h / 2),)
+    if family == "triangular_prism":  # a roof lying on its rectangular face, ridge along x
+        length, base, h = size
+        tri = ((-base / 2, 0.0), (base / 2, 0.0), (0.0, h))
+        return (Prism(tri, length, axis="x"),)
+    if family == "half_cylinder":  # lying on its flat face, axis along x
+        length, r = size
+        arc = tuple((float(r * np.cos(t)), float(r * np.sin(t))) for t in np.linspace(0, np.pi, 12))
+        return (Prism(arc, length, axis="x"),)
+    if family == "hexagonal_prism":
+        r, h = size
+        return (Prism(_regular_polygon(6, r), h),)
+    if family == "arch":  # two legs and a lintel, spanning x
+        length, depth, h, leg = size
+        top = 0.012
         parts = (
             Box((-(length - leg) / 2, 0, h / 2), (leg / 2, depth / 2, h / 2)),
             Box(((length - leg) / 2, 0, h / 2), (leg / 2, depth / 2, h / 2)),
             Box((0, 0, h - top / 2), (length / 2 - leg, depth / 2, top / 2)),
         )
-        return ObjectSpec(family, parts, color, (0, 0), 0.0, length)
-    if family == "l_block":  # arm along x (grasped across its width) and arm along +y at its end
-        a, b, w, h = u(0.058, 0.07), u(0.035, 0.05), u(0.02, 0.025), u(0.025, 0.045)
-        # footprint bbox: x in [-a/2, a/2], y in [-(b)/2, b/2]; arm1 at the bottom edge
-        y0 = -b / 2
+        return parts
+    if family == "l_block":  # an arm along x and an arm along +y at its end
+        a, b, w, h = size
+        y0 = -b / 2  # footprint bbox: x in [-a/2, a/2], y in [-b/2, b/2]; arm 1 at the bottom edge
         parts = (
             Box((0, y0 + w / 2, h / 2), (a / 2, w / 2, h / 2)),
             Box((a / 2 - w / 2, y0 + w + (b - w) / 2, h / 2), (w / 2, (b - w) / 2, h / 2)),
         )
-        return ObjectSpec(family, parts, color, (-a / 2 + (a - w) / 2, y0 + w / 2), math.pi / 2, w)
-    if family == "cross":  # plus sign; grasped across one bar's length (its end faces)
-        a, w, h = u(0.045, 0.06), u(0.018, 0.025), u(0.025, 0.045)
+        return parts
+    if family == "cross":  # plus sign
+        a, w, h = size
         parts = (Box((0, 0, h / 2), (a / 2, w / 2, h / 2)), Box((0, 0, h / 2), (w / 2, a / 2, h / 2)))
-        return ObjectSpec(family, parts, color, (0, 0), 0.0, a)
-    if family == "t_block":  # bar along x at +y, stem along -y; grasped across the bar's length
-        a, b, w, h = u(0.05, 0.06), u(0.03, 0.045), u(0.018, 0.025), u(0.025, 0.045)
-        y_bar = b / 2 - w / 2
-        parts = (
-            Box((0, y_bar, h / 2), (a / 2, w / 2, h / 2)),
-            Box((0, y_bar - w / 2 - (b - w) / 2, h / 2), (w / 2, (b - w) / 2, h / 2)),
-        )
-        return ObjectSpec(family, parts, color, (0, y_bar), 0.0, a)
-    raise ValueError(f"unknown shape family {family!r}; allowed: {', '.join(FAMILIES)}")
+        return parts
+    # t_block: bar along x at +y, stem along -y
+    a, b, w, h = size
+    y_bar = b / 2 - w / 2
+    parts = (
+        Box((0, y_bar, h / 2), (a / 2, w / 2, h / 2)),
+        Box((0, y_bar - w / 2 - (b - w) / 2, h / 2), (w / 2, (b - w) / 2, h / 2)),
+    )
+    return parts
+
+
+def sample_object(family: str, rng: np.random.Generator) -> ObjectSpec:
+    """Draw one object of ``family`` with random size and colour."""
+    if family not in FAMILY_DIMENSIONS:
+        raise ValueError(f"unknown shape family {family!r}; allowed: {', '.join(FAMILIES)}")
+    color = _random_color(rng)
+    return family_object(family, _sample_dimensions(family, rng), color)
 
 
 def sample_objects(n: int, rng: np.random.Generator, shapes: str = "train") -> list[ObjectSpec]:
@@ -225,10 +375,66 @@ def prism_mesh_file(prism: Prism) -> str:
     return str(path)
 
 
-def build_object(scene, spec: ObjectSpec, name: str, physical_material, initial_pose):
+COACD_THRESHOLD = 0.04  # CoACD's concavity threshold: lower keeps more detail in more pieces
+CONVEX_VOLUME_RATIO = 0.98  # a mesh filling this much of its convex hull collides as the hull
+
+
+def convex_decomposition(mesh: Mesh) -> list:
+    """The convex pieces (``trimesh.Trimesh``, object frame) that ``mesh`` collides as: its convex hull
+    if it nearly fills it, else CoACD's decomposition (``convex_decomposition_files``)."""
+    return [_read_piece(path) for path in convex_decomposition_files(mesh)]
+
+
+def convex_decomposition_files(mesh: Mesh) -> list[str]:
+    """One OBJ file per convex piece of ``mesh``, made once per machine: cached on disk under the hash
+    of the mesh file's bytes, the scale and the settings. (One file per piece: SAPIEN 3.0.3 crashes
+    reading some binary PLYs, and merges the pieces of a multi-object OBJ into one hull.)"""
+    import trimesh
+
+    digest = hashlib.sha256(Path(mesh.path).read_bytes())
+    digest.update(f"{mesh.scale!r} {COACD_THRESHOLD} {CONVEX_VOLUME_RATIO} v1".encode())
+    folder = _mesh_cache_dir() / f"convex_{digest.hexdigest()[:24]}"
+    if folder.is_dir():
+        return sorted(str(p) for p in folder.glob("piece_*.obj"))
+    geometry = mesh.geometry()
+    hull = geometry.convex_hull
+    if geometry.is_volume and geometry.volume >= CONVEX_VOLUME_RATIO * hull.volume:
+        pieces = [hull]
+    else:
+        import coacd
+
+        coacd.set_log_level("error")
+        result = coacd.run_coacd(coacd.Mesh(geometry.vertices, geometry.faces), threshold=COACD_THRESHOLD, seed=0)
+        pieces = [trimesh.Trimesh(v, f) for v, f in result]
+    tmp = folder.with_name(f"{folder.name}.{os.getpid()}.tmp")
+    tmp.mkdir(parents=True, exist_ok=True)
+    for i, piece in enumerate(pieces):
+        (tmp / f"piece_{i:03d}.obj").write_text(piece.export(file_type="obj"))
+    try:
+        os.replace(tmp, folder)  # atomic: parallel workers never read half a decomposition
+    except OSError:  # another process finished first
+        shutil.rmtree(tmp, ignore_errors=True)
+    return sorted(str(p) for p in folder.glob("piece_*.obj"))
+
+
+@functools.lru_cache(maxsize=1024)
+def _read_piece(path: str):
+    import trimesh
+
+    return trimesh.load(path, force="mesh", process=False)
+
+
+def build_object(scene, spec: ObjectSpec, name: str, initial_pose):
     """Build ``spec`` as a dynamic actor in a ManiSkill scene."""
     import sapien
 
+    static = DEFAULT_FRICTION[0] if spec.friction is None else spec.friction
+    physical_material = sapien.physx.PhysxMaterial(
+        static_friction=static, dynamic_friction=static * DEFAULT_FRICTION[1] / DEFAULT_FRICTION[0], restitution=0.0
+    )
+    density = DEFAULT_DENSITY
+    if spec.mass is not None:
+        density = spec.mass / sum(_volume(piece) for piece in spec.convex_parts())
     builder = scene.create_actor_builder()
     material = sapien.render.RenderMaterial(base_color=[*spec.color, 1.0], roughness=0.6)
     # SAPIEN's cylinders lie along x; this turns them upright.
@@ -236,15 +442,38 @@ def build_object(scene, spec: ObjectSpec, name: str, physical_material, initial_
     for part in spec.parts:
         if isinstance(part, Box):
             pose = sapien.Pose(p=list(part.center))
-            builder.add_box_collision(pose, part.half_size, material=physical_material)
+            builder.add_box_collision(pose, part.half_size, material=physical_material, density=density)
             builder.add_box_visual(pose, part.half_size, material=material)
         elif isinstance(part, Cylinder):
             pose = sapien.Pose(p=list(part.center), q=upright.q)
-            builder.add_cylinder_collision(pose, part.radius, part.half_height, material=physical_material)
+            builder.add_cylinder_collision(
+                pose, part.radius, part.half_height, material=physical_material, density=density
+            )
             builder.add_cylinder_visual(pose, part.radius, part.half_height, material=material)
+        elif isinstance(part, Mesh):
+            for piece in convex_decomposition_files(part):
+                builder.add_convex_collision_from_file(piece, material=physical_material, density=density)
+            # the file's own frame, scaled and moved so that its bounding box is centred on the origin
+            centre = -part.scale * _raw_bounds_centre(part.path)
+            builder.add_visual_from_file(
+                part.path, pose=sapien.Pose(p=centre.tolist()), scale=[part.scale] * 3, material=material
+            )
         else:
             path = prism_mesh_file(part)
-            builder.add_convex_collision_from_file(path, material=physical_material)
+            builder.add_convex_collision_from_file(path, material=physical_material, density=density)
             builder.add_visual_from_file(path, material=material)
     builder.initial_pose = initial_pose
     return builder.build(name=name)
+
+
+def _volume(vertices: np.ndarray) -> float:
+    import trimesh
+
+    return float(trimesh.convex.convex_hull(vertices).volume)
+
+
+@functools.lru_cache(maxsize=256)
+def _raw_bounds_centre(path: str) -> np.ndarray:
+    import trimesh
+
+    return np.asarray(trimesh.load(path, force="mesh").bounds.mean(axis=0))

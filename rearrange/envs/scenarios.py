@@ -8,8 +8,10 @@ Three kinds, as in the paper (Sec. IV):
 
 Every pose is inside the workspace (with a margin for the gripper's fingers) and free of
 interpenetration: objects are kept apart by their bounding circles in the table plane. A pose is a
-row (x, y, z_bottom, yaw). The same ``(kind, num_objects, seed, shapes)`` always gives the same
-scenario.
+row (x, y, z, roll, pitch, yaw): the object's origin (``objects.py``) in world metres and its
+orientation as extrinsic x-y-z Euler angles, R = Rz(yaw) Ry(pitch) Rx(roll); generated objects stand
+upright (roll = pitch = 0). The same ``(kind, num_objects, seed, shapes)`` always gives the same
+scenario. A scene file (``scene_files.py``) gives a ``Scenario`` of kind 'scene'.
 """
 
 from __future__ import annotations
@@ -42,11 +44,14 @@ DROP_HEIGHT = 0.001  # objects are laid 1 mm above the table and settle onto it
 
 @dataclass(frozen=True)
 class Scenario:
-    kind: str
+    kind: str  # one of SCENARIO_KINDS, or 'scene' (from a scene file)
     seed: int
     objects: tuple[ObjectSpec, ...]
-    goal_poses: np.ndarray  # [N, 4] (x, y, z_bottom, yaw)
-    initial_poses: np.ndarray  # [N, 4]
+    goal_poses: np.ndarray  # [N, 6] (x, y, z, roll, pitch, yaw), dropped and settled before the episode
+    initial_poses: np.ndarray  # [N, 6]
+    name: str | None = None  # a scene file's name
+    max_steps: int | None = None  # a scene file's own step limit (None: the env's)
+    completion_threshold: float | None = None  # a scene file's own threshold (m; None: the env's)
 
     @property
     def num_objects(self) -> int:
@@ -147,7 +152,7 @@ def _clutter_arrangement(rng, radii, workspace: Workspace, tries=200):
 
 def _poses(rng, xy) -> np.ndarray:
     n = len(xy)
-    return np.c_[xy, np.full(n, DROP_HEIGHT), rng.uniform(-np.pi, np.pi, n)]
+    return np.c_[xy, np.full(n, DROP_HEIGHT), np.zeros((n, 2)), rng.uniform(-np.pi, np.pi, n)]
 
 
 def make_scenario(

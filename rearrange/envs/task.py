@@ -45,6 +45,14 @@ def yaw_quaternion(yaw) -> np.ndarray:
     return rotation_conversions.axis_angle_to_quaternion(axis_angle).numpy()
 
 
+def euler_quaternion(euler) -> np.ndarray:
+    """[..., 4] wxyz quaternions of extrinsic x-y-z Euler angles [..., 3] (roll, pitch, yaw):
+    R = Rz(yaw) Ry(pitch) Rx(roll) (ManiSkill's rotation_conversions)."""
+    angles = torch.as_tensor(np.asarray(euler, dtype=np.float64))
+    matrix = rotation_conversions.euler_angles_to_matrix(angles.flip(-1), "ZYX")
+    return rotation_conversions.matrix_to_quaternion(matrix).numpy()
+
+
 def quaternion_yaw(q) -> np.ndarray:
     """Yaw about world z of wxyz quaternions [..., 4]: the first angle of their intrinsic z-y-x Euler
     angles (ManiSkill's rotation_conversions)."""
@@ -88,6 +96,7 @@ class TabletopRearrangeEnv(BaseEnv):
         self.objects = []
         self.goal_positions = np.zeros((0, 3))
         self.goal_yaws = np.zeros(0)
+        self.goal_quaternions = np.zeros((0, 4))
         self.goal_rgbd: RGBD | None = None
         kwargs.setdefault("obs_mode", "none")
         kwargs.setdefault("control_mode", "pd_ee_pose")
@@ -171,12 +180,11 @@ class TabletopRearrangeEnv(BaseEnv):
 
         self.scenario = options.get("scenario", self.scenario)
         specs = self.scenario.objects if self.scenario is not None else []
-        material = sapien.physx.PhysxMaterial(static_friction=1.0, dynamic_friction=0.9, restitution=0.0)
         self.objects = []
         for i, spec in enumerate(specs):
             # park them far apart below the table until the episode places them
             park = sapien.Pose(p=[cx + 2.0 + 0.2 * i, cy, -0.5])
-            self.objects.append(build_object(self.scene, spec, f"object_{i}", material, park))
+            self.objects.append(build_object(self.scene, spec, f"object_{i}", park))
 
     def _load_lighting(self, options: dict):
         self.scene.set_ambient_light([0.45, 0.45, 0.45])
@@ -191,6 +199,7 @@ class TabletopRearrangeEnv(BaseEnv):
         self.settle()
         self.goal_positions = self.object_positions()
         self.goal_yaws = self.object_yaws()
+        self.goal_quaternions = self.object_quaternions()
         self.goal_rgbd = self.capture_rgbd()
         self.set_object_poses(self.scenario.initial_poses)
         self.settle()
@@ -241,12 +250,13 @@ class TabletopRearrangeEnv(BaseEnv):
         self._step_action(None if action is None else torch.as_tensor(action, dtype=torch.float32)[None])
 
     def set_object_poses(self, poses: np.ndarray):
-        """poses: [N, 4] rows (x, y, z_bottom, yaw); objects at rest."""
-        for actor, (x, y, z, yaw) in zip(self.objects, np.asarray(poses, np.float64)):
+        """poses: [N, 6] rows (x, y, z, roll, pitch, yaw) as ``Scenario``'s; objects at rest."""
+        poses = np.asarray(poses, np.float64)
+        quaternions = euler_quaternion(poses[:, 3:6])
+        for actor, row, q in zip(self.objects, poses, quaternions):
             actor.set_pose(
                 Pose.create_from_pq(
-                    torch.tensor([[x, y, z]], dtype=torch.float32),
-                    torch.tensor(yaw_quaternion(yaw)[None], dtype=torch.float32),
+                    torch.tensor(row[None, :3], dtype=torch.float32), torch.tensor(q[None], dtype=torch.float32)
                 )
             )
             actor.set_linear_velocity(torch.zeros(1, 3))
@@ -273,17 +283,22 @@ class TabletopRearrangeEnv(BaseEnv):
         outside = ~self.workspace.contains(p[:, 0], p[:, 1], margin=-0.01) & (p[:, 2] < 0.10)
         return outside | (p[:, 2] < -0.02)
 
+    def object_quaternions(self) -> np.ndarray:
+        """[N, 4] object orientations (wxyz) in the world."""
+        if not self.objects:
+            return np.zeros((0, 4))
+        return np.stack([a.pose.q[0].cpu().numpy() for a in self.objects]).astype(np.float64)
+
     def object_yaws(self) -> np.ndarray:
         if not self.objects:
             return np.zeros(0)
-        return quaternion_yaw(np.stack([a.pose.q[0].cpu().numpy() for a in self.objects]))
+        return quaternion_yaw(self.object_quaternions())
 
     def object_tilts(self) -> np.ndarray:
         """[N] angle (rad) between each object's up axis and world up."""
         if not self.objects:
             return np.zeros(0)
-        q = np.stack([a.pose.q[0].cpu().numpy() for a in self.objects]).astype(np.float64)
-        w, x, y, z = q.T
+        w, x, y, z = self.object_quaternions().T
         up_z = 1 - 2 * (x * x + y * y)
         return np.arccos(np.clip(up_z, -1, 1))
 

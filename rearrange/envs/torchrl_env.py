@@ -22,6 +22,7 @@ exactly as it was.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -37,6 +38,7 @@ from .primitives import PUSH_BACKOFF, PUSH_SUPPORT_RADIUS, Primitives, RobotMoti
 from .rewards import RewardConfig, depth_changed, goal_distances, place_reward, push_singulated
 from .robots import get_robot
 from .scenarios import MAX_OBJECTS, SCENARIO_KINDS, Scenario, check_object_count, make_scenario
+from .scene_files import load_scene, scene_paths
 from .workspace import Workspace, pixel_to_world, world_to_pixel
 
 OBSERVATION_KEYS = (
@@ -88,9 +90,21 @@ class EnvConfig:
     max_steps: int | None = None  # primitives per episode before truncation; None: 6 per object
     camera_pixels: int = 320
     rewards: RewardConfig = field(default_factory=RewardConfig)
+    # scene files (docs/scenes.md; files or directories of them): the episode with scenario seed s
+    # plays scenes[s % len(scenes)] instead of a generated scenario (scenario, num_objects, shapes unused)
+    scenes: tuple[str, ...] = ()
 
     def __post_init__(self):
         get_robot(self.robot)
+        if isinstance(self.scenes, (str, Path)) or not isinstance(self.scenes, (list, tuple)):
+            raise ValueError(f"scenes={self.scenes!r} must be a list of scene files or directories")
+        if self.scenes:
+            if self.num_objects_max is not None:
+                raise ValueError(f"num_objects_max={self.num_objects_max!r} is for generated scenes, not scenes=")
+            files = tuple(str(p) for p in scene_paths(self.scenes))
+            object.__setattr__(self, "scenes", files)
+            for seed in range(len(files)):  # every file is checked before anything is built
+                self.episode_scenario(seed)
         if self.scenario not in SCENARIO_KINDS:
             raise ValueError(f"scenario={self.scenario!r}; allowed: {', '.join(SCENARIO_KINDS)}")
         for name in ("num_objects", "num_rotations", "heightmap_pixels", "camera_pixels"):
@@ -126,19 +140,44 @@ class EnvConfig:
         if not isinstance(self.seed, (int, np.integer)):
             raise ValueError(f"seed={self.seed!r} must be an integer")
 
+    @property
+    def workspace(self) -> Workspace:
+        return Workspace(size=self.workspace_size, pixels=self.heightmap_pixels)
+
+    def episode_scenario(self, scenario_seed: int) -> Scenario:
+        """The scenario that the episode with seed ``scenario_seed`` plays: a scene file's, or generated."""
+        if self.scenes:
+            return load_scene(self.scenes[int(scenario_seed) % len(self.scenes)], scenario_seed, self.workspace)
+        return make_scenario(
+            self.scenario, self.objects_in_episode(scenario_seed), scenario_seed, self.shapes, self.workspace
+        )
+
     def objects_in_episode(self, scenario_seed: int) -> int:
         """How many objects the scenario with seed ``scenario_seed`` has."""
+        if self.scenes:
+            return self.episode_scenario(scenario_seed).num_objects
         if self.num_objects_max is None:
             return self.num_objects
         return self.num_objects + int(scenario_seed) % (self.num_objects_max - self.num_objects + 1)
 
     def episode_step_limit(self, scenario_seed: int) -> int:
-        """Primitives before truncation in that episode: ``max_steps``, or 6 per object."""
+        """Primitives before truncation in that episode: the scene file's ``max_steps``, else
+        ``max_steps``, else 6 per object."""
+        if self.scenes and self.episode_scenario(scenario_seed).max_steps is not None:
+            return self.episode_scenario(scenario_seed).max_steps
         return self.max_steps if self.max_steps is not None else 6 * self.objects_in_episode(scenario_seed)
+
+    def episode_completion_threshold(self, scenario_seed: int) -> float:
+        """The completion threshold (m) of that episode: the scene file's, else ``rewards``'."""
+        if self.scenes and self.episode_scenario(scenario_seed).completion_threshold is not None:
+            return self.episode_scenario(scenario_seed).completion_threshold
+        return self.rewards.completion_threshold
 
     @property
     def step_limit(self) -> int:
         """The largest step limit of any episode."""
+        if self.scenes:
+            return max(self.episode_step_limit(seed) for seed in range(len(self.scenes)))
         most = self.num_objects if self.num_objects_max is None else self.num_objects_max
         return self.max_steps if self.max_steps is not None else 6 * most
 
@@ -162,7 +201,7 @@ class RearrangeEnv(EnvBase):
         super().__init__(device=device, batch_size=torch.Size([]))
         self.config = config
         cfg = self.config
-        self.workspace = Workspace(size=cfg.workspace_size, pixels=cfg.heightmap_pixels)
+        self.workspace = cfg.workspace
         # render_mode only enables the third-person camera used by demos; it renders on demand
         self._gym = gym.make(
             "TabletopRearrange-v1",
@@ -179,6 +218,7 @@ class RearrangeEnv(EnvBase):
         self._base_seed = int(cfg.seed)
         self._episode = 0
         self.scenario: Scenario | None = None
+        self.completion_threshold = cfg.rewards.completion_threshold  # this episode's (a scene file may set it)
         self._obs: dict[str, np.ndarray] = {}
         self._start_episode_bookkeeping()
 
@@ -239,6 +279,13 @@ class RearrangeEnv(EnvBase):
         pixels = self.config.heightmap_pixels**2
         self.action_spec.update_mask(torch.as_tensor(rotation_mask).flatten().repeat_interleave(pixels))
 
+    def _start_scenario(self, seed: int):
+        """Build and settle the scenario of the episode with seed ``seed`` (the task's reset)."""
+        self.scenario = self.config.episode_scenario(seed)
+        self.completion_threshold = self.config.episode_completion_threshold(seed)
+        self.task.completion_threshold = self.completion_threshold
+        self._gym.reset(seed=seed, options=dict(scenario=self.scenario))
+
     def _rotation_mask(self, holding: bool) -> np.ndarray:
         """[3, R] legal (primitive, rotation) pairs: PUSH and GRASP at any rotation while nothing is
         held; PLACE, while holding, at the rotations whose yaw change the wrist can execute exactly."""
@@ -256,11 +303,9 @@ class RearrangeEnv(EnvBase):
         return self._base_seed + self._episode
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
-        cfg = self.config
         seed = self.next_scenario_seed
         self._episode += 1
-        self.scenario = make_scenario(cfg.scenario, cfg.objects_in_episode(seed), seed, cfg.shapes, self.workspace)
-        self._gym.reset(seed=seed, options=dict(scenario=self.scenario))
+        self._start_scenario(seed)
         goal_color, goal_depth = self.task.heightmaps(self.task.goal_rgbd)
         color, depth = self.task.heightmaps()
         zeros_c, zeros_d = np.zeros_like(color), np.zeros_like(depth)
@@ -350,7 +395,7 @@ class RearrangeEnv(EnvBase):
         out_of_workspace = bool(evaluation["fail"])
         if primitive == Primitive.PUSH:
             push_success = depth_changed(before["depth_heightmap"], depth, cfg.rewards, self.workspace.resolution)
-            threshold = cfg.rewards.completion_threshold
+            threshold = self.completion_threshold
             harmful = out_of_workspace or bool(((distances_before < threshold) & (distances >= threshold)).any())
             if not push_success:
                 reward = 0.0
@@ -363,8 +408,7 @@ class RearrangeEnv(EnvBase):
         elif primitive == Primitive.GRASP:
             if grasp_success:
                 self.grasped_placed_object = bool(
-                    self.held_object is not None
-                    and distances_before[self.held_object] < cfg.rewards.completion_threshold
+                    self.held_object is not None and distances_before[self.held_object] < self.completion_threshold
                 )
                 reward = cfg.rewards.grasp_placed if self.grasped_placed_object else cfg.rewards.grasp_success
             holding = grasp_success
@@ -455,15 +499,7 @@ class RearrangeEnv(EnvBase):
         self._base_seed, self._episode = state["base_seed"], state["episode"]
         if state["scenario_seed"] is None:
             return None
-        cfg = self.config
-        self.scenario = make_scenario(
-            cfg.scenario,
-            cfg.objects_in_episode(state["scenario_seed"]),
-            state["scenario_seed"],
-            cfg.shapes,
-            self.workspace,
-        )
-        self._gym.reset(seed=state["scenario_seed"], options=dict(scenario=self.scenario))
+        self._start_scenario(state["scenario_seed"])
         self._set_simulation_state(state["sim"])
         self.task.hold_robot_still()
         # keep squeezing what the gripper holds: drive the fingers to the saved target, not to where they are

@@ -51,6 +51,7 @@ class EpisodeRecord:
     total_reward: float
     wall_time_s: float
     failure_cause: str | None = None  # one of FAILURE_CAUSES; None when completed
+    scene: str | None = None  # the scene file's name (its stem) when the episode played one
     actions: list[list[int]] = field(default_factory=list)  # (primitive, rotation, row, col) per step
     place_errors: list[float] = field(default_factory=list)  # metres, the held object's goal distance after each PLACE
     diagnostics: dict = field(default_factory=dict)  # the facts the failure cause was decided from
@@ -84,6 +85,7 @@ def record_from_episode(
     scenario: str,
     scenario_seed: int,
     wall_time_s: float = 0.0,
+    scene: str | None = None,
 ) -> EpisodeRecord:
     """The ``EpisodeRecord`` of a ``[T]`` episode TensorDict (one reset to its first ``done``)."""
     actions = [[int(v) for v in decode_action(int(a), *action_shape)] for a in episode["action"]]
@@ -120,6 +122,7 @@ def record_from_episode(
         total_reward=float(episode["next", "reward"].sum()),
         wall_time_s=wall_time_s,
         failure_cause=failure_cause(facts),
+        scene=scene,
         actions=actions,
         place_errors=facts["place_errors"],
         diagnostics={
@@ -168,10 +171,11 @@ def run_episode(env, policy: Callable, observer=None) -> EpisodeRecord:
     return record_from_episode(
         torch.stack(steps, 0),
         tuple(env.action_shape[1:]),
-        env.config.rewards.completion_threshold,
-        env.config.scenario,
+        env.completion_threshold,
+        env.scenario.kind,
         env.scenario.seed,
         wall_time_s=time.perf_counter() - start,
+        scene=env.scenario.name,
     )
 
 
@@ -258,4 +262,21 @@ def summarize(records: list[EpisodeRecord]) -> dict:
         ),
         "failure_causes": count_causes([r.failure_cause for r in records]),
         "mean_wall_time_s": float(np.mean([r.wall_time_s for r in records])) if n else 0.0,
+        **({"scenes": _per_scene(records)} if any(r.scene is not None for r in records) else {}),
+    }
+
+
+def _per_scene(records: list[EpisodeRecord]) -> dict:
+    """{scene name: episodes, completion rate, mean primitives, failure causes} of scene-file episodes."""
+    by_scene: dict[str, list[EpisodeRecord]] = {}
+    for record in records:
+        by_scene.setdefault(str(record.scene), []).append(record)
+    return {
+        name: {
+            "episodes": len(group),
+            "completion_rate": sum(r.completed for r in group) / len(group),
+            "mean_primitives": float(np.mean([r.primitives for r in group])),
+            "failure_causes": {k: v for k, v in count_causes([r.failure_cause for r in group]).items() if v},
+        }
+        for name, group in sorted(by_scene.items())
     }

@@ -75,8 +75,10 @@ def died_record(job: EpisodeJob, attempts: int) -> EpisodeRecord:
 
     kwargs = dict(job.env_kwargs)
     config = EnvConfig(**kwargs)
+    scenario = config.episode_scenario(job.seed)
     return EpisodeRecord(
-        scenario=config.scenario,
+        scenario=scenario.kind,
+        scene=scenario.name,
         scenario_seed=job.seed,
         num_objects=config.objects_in_episode(job.seed),
         completed=False,
@@ -90,7 +92,7 @@ def died_record(job: EpisodeJob, attempts: int) -> EpisodeRecord:
         grasp_successes_after_push=0,
         placed_regrasps=0,
         unreached_motions=0,
-        completion_threshold=config.rewards.completion_threshold,
+        completion_threshold=config.episode_completion_threshold(job.seed),
         final_max_goal_error=None,  # never measured
         final_mean_goal_error=None,
         total_reward=0.0,

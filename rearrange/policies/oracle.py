@@ -6,8 +6,10 @@ same env, primitives and physics. Its plan:
 
 1. holding an object: PLACE it at its goal, or at a free buffer spot if another object occupies
    the goal (as a swap needs);
-2. otherwise GRASP a misplaced object whose goal is free (any misplaced object if none is), at its
-   shape's grasp point, with a rotation whose fingers land on free table in the heightmap;
+2. otherwise GRASP a misplaced object whose goal is free (any misplaced object if none is), planned
+   from its geometry at its current pose (``grasp_candidates``: a point and a rotation where the
+   jaws close on near-parallel faces that fit the gripper), with fingers that land on free table in
+   the heightmap; it knows nothing of shape families, so it handles any mesh;
 3. if no misplaced object can be grasped (clutter), PUSH one into free space from a free start.
 """
 
@@ -19,14 +21,67 @@ from tensordict import TensorDictBase
 
 from rearrange.envs.actions import Primitive, encode_action
 from rearrange.envs.primitives import PUSH_BACKOFF, PUSH_LENGTH, PUSH_SUPPORT_RADIUS
-from rearrange.envs.workspace import pixel_to_world, world_to_pixel
+from rearrange.envs.workspace import world_to_pixel
 
 FINGER_SIZE = (0.018, 0.026)  # finger footprint (along, across the closing axis) checked for room (m),
 # a few millimetres larger than the Panda's fingers: cells just beyond an object are often occlusion
 # holes (height 0) in a single-view heightmap
-AXIS_TOLERANCE = np.deg2rad(12.0)  # a rotation this close to the shape's grasp axis is acceptable
 MAX_GRASP_FAILURES = 2  # after this many failed grasps of one object, push it instead
-TILT_LIMIT = np.deg2rad(20.0)  # an object tilted more than this is grasped at its highest point
+PAD_HALF_WIDTH = 0.008  # half the width of a finger pad across the closing axis (m)
+PAD_BAND = (-0.009, 0.015)  # heights the pads touch, relative to the TCP (m): fingertips 9 mm below it
+FINGER_GAP = 0.02  # a gap this wide (m) along the closing axis fits a finger: each side is grasped alone
+STRIP_STEP = 0.003  # spacing of the candidate grasp lines across the closing axis (m)
+
+
+def world_points(points: np.ndarray, position, quaternion) -> np.ndarray:
+    """[M, 3] object-frame ``points`` moved to the pose (``position`` [3], wxyz ``quaternion`` [4])."""
+    from mani_skill.utils.geometry import rotation_conversions
+
+    rotation = rotation_conversions.quaternion_to_matrix(torch.as_tensor(np.asarray(quaternion, np.float64))).numpy()
+    return np.asarray(points) @ rotation.T + np.asarray(position)
+
+
+def grasp_candidates(points: np.ndarray, num_rotations: int, max_width: float, tcp_height) -> list:
+    """Parallel-jaw grasps of one object from its surface ``points`` [M, 3] (world), best first:
+    ``(x, y, k)`` with k in [0, R/2) the GRASP rotation (closing axis at k * 2 pi / R).
+
+    For each closing axis, lines across the object every ``STRIP_STEP`` give the points under a
+    finger pad (within ``PAD_HALF_WIDTH``); they split where a finger fits between them, and each
+    piece whose extent fits ``max_width`` is a candidate at its middle. ``tcp_height(x, y)`` says where
+    the TCP will close there (the GRASP primitive's rule), so only the points the pads reach count.
+    Candidates are ranked by how parallel the two contact faces are (the extent at the bottom and at
+    the top of the pads' band agree), then by closeness to the object's centre, then by width."""
+    centre = (points[:, :2].min(0) + points[:, :2].max(0)) / 2
+    found = []
+    for k in range(num_rotations // 2):
+        angle = k * 2 * np.pi / num_rotations
+        along, across = np.array([np.cos(angle), np.sin(angle)]), np.array([-np.sin(angle), np.cos(angle)])
+        u, v = (points[:, :2] - centre) @ along, (points[:, :2] - centre) @ across
+        for line in np.arange(v.min(), v.max() + 1e-9, STRIP_STEP):
+            strip = np.abs(v - line) <= PAD_HALF_WIDTH
+            if not strip.any():
+                continue
+            order = np.flatnonzero(strip)[np.argsort(u[strip])]
+            pieces = np.split(order, np.flatnonzero(np.diff(u[order]) > FINGER_GAP) + 1)
+            for piece in pieces:
+                middle = (u[piece].min() + u[piece].max()) / 2
+                xy = centre + middle * along + line * across
+                z = tcp_height(xy)
+                band = piece[(points[piece, 2] >= z + PAD_BAND[0]) & (points[piece, 2] <= z + PAD_BAND[1])]
+                if len(band) < 2:
+                    continue
+                width = u[band].max() - u[band].min()
+                if not 0.005 <= width <= max_width:
+                    continue
+                low = band[points[band, 2] <= z]
+                high = band[points[band, 2] > z]
+                slope = 0.0
+                if len(low) > 1 and len(high) > 1:
+                    slope = abs(np.ptp(u[low]) - np.ptp(u[high]))
+                score = 4 * slope + abs(line) + 0.5 * abs(middle) + 0.2 * width
+                found.append((score, float(xy[0]), float(xy[1]), k))
+    found.sort()
+    return [(x, y, k) for _, x, y, k in found]
 
 
 def _rotate(v, angle):
@@ -80,16 +135,20 @@ class OraclePolicy:
 
     # ---------------------------------------------------------------- privileged state
     def _state(self):
+        """Positions, yaws, goals and goal yaws of the objects, and the radii of their footprints."""
         task = self.env.task
-        specs = self.env.scenario.objects
-        return (
-            task.object_positions()[:, :2],
-            task.object_yaws(),
-            task.goal_positions[:, :2],
-            task.goal_yaws,
-            np.array([s.footprint_radius for s in specs]),
-            specs,
-        )
+        positions = task.object_positions()
+        radii = np.array([self._radius(i) for i in range(len(positions))])
+        return positions[:, :2], task.object_yaws(), task.goal_positions[:, :2], task.goal_yaws, radii
+
+    def _radius(self, i) -> float:
+        """The radius of object ``i``'s footprint about its position: at its current pose, or for the
+        held object (which may hang tilted in the fingers) at its goal pose, as it will be placed."""
+        task = self.env.task
+        spec = self.env.scenario.objects[i]
+        pose = task.goal_quaternions[i] if i == self.env.held_object else task.object_quaternions()[i]
+        points = world_points(spec.surface_points(), np.zeros(3), pose)
+        return float(np.linalg.norm(points[:, :2], axis=1).max())
 
     def _goal_occupied(self, i, positions, goals, radii, ignore=()) -> bool:
         for j in range(len(positions)):
@@ -112,7 +171,7 @@ class OraclePolicy:
         misplaced objects sitting on another object's goal (they must move first; each goes to a
         buffer spot at most once while its own goal stays occupied). Objects that were wanted but
         had no free finger placement are remembered for ``_push``."""
-        positions, yaws, goals, _, radii, specs = self._state()
+        positions, _, goals, _, radii = self._state()
         distances = np.linalg.norm(positions - goals, axis=1)
         misplaced = [int(i) for i in np.argsort(-distances) if distances[i] > self.tolerance]
         free_goal = [i for i in misplaced if not self._goal_occupied(i, positions, goals, radii)]
@@ -127,53 +186,38 @@ class OraclePolicy:
         for i in self._wanted:
             if self._failures.get(i, 0) >= MAX_GRASP_FAILURES:
                 continue
-            action = self._grasp_action(i, positions, yaws, specs, depth)
+            action = self.grasp_action(i, depth)
             if action is not None:
                 self._last_grasp = i
                 return action
         return None
 
-    def _grasp_action(self, i, positions, yaws, specs, depth) -> int | None:
-        spec, ws = specs[i], self.env.workspace
-        r = self.env.config.num_rotations
-        angles = np.arange(r) * 2 * np.pi / r
-        tilted = self.env.task.object_tilts()[i] > TILT_LIMIT
-        if tilted:  # knocked over: the shape's grasp hint no longer applies; grasp its highest point
-            point = self._highest_point_near(positions[i], spec.footprint_radius, depth)
-        else:
-            point = positions[i] + _rotate(spec.grasp_point, yaws[i])
-        row, col = world_to_pixel(point[0], point[1], ws)
-        if not (0 <= row < ws.pixels and 0 <= col < ws.pixels):
-            return None
-        z_tcp = max(
-            float(depth[row, col]) - self.env.primitives.spec.grasp_depth, self.env.primitives.spec.min_tcp_height
-        )
-        if tilted:
-            candidates = list(range(r // 2))
-        elif spec.grasp_axis is None:
-            candidates = np.argsort([abs(_wrap(a - yaws[i])) for a in angles])[: r // 2]
-        else:
-            axis = yaws[i] + spec.grasp_axis
-            off = np.array([abs(_wrap(2 * (a - axis))) / 2 for a in angles])  # mod pi
-            # with few rotations the nearest one can be up to pi / R off the axis
-            tolerance = max(AXIS_TOLERANCE, np.pi / r + 1e-9)
-            candidates = [k for k in np.argsort(off) if off[k] <= tolerance]
-        for k in candidates:
-            if self._fingers_free(point, angles[k], z_tcp, depth):
-                return self._encode(Primitive.GRASP, k, point)
+    def grasp_action(self, i: int, depth: np.ndarray) -> int | None:
+        """The GRASP of object ``i`` the oracle would take: its best ``grasp_candidates`` whose open
+        fingers land on free table in ``depth`` (the [P, P] depth heightmap); None if there is none."""
+        env, ws = self.env, self.env.workspace
+        spec, r = env.primitives.spec, env.config.num_rotations
+        points = self._points(i)
+
+        def tcp_height(xy):
+            row, col = world_to_pixel(xy[0], xy[1], ws)
+            if not (0 <= row < ws.pixels and 0 <= col < ws.pixels):
+                return spec.min_tcp_height
+            return max(float(depth[row, col]) - spec.grasp_depth, spec.min_tcp_height)
+
+        for x, y, k in grasp_candidates(points, r, spec.max_opening - 0.012, tcp_height):
+            row, col = world_to_pixel(x, y, ws)
+            if not (0 <= row < ws.pixels and 0 <= col < ws.pixels):
+                continue
+            if self._fingers_free(np.array([x, y]), k * 2 * np.pi / r, tcp_height((x, y)), depth):
+                return self._encode(Primitive.GRASP, k, (x, y))
         return None
 
-    def _highest_point_near(self, xy, radius, depth) -> np.ndarray:
-        ws = self.env.workspace
-        row, col = world_to_pixel(xy[0], xy[1], ws)
-        n = int(np.ceil(radius / ws.resolution))
-        r0, c0 = max(row - n, 0), max(col - n, 0)
-        patch = depth[r0 : row + n + 1, c0 : col + n + 1]
-        if patch.size == 0:
-            return np.asarray(xy)
-        i, j = np.unravel_index(np.argmax(patch), patch.shape)
-        x, y = pixel_to_world(r0 + i, c0 + j, ws)
-        return np.array([float(x), float(y)])
+    def _points(self, i) -> np.ndarray:
+        """Object ``i``'s surface points in the world (privileged: its shape and the simulator's pose)."""
+        task = self.env.task
+        spec = self.env.scenario.objects[i]
+        return world_points(spec.surface_points(), task.object_positions()[i], task.object_quaternions()[i])
 
     def _fingers_free(self, point, angle, z_tcp, depth) -> bool:
         """The open fingers land on nothing taller than their tips (they open fully, whatever the
@@ -195,7 +239,7 @@ class OraclePolicy:
     # ---------------------------------------------------------------- PLACE
     def _place(self) -> int:
         env = self.env
-        positions, yaws, goals, goal_yaws, radii, specs = self._state()
+        positions, yaws, goals, goal_yaws, radii = self._state()
         h = env.held_object
         if h is None:  # the grasp reported success but we cannot tell which object: drop it in place
             return self._encode(Primitive.PLACE, 0, env.motion.tcp_position()[:2])
@@ -238,7 +282,7 @@ class OraclePolicy:
     def _push(self, depth) -> int:
         """Push a misplaced object into the freest direction whose start is on free table."""
         env, ws = self.env, self.env.workspace
-        positions, _, goals, _, radii, _ = self._state()
+        positions, _, goals, _, radii = self._state()
         distances = np.linalg.norm(positions - goals, axis=1)
         r = env.config.num_rotations
         angles = np.arange(r) * 2 * np.pi / r
