@@ -12,8 +12,9 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 
 from rearrange.envs.actions import Primitive, encode_action
-from rearrange.modules import RearrangeQNet, random_transition
+from rearrange.modules import RearrangeQNet
 from rearrange.objectives import RearrangementLoss
+from rearrange.testing import random_transition
 
 PUSH, GRASP, PLACE = Primitive.PUSH, Primitive.GRASP, Primitive.PLACE
 MODES = [

@@ -8,8 +8,9 @@ import pytest
 import torch
 
 from rearrange.envs.actions import Primitive, encode_action
-from rearrange.modules import RearrangeQNet, random_transition
+from rearrange.modules import RearrangeQNet
 from rearrange.objectives import RearrangementLoss
+from rearrange.testing import random_transition
 
 R = 4
 # 2 x 2 feature cells at least: executed-only in train mode needs > 1 value per BatchNorm channel (see

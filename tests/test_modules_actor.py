@@ -13,9 +13,9 @@ from rearrange.modules import (
     action_spec,
     add_exploration,
     mask_action_values,
-    random_observation,
     tried_repeats,
 )
+from rearrange.testing import random_observation
 
 R, SIZE = 4, 8
 

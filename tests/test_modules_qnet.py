@@ -5,8 +5,9 @@ import math
 import pytest
 import torch
 
-from rearrange.modules import QNetConfig, RearrangeQNet, random_observation
+from rearrange.modules import QNetConfig, RearrangeQNet
 from rearrange.modules.rotations import rotate, rotate_points
+from rearrange.testing import random_observation
 
 SIZE = 64
 MAPS = [
@@ -235,8 +236,8 @@ def test_pixel_features_are_the_normalised_heightmaps_averaged_over_cells():
 
 
 def test_frozen_place_trunks_are_cached_and_untouched_by_training():
-    from rearrange.modules import random_transition
     from rearrange.objectives import RearrangementLoss
+    from rearrange.testing import random_transition
 
     net = qnet(mode="fast", place_features="frozen")
     network = net.network

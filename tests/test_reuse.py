@@ -4,13 +4,15 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 from torchrl.data import LazyTensorStorage, TensorDictPrioritizedReplayBuffer
 from torchrl.objectives import SoftUpdate, ValueEstimators
 
 from rearrange.envs.actions import decode_action
-from rearrange.modules import RearrangeActor, RearrangeQNet, action_spec, add_exploration, random_observation
+from rearrange.modules import RearrangeActor, RearrangeQNet, action_spec, add_exploration
 from rearrange.objectives import RearrangementLoss
+from rearrange.testing import random_observation
 
 R, SIZE = 4, 64  # not 32: the train-mode loss needs > 1 value per BatchNorm channel (1 x 1 maps at 32)
 
@@ -87,3 +89,15 @@ def test_docs_reuse_page_runs_as_written():
     assert len(blocks) >= 4
     namespace = {}
     exec(compile("\n".join(blocks), str(page), "exec"), namespace)  # noqa: S102 - our own documentation
+
+
+def test_the_fake_data_helpers_moved_to_rearrange_testing_with_deprecated_aliases():
+    import rearrange.modules
+    import rearrange.testing
+
+    assert "random_observation" not in rearrange.modules.__all__
+    with pytest.warns(DeprecationWarning, match="moved to rearrange.testing.random_transition"):
+        moved = rearrange.modules.random_transition
+    assert moved is rearrange.testing.random_transition
+    with pytest.raises(AttributeError, match="no attribute 'random_blob'"):
+        getattr(rearrange.modules, "random_blob")  # noqa: B009

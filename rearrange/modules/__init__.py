@@ -27,11 +27,29 @@ from rearrange.modules.correlation import (
     place_value_map,
     template_similarity,
 )
-from rearrange.modules.fake_data import random_legal_action, random_observation, random_transition
 from rearrange.modules.feature_cache import FeatureCache
 from rearrange.modules.heads import GraspHead, PlaceHead, PushHead
 from rearrange.modules.qnet import DEFAULT_IN_KEYS, RearrangeQNet, RearrangeQNetwork
 from rearrange.modules.rotations import RotationFrames, rotate, rotation_angles
+
+_MOVED_TO_TESTING = ("random_observation", "random_transition", "random_legal_action")
+
+
+def __getattr__(name):
+    """The fake-data helpers moved to ``rearrange.testing``; the old names keep working for one release."""
+    if name in _MOVED_TO_TESTING:
+        import warnings
+
+        import rearrange.testing
+
+        warnings.warn(
+            f"rearrange.modules.{name} moved to rearrange.testing.{name}; the old name goes in the next release",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return getattr(rearrange.testing, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "BACKBONES",
@@ -53,9 +71,6 @@ __all__ = [
     "depth_occupancy_correlation",
     "place_value_map",
     "FeatureCache",
-    "random_observation",
-    "random_transition",
-    "random_legal_action",
     "PushHead",
     "GraspHead",
     "PlaceHead",
