@@ -34,7 +34,7 @@ from rearrange.modules.rotations import RotationFrames, rotation_angles, sample_
 class _PixelQHead(nn.Module):
     """BN -> ReLU -> Conv(k x k, C -> hidden) -> BN -> ReLU -> Conv(1x1, hidden -> 1), bias-free as VPG."""
 
-    def __init__(self, in_channels: int, hidden: int = 64, kernel_size: int = 1, device=None):
+    def __init__(self, in_channels: int, *, hidden: int = 64, kernel_size: int = 1, device=None):
         super().__init__()
         self.fcn = nn.Sequential(
             nn.BatchNorm2d(in_channels),
@@ -75,15 +75,15 @@ class PushHead(_PixelQHead):
     def __init__(
         self,
         in_channels: int,
+        *,
         hidden: int = 64,
         kernel_size: int = 1,
         device=None,
-        *,
         goal_correlation: bool = False,
         similarity_window: int = 3,
         centred: bool = True,
     ):
-        super().__init__(in_channels, hidden, kernel_size, device)
+        super().__init__(in_channels, hidden=hidden, kernel_size=kernel_size, device=device)
         self.goal_correlation = goal_correlation
         self.similarity_window = similarity_window
         self.centred = centred
@@ -112,6 +112,7 @@ class GraspHead(_PixelQHead):
     def __init__(
         self,
         in_channels: int,
+        *,
         hidden: int = 64,
         kernel_size: int = 1,
         grasp_correlation: bool = True,
@@ -119,7 +120,7 @@ class GraspHead(_PixelQHead):
         device=None,
         centred: bool = True,
     ):
-        super().__init__(in_channels, hidden, kernel_size, device)
+        super().__init__(in_channels, hidden=hidden, kernel_size=kernel_size, device=device)
         self.grasp_correlation = grasp_correlation
         self.similarity_window = similarity_window
         self.centred = centred
@@ -164,6 +165,7 @@ class PlaceHead(nn.Module):
     def __init__(
         self,
         num_rotations: int,
+        *,
         crop_cells: int = 3,
         place_depth_correlation: bool = True,
         occupancy_height: float = 0.01,

@@ -88,33 +88,33 @@ class RearrangeQNetwork(nn.Module):
         channels = self.features.out_channels
         self.push_head = PushHead(
             channels,
-            config.head_hidden,
-            config.kernel_size,
-            self.device_,
+            hidden=config.head_hidden,
+            kernel_size=config.kernel_size,
+            device=self.device_,
             goal_correlation=config.push_correlation,
             similarity_window=config.grasp_similarity_window,
             centred=config.centre_correlations,
         )
         self.grasp_head = GraspHead(
             channels,
-            config.head_hidden,
-            config.kernel_size,
-            config.grasp_correlation,
-            config.grasp_similarity_window,
-            self.device_,
-            config.centre_correlations,
+            hidden=config.head_hidden,
+            kernel_size=config.kernel_size,
+            grasp_correlation=config.grasp_correlation,
+            similarity_window=config.grasp_similarity_window,
+            device=self.device_,
+            centred=config.centre_correlations,
         )
         self.place_head = PlaceHead(
             config.num_rotations,
-            config.place_crop_cells,
-            config.place_depth_correlation,
-            config.occupancy_height,
-            config.occupancy_stride,
-            config.goal_match_temperature,
-            config.goal_match_dilation,
-            self.device_,
-            config.centre_correlations,
-            config.place_outside_forbidden,
+            crop_cells=config.place_crop_cells,
+            place_depth_correlation=config.place_depth_correlation,
+            occupancy_height=config.occupancy_height,
+            occupancy_stride=config.occupancy_stride,
+            goal_match_temperature=config.goal_match_temperature,
+            goal_match_dilation=config.goal_match_dilation,
+            device=self.device_,
+            centred=config.centre_correlations,
+            outside_forbidden=config.place_outside_forbidden,
         )
         # Eq. 4's own features: a frozen copy of the shared trunks as built, or the pooled heightmaps
         self.place_trunks = None
