@@ -176,10 +176,16 @@ def test_keys_can_be_renamed_and_switches_toggled():
     assert "rgb" in net.in_keys and net.out_keys == ["q"]
     with torch.no_grad():
         q_on = net(td.clone())["q"]
-        net.grasp_correlation = "off"
-        net.place_depth_correlation = False
-        q_off = net(td.clone())["q"]
-    assert net.config.grasp_correlation is False and net.network.place_head.place_depth_correlation is False
+        with net.switched(grasp_correlation="off", place_depth_correlation=False):
+            q_off = net(td.clone())["q"]
+            assert net.config.grasp_correlation is False and net.network.place_head.place_depth_correlation is False
+        assert net.grasp_correlation and net.place_depth_correlation  # restored after the block
+        with pytest.raises(ValueError, match="grasp_correlation"):
+            net.set_switches(grasp_correlation="sometimes")
+        assert net.grasp_correlation  # a bad value changes nothing
+        with pytest.warns(DeprecationWarning, match=r"use qnet.set_switches\(grasp_correlation=...\)"):
+            net.grasp_correlation = False  # the old attribute setter, kept for one release
+        assert net.set_switches(grasp_correlation=True) is net and net.grasp_correlation
     torch.testing.assert_close(q_on[:, 0], q_off[:, 0])  # PUSH does not use either
     assert not torch.allclose(q_on[:, 1], q_off[:, 1]) and not torch.allclose(q_on[:, 2], q_off[:, 2])
     with pytest.raises(ValueError, match=r"unknown input role\(s\) \['colour'\]"):

@@ -42,6 +42,7 @@ BatchNorm in train mode is handled.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import replace
 from typing import Mapping
 
@@ -132,15 +133,16 @@ class RearrangeQNetwork(nn.Module):
         )
         self.similarity_goal_cache = FeatureCache()
 
-    # ablation switches, changeable on a built network (the loss passes them through)
+    # ablation switches (QNetConfig's grasp_correlation, place_depth_correlation): read here, changed
+    # on a built network only through set_switches / switched
     @property
     def grasp_correlation(self) -> bool:
         return self.grasp_head.grasp_correlation
 
     @grasp_correlation.setter
     def grasp_correlation(self, on: bool) -> None:
-        self.config = replace(self.config, grasp_correlation=on)
-        self.grasp_head.grasp_correlation = self.config.grasp_correlation
+        _deprecated_setter("grasp_correlation")
+        self.set_switches(grasp_correlation=on)
 
     @property
     def place_depth_correlation(self) -> bool:
@@ -148,8 +150,36 @@ class RearrangeQNetwork(nn.Module):
 
     @place_depth_correlation.setter
     def place_depth_correlation(self, on: bool) -> None:
-        self.config = replace(self.config, place_depth_correlation=on)
+        _deprecated_setter("place_depth_correlation")
+        self.set_switches(place_depth_correlation=on)
+
+    def set_switches(self, *, grasp_correlation=None, place_depth_correlation=None) -> "RearrangeQNetwork":
+        """Turn the ablation switches of a built network on or off (None: keep): Eq. 3's subtraction in
+        the GRASP head, Eq. 4's occupancy term in the PLACE head. Validated like ``QNetConfig``
+        (a bad value raises ValueError and changes nothing); the config follows. Returns ``self``."""
+        changes = {
+            name: value
+            for name, value in (
+                ("grasp_correlation", grasp_correlation),
+                ("place_depth_correlation", place_depth_correlation),
+            )
+            if value is not None
+        }
+        self.config = replace(self.config, **changes)
+        self.grasp_head.grasp_correlation = self.config.grasp_correlation
         self.place_head.place_depth_correlation = self.config.place_depth_correlation
+        return self
+
+    @contextmanager
+    def switched(self, **switches):
+        """``with qnet.switched(grasp_correlation=False): ...``: ``set_switches`` for the block, then
+        the switches as they were."""
+        before = dict(grasp_correlation=self.grasp_correlation, place_depth_correlation=self.place_depth_correlation)
+        self.set_switches(**switches)
+        try:
+            yield self
+        finally:
+            self.set_switches(**before)
 
     @property
     def num_rotations(self) -> int:
@@ -528,7 +558,8 @@ class RearrangeQNet(TensorDictModule):
 
     @grasp_correlation.setter
     def grasp_correlation(self, on: bool) -> None:
-        self.module.grasp_correlation = on
+        _deprecated_setter("grasp_correlation")
+        self.module.set_switches(grasp_correlation=on)
 
     @property
     def place_depth_correlation(self) -> bool:
@@ -536,10 +567,30 @@ class RearrangeQNet(TensorDictModule):
 
     @place_depth_correlation.setter
     def place_depth_correlation(self, on: bool) -> None:
-        self.module.place_depth_correlation = on
+        _deprecated_setter("place_depth_correlation")
+        self.module.set_switches(place_depth_correlation=on)
+
+    def set_switches(self, **switches) -> "RearrangeQNet":
+        """``RearrangeQNetwork.set_switches`` of the wrapped network; returns ``self``."""
+        self.module.set_switches(**switches)
+        return self
+
+    def switched(self, **switches):
+        """``RearrangeQNetwork.switched`` of the wrapped network (a context manager)."""
+        return self.module.switched(**switches)
 
     def reset_goal_cache(self) -> None:
         self.module.reset_goal_cache()
+
+
+def _deprecated_setter(name: str) -> None:
+    import warnings
+
+    warnings.warn(
+        f"setting qnet.{name} is deprecated: use qnet.set_switches({name}=...) or qnet.switched({name}=...)",
+        DeprecationWarning,
+        stacklevel=3,
+    )
 
 
 def _checked_keys(base: Mapping[str, NestedKey], updates: Mapping[str, NestedKey]) -> dict[str, NestedKey]:

@@ -73,7 +73,7 @@ class RearrangementLoss(LossModule):
             ``action_value`` [*B, 3, R, H, W]). The loss does not configure it, as TorchRL's
             ``DQNLoss`` does not: the ablation switches (``grasp_correlation``,
             ``place_depth_correlation``) and the backbone are the network's own (``QNetConfig``, or
-            ``qnet.grasp_correlation = False`` on a built one).
+            ``qnet.set_switches(grasp_correlation=False)`` on a built one).
 
     Keyword Args:
         symmetric_grasp: also train GRASP at rotation k + R/2 (R must be even).
