@@ -216,3 +216,28 @@ def test_other_value_networks_use_the_full_maps():
         RearrangementLoss(net, executed_only="yes")
     with pytest.raises(ValueError, match=r"action must be int64 \[\*B\] or \[\*B, K\]"):
         net.executed_values(random_transition(2, 32, 4), torch.zeros(3, dtype=torch.long))
+
+
+def test_the_executed_maps_plan_groups_actions_by_the_map_they_read():
+    from rearrange.modules.qnet import needed_views, plan_executed_maps
+
+    r, h, w = 4, 8, 8
+    actions = torch.tensor(
+        [
+            [encode_action(Primitive.GRASP, 1, 2, 3, r, h, w), encode_action(Primitive.GRASP, 3, 2, 3, r, h, w)],
+            [encode_action(Primitive.PUSH, 1, 0, 0, r, h, w), encode_action(Primitive.PUSH, 1, 7, 7, r, h, w)],
+            [encode_action(Primitive.PLACE, 2, 4, 5, r, h, w), encode_action(Primitive.PLACE, 0, 1, 1, r, h, w)],
+        ]
+    )
+    plan = plan_executed_maps(actions, r, h, w)
+    assert plan.pixel[Primitive.GRASP] == {(0, 1): [(0, 2, 3)], (0, 3): [(1, 2, 3)]}
+    assert plan.pixel[Primitive.PUSH] == {(1, 1): [(2, 0, 0), (3, 7, 7)]}  # one map, read twice
+    assert plan.place == {2: [(4, 2, 4, 5), (5, 0, 1, 1)]}
+    # F = 2 frames of R / F = 2 steps: rotation k lies in frame k // 2
+    views = needed_views(plan, 2, 2, push_reads_goal=False, grasp_reads_goal=True, place_has_own_trunks=True)
+    assert views["current"] == {(0, 0), (0, 1), (1, 0)}
+    assert views["correlated"] == {(0, 0), (0, 1)}  # GRASP reads the goal (Eq. 3), PUSH does not
+    assert views["place"] == {(2, 0), (2, 1)}  # Eq. 4 pairs every frame
+    assert views["goal"] == views["correlated"]  # PLACE has its own trunks for the goal
+    shared = needed_views(plan, 2, 2, push_reads_goal=True, grasp_reads_goal=False, place_has_own_trunks=False)
+    assert shared["correlated"] == {(1, 0)} and shared["goal"] == {(1, 0), (2, 0), (2, 1)}

@@ -43,7 +43,7 @@ BatchNorm in train mode is handled.
 from __future__ import annotations
 
 from contextlib import contextmanager
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Mapping
 
 import torch
@@ -301,7 +301,6 @@ class RearrangeQNetwork(nn.Module):
             color, depth, goal_color, goal_depth, grasp_color, grasp_depth, grasp_pixel
         )
         frames = self.frames(height, width)
-        num_rotations, steps, num_frames = frames.num_rotations, frames.steps_per_frame, frames.num_frames
         n = color.shape[0]
         action = torch.as_tensor(action, device=self.device_)
         extra = action.dim() - len(batch_shape)
@@ -309,75 +308,81 @@ class RearrangeQNetwork(nn.Module):
             raise ValueError(
                 f"action must be int64 [*B] or [*B, K] with B={tuple(batch_shape)}, got {tuple(action.shape)}"
             )
-        flat = action.reshape(n, -1)
-        per_sample = flat.shape[1]
-        primitive, rotation, row, col = (t.tolist() for t in decode_action(flat, num_rotations, height, width))
-
-        # what is needed: (sample, rotation) maps of PUSH and GRASP, whole PLACE maps of some samples
-        wanted = {Primitive.PUSH: {}, Primitive.GRASP: {}}  # (n, k) -> [(position, i, j)]
-        place = {}  # n -> [(position, k, i, j)]
-        for s in range(n):
-            for a in range(per_sample):
-                p, k, i, j = primitive[s][a], rotation[s][a], row[s][a], col[s][a]
-                position = s * per_sample + a
-                if p == Primitive.PLACE:
-                    place.setdefault(s, []).append((position, k, i, j))
-                else:
-                    wanted[p].setdefault((s, k), []).append((position, i, j))
-        correlate = self.grasp_head.grasp_correlation
-        current_views = {(s, k // steps) for p in wanted for s, k in wanted[p]}
-        place_views = {(s, a) for s in place for a in range(num_frames)}  # goal and pre-grasp, for Eq. 4
-        # the views a head with Eq. 3 reads the goal (and Eq. 3's similarity inputs) of
-        correlated_views = {(s, k // steps) for s, k in wanted[Primitive.GRASP]} if correlate else set()
-        if self.push_head.goal_correlation:
-            correlated_views |= {(s, k // steps) for s, k in wanted[Primitive.PUSH]}
-        goal_views = set(correlated_views)
-        if self.place_trunks is None:
-            goal_views |= place_views
+        plan = plan_executed_maps(action.reshape(n, -1), frames.num_rotations, height, width)
+        views = needed_views(
+            plan,
+            frames.steps_per_frame,
+            frames.num_frames,
+            push_reads_goal=self.push_head.goal_correlation,
+            grasp_reads_goal=self.grasp_head.grasp_correlation,
+            place_has_own_trunks=self.place_trunks is not None,
+        )
 
         # trunks: one call per observation, as forward's, on the needed (sample, frame) views only
-        current, current_row = self._view_features(color, depth, current_views, frames)
-        goal, goal_row = self._view_features(goal_color, goal_depth, goal_views, frames)
-        place_goal, place_goal_row = goal, goal_row
+        features = {
+            "current": self._view_features(color, depth, views["current"], frames),
+            "goal": self._view_features(goal_color, goal_depth, views["goal"], frames),
+        }
+        features["place_goal"] = features["goal"]
         if self.place_trunks is not None:
-            place_goal, place_goal_row = self._view_features(
-                goal_color, goal_depth, place_views, frames, self.place_trunks
+            features["place_goal"] = self._view_features(
+                goal_color, goal_depth, views["place"], frames, self.place_trunks
             )
-        pre_grasp, grasp_row = self._view_features(grasp_color, grasp_depth, place_views, frames, self.place_extractor)
-        # Eq. 3's similarity inputs, where they are not the trunks' features
-        similarity = None
-        if self.similarity_features is not None:
-            similarity = (
-                self._view_features(color, depth, correlated_views, frames, self.similarity_features),
-                self._view_features(goal_color, goal_depth, correlated_views, frames, self.similarity_features),
+        features["pre_grasp"] = self._view_features(
+            grasp_color, grasp_depth, views["place"], frames, self.place_extractor
+        )
+        if self.similarity_features is not None:  # Eq. 3's similarity inputs, where they are not the trunks'
+            features["similarity_current"] = self._view_features(
+                color, depth, views["correlated"], frames, self.similarity_features
+            )
+            features["similarity_goal"] = self._view_features(
+                goal_color, goal_depth, views["correlated"], frames, self.similarity_features
             )
 
-        def correlated(views):  # the inputs a head with Eq. 3 adds to the current features
+        positions, values = self._pixel_head_values(plan, features, frames)
+        if plan.place:
+            where, picked = self._place_values(plan, features, frames, grasp_pixel, depth, goal_depth, grasp_depth)
+            positions += where
+            values.append(picked)
+        if not values:
+            out = color.new_zeros(0)
+        else:
+            order = torch.tensor(positions, device=self.device_).argsort()
+            out = torch.cat(values)[order]
+        return out.reshape(*batch_shape, *action.shape[len(batch_shape) :])
+
+    def _pixel_head_values(self, plan: "ExecutedMaps", features: dict, frames: RotationFrames):
+        """PUSH and GRASP values of ``plan``: one head call per step s (as ``forward``'s), on the actions
+        at that step only -> (their flat positions, [tensor of values, ...])."""
+        steps = frames.steps_per_frame
+        current, current_row = features["current"]
+
+        def with_goal(views):  # the inputs a head with Eq. 3 adds to the current features
+            goal, goal_row = features["goal"]
             extra = [goal[self._rows(goal_row, views)]]
-            if similarity is not None:
-                (sim_current, sim_current_row), (sim_goal, sim_goal_row) = similarity
+            if "similarity_current" in features:
+                (sim_current, sim_current_row), (sim_goal, sim_goal_row) = (
+                    features["similarity_current"],
+                    features["similarity_goal"],
+                )
                 extra += [sim_current[self._rows(sim_current_row, views)], sim_goal[self._rows(sim_goal_row, views)]]
             return extra
 
         positions, values = [], []
-        # PUSH and GRASP: one head call per step s (as forward's), on the actions at that step only
         # the canvas forward's evaluate_rotated picks for all steps together (it changes the border)
         padded = not all(quarter_turns(a) == 0 for a in frames.step_angles)
         for p, head in ((Primitive.PUSH, self.push_head), (Primitive.GRASP, self.grasp_head)):
+            reads_goal = head.goal_correlation if p == Primitive.PUSH else head.grasp_correlation
             by_step = {}
-            for s, k in sorted(wanted[p]):
+            for s, k in sorted(plan.pixel[p]):
                 by_step.setdefault(k % steps, []).append((s, k))
             for step, keys in sorted(by_step.items()):
                 views = [(s, k // steps) for s, k in keys]
                 inputs = [current[self._rows(current_row, views)]]
-                if p == Primitive.PUSH:
-                    fn = head
-                    if head.goal_correlation:
-                        inputs += correlated(views)
-                elif correlate:
-                    fn = head
-                    inputs += correlated(views)
-                else:
+                fn = head
+                if reads_goal:
+                    inputs += with_goal(views)
+                elif p == Primitive.GRASP:
 
                     def fn(features, head=head):  # Eq. 3 off: the goal is not looked at
                         return head(features, None)
@@ -389,38 +394,36 @@ class RearrangeQNetwork(nn.Module):
                     picks = [
                         (position, m_local, i, j)
                         for m_local, m in enumerate(local)
-                        for position, i, j in wanted[p][keys[m]]
+                        for position, i, j in plan.pixel[p][keys[m]]
                     ]
                     where, index, rows, cols = zip(*picks)
                     positions.extend(where)
                     values.append(q[list(index), 0, list(rows), list(cols)])
-        # PLACE: the whole head (all F x F frame pairs, all k) for the PLACE samples only
-        if place:
-            samples = sorted(place)
-            goal_frames = place_goal[self._rows(place_goal_row, [(s, a) for s in samples for a in range(num_frames)])]
-            grasp_frames = pre_grasp[self._rows(grasp_row, [(s, a) for s in samples for a in range(num_frames)])]
-            shape = (len(samples), num_frames, *goal_frames.shape[1:])
-            chosen = torch.tensor(samples, device=self.device_)
-            q = self.place_head(
-                grasp_frames.view(shape),
-                goal_frames.view(shape),
-                grasp_pixel[chosen],
-                depth[chosen],
-                goal_depth[chosen],
-                grasp_depth[chosen],
-                frames,
-            )  # [m, R, H, W]
-            picks = [(position, m, k, i, j) for m, s in enumerate(samples) for position, k, i, j in place[s]]
-            where, index, ks, rows, cols = zip(*picks)
-            positions.extend(where)
-            values.append(q[list(index), list(ks), list(rows), list(cols)])
+        return positions, values
 
-        if not values:
-            out = color.new_zeros(0)
-        else:
-            order = torch.tensor(positions, device=self.device_).argsort()
-            out = torch.cat(values)[order]
-        return out.reshape(*batch_shape, *action.shape[len(batch_shape) :])
+    def _place_values(self, plan: "ExecutedMaps", features: dict, frames, grasp_pixel, depth, goal_depth, grasp_depth):
+        """PLACE values of ``plan``: the whole head (all F x F frame pairs, all k) for the PLACE samples
+        only -> (their flat positions, values)."""
+        samples = sorted(plan.place)
+        sample_views = [(s, a) for s in samples for a in range(frames.num_frames)]
+        place_goal, place_goal_row = features["place_goal"]
+        pre_grasp, grasp_row = features["pre_grasp"]
+        goal_frames = place_goal[self._rows(place_goal_row, sample_views)]
+        grasp_frames = pre_grasp[self._rows(grasp_row, sample_views)]
+        shape = (len(samples), frames.num_frames, *goal_frames.shape[1:])
+        chosen = torch.tensor(samples, device=self.device_)
+        q = self.place_head(
+            grasp_frames.view(shape),
+            goal_frames.view(shape),
+            grasp_pixel[chosen],
+            depth[chosen],
+            goal_depth[chosen],
+            grasp_depth[chosen],
+            frames,
+        )  # [m, R, H, W]
+        picks = [(position, m, k, i, j) for m, s in enumerate(samples) for position, k, i, j in plan.place[s]]
+        where, index, ks, rows, cols = zip(*picks)
+        return list(where), q[list(index), list(ks), list(rows), list(cols)]
 
     def _view_features(
         self, color, depth, views, frames: RotationFrames, extractor: FeatureExtractor | PixelFeatures | None = None
@@ -492,6 +495,60 @@ class RearrangeQNetwork(nn.Module):
             return False
         needs_grad = torch.is_grad_enabled() and any(p.requires_grad for p in extractor.parameters())
         return extractor.is_deterministic() and not needs_grad
+
+
+@dataclass(frozen=True)
+class ExecutedMaps:
+    """Which Q maps ``executed_values`` needs for a batch of actions. ``pixel[p][(s, k)]``: the PUSH
+    or GRASP map of sample s at rotation k is read at [(position, row, col), ...]; ``place[s]``: sample
+    s's whole PLACE map is read at [(position, k, row, col), ...]. ``position`` is the action's flat
+    index in the [n, K] batch."""
+
+    pixel: dict
+    place: dict
+
+
+def plan_executed_maps(actions: torch.Tensor, num_rotations: int, height: int, width: int) -> ExecutedMaps:
+    """Group flat ``actions`` [n, K] by the map each one reads (``ExecutedMaps``)."""
+    per_sample = actions.shape[1]
+    primitive, rotation, row, col = (t.tolist() for t in decode_action(actions, num_rotations, height, width))
+    pixel = {Primitive.PUSH: {}, Primitive.GRASP: {}}
+    place = {}
+    for s in range(actions.shape[0]):
+        for a in range(per_sample):
+            p, k, i, j = primitive[s][a], rotation[s][a], row[s][a], col[s][a]
+            position = s * per_sample + a
+            if p == Primitive.PLACE:
+                place.setdefault(s, []).append((position, k, i, j))
+            else:
+                pixel[p].setdefault((s, k), []).append((position, i, j))
+    return ExecutedMaps(pixel, place)
+
+
+def needed_views(
+    plan: ExecutedMaps,
+    steps_per_frame: int,
+    num_frames: int,
+    *,
+    push_reads_goal: bool,
+    grasp_reads_goal: bool,
+    place_has_own_trunks: bool,
+) -> dict[str, set]:
+    """The (sample, frame) views each observation's trunks must see for ``plan``: 'current' (every
+    PUSH/GRASP map's frame), 'correlated' (those of the heads that read the goal: Eq. 3), 'place'
+    (every frame of a PLACE sample: Eq. 4 pairs all of them) and 'goal' (the correlated views, and the
+    PLACE views too when Eq. 4 reads the shared trunks)."""
+
+    def frames_of(keys):
+        return {(s, k // steps_per_frame) for s, k in keys}
+
+    current = frames_of(plan.pixel[Primitive.PUSH]) | frames_of(plan.pixel[Primitive.GRASP])
+    correlated = frames_of(plan.pixel[Primitive.GRASP]) if grasp_reads_goal else set()
+    if push_reads_goal:
+        correlated |= frames_of(plan.pixel[Primitive.PUSH])
+    place = {(s, a) for s in plan.place for a in range(num_frames)}
+    goal = correlated | (set() if place_has_own_trunks else place)
+    return {"current": current, "correlated": correlated, "place": place, "goal": goal}
 
 
 class RearrangeQNet(TensorDictModule):
