@@ -323,8 +323,10 @@ def test_object_leaving_the_table_terminates_without_exception(env):
 def test_step_limit_truncates():
     e = RearrangeEnv(num_objects=1, seed=2, max_steps=1)
     td = e.reset()
+    assert td["step_count"].item() == 0
     out = e.step(td.set("action", torch.tensor(encode_action(Primitive.PUSH, 0, 0, 0))))["next"]
     assert out["truncated"].item() and out["done"].item() and not out["terminated"].item()
+    assert out["step_count"].item() == 1 and e.reset()["step_count"].item() == 0
     e.close()
 
 

@@ -53,6 +53,7 @@ OBSERVATION_KEYS = (
     "primitive_mask",
     "rotation_mask",
     "tried_actions",
+    "step_count",
 )
 TRIED_HISTORY = 16  # the most recent actions that ``tried_actions`` keeps
 OUTCOME_KEYS = (
@@ -241,6 +242,7 @@ class RearrangeEnv(EnvBase):
 
     def _make_specs(self):
         p, r = self.config.heightmap_pixels, self.config.num_rotations
+        cfg_step_limit = self.config.step_limit
         color = Bounded(0.0, 1.0, shape=(3, p, p), dtype=torch.float32)
         depth = Unbounded(shape=(1, p, p), dtype=torch.float32)
         flag = Categorical(2, shape=(1,), dtype=torch.bool)
@@ -258,6 +260,9 @@ class RearrangeEnv(EnvBase):
             tried_actions=Bounded(
                 -1, num_actions(r, p, p) - 1, shape=(TRIED_HISTORY,), dtype=torch.int64
             ),  # -1: no entry
+            # primitives taken in this episode (TorchRL's StepCounter key; the env counts and truncates
+            # itself because the step limit differs per episode: 6 per object, or a scene file's)
+            step_count=Bounded(0, cfg_step_limit, shape=(1,), dtype=torch.int64),
             grasp_success=flag.clone(),
             push_success=flag.clone(),
             completed=flag.clone(),
@@ -322,6 +327,7 @@ class RearrangeEnv(EnvBase):
             primitive_mask=np.array([True, True, False]),
             rotation_mask=self._rotation_mask(holding=False),
             tried_actions=np.full(TRIED_HISTORY, -1, np.int64),
+            step_count=np.zeros(1, np.int64),
         )
         outcome = self._no_outcome()
         self._update_action_mask(self._obs["rotation_mask"])
@@ -438,8 +444,9 @@ class RearrangeEnv(EnvBase):
                 grasp_depth_heightmap=np.zeros_like(depth),
                 grasp_pixel=np.zeros(3, np.int64),
             )
-        self._obs = obs
         self.steps += 1
+        obs["step_count"] = np.array([self.steps], np.int64)
+        self._obs = obs
 
         completed = (not holding) and bool(evaluation["success"])
         terminated = completed or out_of_workspace
@@ -521,6 +528,8 @@ class RearrangeEnv(EnvBase):
             self._obs["rotation_mask"] = self._rotation_mask(bool(self._obs["holding"][0]))
         if "tried_actions" not in self._obs:  # saved before the env kept them
             self._obs["tried_actions"] = np.full(TRIED_HISTORY, -1, np.int64)
+        if "step_count" not in self._obs:  # saved before the env wrote it
+            self._obs["step_count"] = np.array([self.steps], np.int64)
         self._update_action_mask(self._obs["rotation_mask"])
         outcome = self._no_outcome()
         return self._tensordict(outcome, done=False, terminated=False, truncated=False)

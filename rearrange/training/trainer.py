@@ -316,7 +316,7 @@ class Trainer:
                 self.iteration += 1
                 if bool(nxt["done"]):
                     self.episodes += 1
-                    self.episode_outcomes.append((bool(nxt["completed"]), int(self.env.steps)))
+                    self.episode_outcomes.append((bool(nxt["completed"]), int(nxt["step_count"])))
                     clock = time.perf_counter()
                     self.td = self.env.reset()
                     self._lap("env", clock)
