@@ -26,6 +26,8 @@ from rearrange.modules import QNetConfig, RearrangeQNet
         ("feature_stride", 4, "[8, 16, 32]"),
         ("centre_correlations", "yes", "True or False"),
         ("place_features", "trained", "['shared', 'frozen', 'pixels']"),
+        ("place_pixel_stride", 3, "[2, 4, 8, 16, 32] or None"),
+        ("place_pixel_stride", 4, "for place_features='pixels', not 'shared'"),
     ],
 )
 def test_bad_value_raises_naming_value_and_allowed(field, value, allowed):
@@ -65,3 +67,11 @@ def test_from_dict_rejects_unknown_fields():
 def test_network_constructor_validates_overrides():
     with pytest.raises(ValueError, match=r"backbone='foo' is not supported: allowed \['densenet121'"):
         RearrangeQNet(backbone="foo")
+
+
+def test_place_pixel_stride_sets_the_cells_eq4_matches_in():
+    net = RearrangeQNet(
+        QNetConfig(backbone="resnet18", feature_stride=8, place_features="pixels", place_pixel_stride=4)
+    )
+    assert net.network.place_trunks.stride == 4 and net.network.features.stride == 8  # the trunks keep theirs
+    assert RearrangeQNet(QNetConfig(backbone="resnet18", place_features="pixels")).network.place_trunks.stride == 32

@@ -107,3 +107,15 @@ def test_env_section_is_env_config_without_seed_and_rotations():
     cfg = load_config(None, ["env.num_objects=4", "env.rewards.push_idle=0.0", "model.num_rotations=8"])
     env = cfg.env_config(seed=7)
     assert (env.num_objects, env.rewards.push_idle, env.num_rotations, env.seed) == (4, 0.0, 8, 7)
+
+
+def test_env_scenes_in_a_training_config_are_scene_files_checked_up_front(tmp_path):
+    from rearrange.training.config import load_config
+
+    scene = Path(__file__).resolve().parents[1] / "experiments" / "scenes" / "example.yaml"
+    cfg = load_config(None, [f"env.scenes=[{scene}]"])
+    assert cfg.env_config(seed=0).scenes == (str(scene),)
+    with pytest.raises(ValueError, match="env.scenes=3 must be a list of strings"):
+        load_config(None, ["env.scenes=3"])
+    with pytest.raises(ValueError, match="does not exist"):
+        load_config(None, [f"env.scenes=[{tmp_path / 'missing.yaml'}]"]).env_config(seed=0)

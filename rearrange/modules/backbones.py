@@ -28,7 +28,7 @@ import torch
 import torchvision
 from torch import nn
 
-from rearrange.modules.config import BACKBONES, FEATURE_STRIDES
+from rearrange.modules.config import BACKBONES, FEATURE_STRIDES, PIXEL_STRIDES
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -248,7 +248,8 @@ class PixelFeatures(nn.Module):
 
     def __init__(self, stride: int = 32, device=None):
         super().__init__()
-        _check_stride(stride)
+        if isinstance(stride, bool) or stride not in PIXEL_STRIDES:
+            raise ValueError(f"PixelFeatures stride={stride!r} is not supported: allowed {list(PIXEL_STRIDES)}")
         self.stride = stride
         mean = torch.tensor(IMAGENET_MEAN + (DEPTH_MEAN_M,)).view(1, 4, 1, 1)
         std = torch.tensor(IMAGENET_STD + (DEPTH_STD_M,)).view(1, 4, 1, 1)

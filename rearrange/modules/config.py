@@ -29,6 +29,7 @@ SIMILARITY_FEATURES = ("shared", "pixels")
 the normalised heightmaps pooled to feature cells (``rearrange.modules.backbones.PixelFeatures``)."""
 
 FEATURE_STRIDES = (8, 16, 32)
+PIXEL_STRIDES = (2, 4, 8, 16, 32)  # what PixelFeatures may pool over (it has no backbone stages)
 """Heightmap pixels per trunk feature cell: 32 is the paper's (whole backbone); 16 and 8 cut it earlier."""
 
 Switch = Union[bool, str]
@@ -110,6 +111,10 @@ class QNetConfig:
         place_outside_forbidden: Eq. 4's occupancy term counts the cells beyond the heightmap as
             forbidden (off: as free, so that a PLACE half over the workspace's edge looks free; this
             project's lever, docs/ablations.md).
+        place_pixel_stride: with ``place_features="pixels"``, heightmap pixels per cell of the pooled
+            heightmaps Eq. 4 matches in (one of ``PIXEL_STRIDES``); None: ``feature_stride``. Finer
+            cells place more precisely (this project's lever; docs/ablations.md); ``place_crop_cells``
+            counts these cells.
         place_crop_cells: odd side, in feature cells, of the template cropped around grasp_pixel.
         occupancy_height: metres above the table from which a heightmap cell counts as occupied.
         occupancy_stride: heightmap pixels per cell of the occupancy grid Eq. 4's depth term uses.
@@ -136,6 +141,7 @@ class QNetConfig:
     place_depth_correlation: Switch = True
     centre_correlations: bool = True
     place_outside_forbidden: bool = False
+    place_pixel_stride: Union[int, None] = None
     place_crop_cells: int = 3
     occupancy_height: float = 0.01
     occupancy_stride: int = 4
@@ -187,6 +193,16 @@ class QNetConfig:
         _odd_positive("grasp_similarity_window", self.grasp_similarity_window)
         if not isinstance(self.centre_correlations, bool):
             raise ValueError(f"centre_correlations={self.centre_correlations!r} must be True or False")
+        if self.place_pixel_stride is not None:
+            if isinstance(self.place_pixel_stride, bool) or self.place_pixel_stride not in PIXEL_STRIDES:
+                raise ValueError(
+                    f"place_pixel_stride={self.place_pixel_stride!r} is not supported: allowed {list(PIXEL_STRIDES)} or None"
+                )
+            if self.place_features != "pixels":
+                raise ValueError(
+                    f"place_pixel_stride={self.place_pixel_stride} is for place_features='pixels', "
+                    f"not {self.place_features!r}"
+                )
         _odd_positive("place_crop_cells", self.place_crop_cells)
         _non_negative_number("occupancy_height", self.occupancy_height)
         _positive_int("occupancy_stride", self.occupancy_stride)

@@ -56,6 +56,7 @@ class EnvSection:
     camera_pixels: int = 320
     max_steps: Union[int, None] = None
     rewards: RewardConfig = field(default_factory=RewardConfig)
+    scenes: tuple[str, ...] = ()  # scene files or directories to train on (docs/scenes.md) instead of generated scenes
 
 
 @dataclass
@@ -214,6 +215,10 @@ def _check_type(path: str, value, annotation):
     origin = typing.get_origin(annotation)
     if annotation is Any:
         return value
+    if origin is tuple and typing.get_args(annotation) == (str, Ellipsis):
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+            raise ValueError(f"{path}={value!r} must be a list of strings")
+        return tuple(value)
     if origin is Literal:
         if value not in typing.get_args(annotation):
             raise ValueError(f"{path}={value!r} is not allowed: choose one of {list(typing.get_args(annotation))}")
