@@ -358,3 +358,19 @@ def test_trained_policy_protocol_on_two_workers_gives_the_records_of_one(trained
         }
     assert records["1"] == records["2"]
     assert [r["scenario_seed"] for r in records["1"]["general-7"]] == [11, 12]
+
+
+def test_a_trained_policy_plays_scene_files(trained_run, tmp_path):
+    """``rearrange eval --checkpoint RUN --scenes ...``: the run's network settings (64 px, R = 4) and
+    the scene files' objects together; the records name their scenes."""
+    for seed in (3, 4):
+        scene = tmp_path / f"two_{seed}.yaml"
+        argv = ["scene", "export", "--num-objects", "2", "--seed", str(seed), "--out", str(scene)]
+        assert main(argv) == 0
+    out = tmp_path / "scenes.json"
+    argv = ["eval", "--checkpoint", str(trained_run), "--scenes", str(tmp_path), "--max-steps", "2", "--out", str(out)]
+    assert main(argv) == 0
+    result = json.loads(out.read_text())
+    assert [r["scene"] for r in result["records"]] == ["two_3", "two_4"]
+    assert all(r["num_objects"] == 2 and r["primitives"] <= 2 for r in result["records"])
+    assert set(result["scenes"]) == {"two_3", "two_4"} and result["config"]["heightmap_pixels"] == 64

@@ -361,8 +361,8 @@ def _flatten(data: dict, prefix: str = "") -> dict:
     for key, value in data.items():
         if isinstance(value, dict):
             out.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
+        else:  # a tuple saved as JSON comes back a list: compare them as lists
+            out[f"{prefix}{key}"] = list(value) if isinstance(value, tuple) else value
     return out
 
 
