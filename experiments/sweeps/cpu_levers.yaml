@@ -16,3 +16,4 @@ runs:
   - config: ../levers/grasp_placed.yaml
   - config: ../levers/objects_3to7.yaml
   - config: ../levers/discounted.yaml
+  - config: ../levers/place_fine.yaml
