@@ -158,8 +158,7 @@ def test_grasping_an_object_already_at_its_goal_earns_grasp_placed():
         held = env.held_object
         out = env.step(policy(out))["next"]  # ... and places it at its goal
         assert env.goal_distances()[held] < env.config.rewards.completion_threshold
-        positions, yaws, _, _, _, specs = policy._state()
-        again = policy._grasp_action(held, positions, yaws, specs, out["depth_heightmap"][0].numpy())
+        again = policy.grasp_action(held, out["depth_heightmap"][0].numpy())
         out = env.step(out.set("action", torch.tensor(again)))["next"]
         assert out["grasp_success"].item() and env.held_object == held
         assert out["reward"].item() == 0.25 and env.grasped_placed_object

@@ -237,7 +237,7 @@ def test_pixel_features_are_the_normalised_heightmaps_averaged_over_cells():
         expected = ((color[1, c][cell[1:]] - IMAGENET_MEAN[c]) / IMAGENET_STD[c]).mean()
         torch.testing.assert_close(features[1, c, 1, 2], expected)
     torch.testing.assert_close(features[1, 3, 1, 2], ((depth[1, 0][cell[1:]] - DEPTH_MEAN_M) / DEPTH_STD_M).mean())
-    with pytest.raises(ValueError, match="feature_stride=5"):
+    with pytest.raises(ValueError, match=r"stride=5 is not supported: allowed \[2, 4, 8, 16, 32\]"):
         PixelFeatures(stride=5)
 
 

@@ -81,8 +81,7 @@ def test_episode_diagnostics_count_regrasps_of_placed_objects_and_place_errors()
     def policy(td):  # the oracle, except that its first placed object is grasped once more
         placed = [i for i, d in enumerate(env.goal_distances()) if d < 0.05 and i == oracle._last_placed]
         if placed and not regrasped and not bool(td["holding"]):
-            positions, yaws, _, _, _, specs = oracle._state()
-            action = oracle._grasp_action(placed[0], positions, yaws, specs, td["depth_heightmap"][0].numpy())
+            action = oracle.grasp_action(placed[0], td["depth_heightmap"][0].numpy())
             regrasped.append(placed[0])
             return td.set("action", torch.tensor(action))
         if bool(td["holding"]):
