@@ -16,10 +16,10 @@ from rearrange.cli import main
 from rearrange.envs import RearrangeEnv
 from rearrange.envs.actions import Primitive, encode_action
 from rearrange.envs.mesh_scenes import l_prism, u_prism, write_mesh_scenes
-from rearrange.envs.objects import Mesh, convex_decomposition, convex_decomposition_files
+from rearrange.envs.objects import Mesh, convex_decomposition, convex_decomposition_files, world_points
 from rearrange.envs.scene_files import SceneError, load_scene, overlap_depth
 from rearrange.envs.workspace import world_to_pixel
-from rearrange.policies.oracle import OraclePolicy, world_points
+from rearrange.policies.oracle import OraclePolicy
 
 CUBE = 0.018  # fits U_MESH's pocket: 2.3 cm between its arms, 2.9 cm deep
 U_MESH = dict(a=0.055, b=0.045, w=0.016, h=0.03)

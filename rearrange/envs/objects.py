@@ -144,6 +144,15 @@ def _part_points(part: Part) -> np.ndarray:
     return part.vertices()
 
 
+def world_points(points: np.ndarray, position, quaternion) -> np.ndarray:
+    """[M, 3] object-frame ``points`` moved to the pose (``position`` [3], wxyz ``quaternion`` [4])."""
+    import torch
+    from mani_skill.utils.geometry import rotation_conversions
+
+    rotation = rotation_conversions.quaternion_to_matrix(torch.as_tensor(np.asarray(quaternion, np.float64))).numpy()
+    return np.asarray(points) @ rotation.T + np.asarray(position)
+
+
 def _part_mesh(part: Part):
     """A part as a ``trimesh.Trimesh`` in the object frame."""
     import trimesh
@@ -190,7 +199,9 @@ def _load_mesh(path: str, scale: float, size: int, mtime_ns: int):
         raise ValueError(f"mesh {path!r} has no triangles")
     mesh = mesh.copy()
     mesh.apply_scale(scale)
-    mesh.apply_translation(-mesh.bounds.mean(axis=0))
+    centre = mesh.bounds.mean(axis=0)
+    mesh.apply_translation(-centre)
+    mesh.metadata["file_centre"] = centre  # where the file's own origin sits: the visual is moved by it
     return mesh
 
 
@@ -454,9 +465,9 @@ def build_object(scene, spec: ObjectSpec, name: str, initial_pose):
             for piece in convex_decomposition_files(part):
                 builder.add_convex_collision_from_file(piece, material=physical_material, density=density)
             # the file's own frame, scaled and moved so that its bounding box is centred on the origin
-            centre = -part.scale * _raw_bounds_centre(part.path)
+            offset = -part.geometry().metadata["file_centre"]
             builder.add_visual_from_file(
-                part.path, pose=sapien.Pose(p=centre.tolist()), scale=[part.scale] * 3, material=material
+                part.path, pose=sapien.Pose(p=offset.tolist()), scale=[part.scale] * 3, material=material
             )
         else:
             path = prism_mesh_file(part)
@@ -470,10 +481,3 @@ def _volume(vertices: np.ndarray) -> float:
     import trimesh
 
     return float(trimesh.convex.convex_hull(vertices).volume)
-
-
-@functools.lru_cache(maxsize=256)
-def _raw_bounds_centre(path: str) -> np.ndarray:
-    import trimesh
-
-    return np.asarray(trimesh.load(path, force="mesh").bounds.mean(axis=0))

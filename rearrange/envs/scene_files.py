@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .objects import FAMILIES, FAMILY_DIMENSIONS, Mesh, ObjectSpec, _random_color, family_object
+from .objects import FAMILIES, FAMILY_DIMENSIONS, Mesh, ObjectSpec, _random_color, family_object, world_points
 from .scenarios import MAX_OBJECTS, Scenario
 from .workspace import Workspace
 
@@ -208,12 +208,10 @@ def _pose(pose, where: str) -> list[float]:
 
 def world_pieces(spec: ObjectSpec, pose) -> list[np.ndarray]:
     """The object's convex collision pieces at ``pose`` (x, y, z, roll, pitch, yaw), world vertices."""
-    import torch
-    from mani_skill.utils.geometry import rotation_conversions
+    from .task import euler_quaternion
 
-    angles = torch.as_tensor(np.asarray(pose[3:6], dtype=np.float64)).flip(-1)  # (yaw, pitch, roll)
-    rotation = rotation_conversions.euler_angles_to_matrix(angles, "ZYX").numpy()
-    return [piece @ rotation.T + np.asarray(pose[:3]) for piece in spec.convex_parts()]
+    quaternion = euler_quaternion(np.asarray(pose[3:6])[None])[0]
+    return [world_points(piece, pose[:3], quaternion) for piece in spec.convex_parts()]
 
 
 def _check_arrangement(objects, poses, workspace: Workspace, name: str, which: str):

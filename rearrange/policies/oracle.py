@@ -20,6 +20,7 @@ import torch
 from tensordict import TensorDictBase
 
 from rearrange.envs.actions import Primitive, encode_action
+from rearrange.envs.objects import world_points
 from rearrange.envs.primitives import PUSH_BACKOFF, PUSH_LENGTH, PUSH_SUPPORT_RADIUS
 from rearrange.envs.workspace import world_to_pixel
 
@@ -31,14 +32,6 @@ PAD_HALF_WIDTH = 0.008  # half the width of a finger pad across the closing axis
 PAD_BAND = (-0.009, 0.015)  # heights the pads touch, relative to the TCP (m): fingertips 9 mm below it
 FINGER_GAP = 0.02  # a gap this wide (m) along the closing axis fits a finger: each side is grasped alone
 STRIP_STEP = 0.003  # spacing of the candidate grasp lines across the closing axis (m)
-
-
-def world_points(points: np.ndarray, position, quaternion) -> np.ndarray:
-    """[M, 3] object-frame ``points`` moved to the pose (``position`` [3], wxyz ``quaternion`` [4])."""
-    from mani_skill.utils.geometry import rotation_conversions
-
-    rotation = rotation_conversions.quaternion_to_matrix(torch.as_tensor(np.asarray(quaternion, np.float64))).numpy()
-    return np.asarray(points) @ rotation.T + np.asarray(position)
 
 
 def grasp_candidates(points: np.ndarray, num_rotations: int, max_width: float, tcp_height) -> list:
