@@ -143,40 +143,7 @@ def test_cli_protocol_with_two_workers_writes_the_journal(tmp_path):
     assert len((out / "episodes.jsonl").read_text().splitlines()) == 4
 
 
-# ---------------------------------------------------------------- Ray: a local head on the loopback address
-@pytest.fixture(scope="module")
-def ray_head(tmp_path_factory):
-    """A Ray head on 127.0.0.1 with two CPUs (two actors), stopped after the module's tests. Ray
-    (the [ray] extra, which scripts/setup.sh installs) authenticates with a token since 2.61: one
-    for this head, in the environment of the head and of this process (the driver)."""
-    import secrets
-    import socket
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    import ray  # noqa: F401  (the extra must be installed: an ImportError is a failure, not a skip)
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    token, previous = secrets.token_hex(16), os.environ.get("RAY_AUTH_TOKEN")
-    os.environ["RAY_AUTH_TOKEN"] = token
-    ray_cli = str(Path(sys.executable).with_name("ray"))
-    temp = tmp_path_factory.mktemp("ray")
-    start = [ray_cli, "start", "--head", "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=2"]
-    start += ["--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={temp}"]
-    try:
-        subprocess.run(start, check=True, capture_output=True, timeout=180)
-        yield f"127.0.0.1:{port}"
-    finally:
-        subprocess.run([ray_cli, "stop", "--force"], capture_output=True, timeout=120)
-        if previous is None:
-            os.environ.pop("RAY_AUTH_TOKEN", None)
-        else:
-            os.environ["RAY_AUTH_TOKEN"] = previous
-
-
+# ---------------------------------------------------------------- Ray: on the local head of conftest.ray_head
 def test_ray_actors_give_the_records_of_one_process(ray_head, oracle_jobs, sequential):
     killed = []
 

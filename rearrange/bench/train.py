@@ -10,6 +10,10 @@ and reports iterations per second with the time split into the three parts of an
 * ``learn``: one learning step (``Trainer.learn``: sampling the replay, loss, backward, optimizer,
   priorities).
 
+With ``collection.workers=N`` (N > 1) the simulation and the decisions run in the workers, in
+parallel with learning: ``env`` is then the learner's wait for their transitions, ``decision`` is 0,
+and the workers' start (a few seconds per ``trainer.run``) is left out.
+
 Unlike ``rearrange bench decide --train-step``, which times the learning step alone on synthetic
 inputs, this is the loop ``rearrange train`` runs. The first ``--warmup`` iterations are not timed
 (the first decision and step pay for allocations).

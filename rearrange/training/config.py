@@ -132,6 +132,31 @@ class LossSection:
 
 
 @dataclass
+class CollectionSection:
+    """Where training's transitions come from (``rearrange.training.collection``).
+
+    ``workers: 1`` (the default) steps one simulator in the training process, and a resumed run
+    continues exactly. ``workers: N > 1`` collects from N simulator processes through TorchRL's
+    collectors (``backend: process``, this machine; ``backend: ray``, Ray actors on the cluster at
+    ``ray_address``, None: a local one), learning one gradient step per collected transition as one
+    worker does; the workers' policy copies receive the learner's weights (and epsilon) every
+    ``sync_every`` transitions."""
+
+    workers: int = 1
+    backend: Literal["process", "ray"] = "process"
+    ray_address: Union[str, None] = None
+    sync_every: int = 10
+
+    def __post_init__(self):
+        _at_least("collection.", self, 1, "workers", "sync_every")
+        if self.ray_address is not None and self.backend != "ray":
+            raise ValueError(
+                f"collection.ray_address={self.ray_address!r} is only read with collection.backend='ray' "
+                f"(backend is {self.backend!r})"
+            )
+
+
+@dataclass
 class LoggingSection:
     wandb: Literal["offline", "online", "disabled"] = "offline"
     project: str = "rearrange"
@@ -159,6 +184,7 @@ class TrainConfig:
     exploration: ExplorationSection = field(default_factory=ExplorationSection)
     policy: PolicySection = field(default_factory=PolicySection)
     loss: LossSection = field(default_factory=LossSection)
+    collection: CollectionSection = field(default_factory=CollectionSection)
     logging: LoggingSection = field(default_factory=LoggingSection)
 
     def __post_init__(self):
@@ -353,7 +379,16 @@ def config_from_dict(data: dict) -> TrainConfig:
 
 # what `rearrange train --resume RUN key=value` may change: how long and how the run goes on, never
 # what it learns (sections: every key inside them)
-RESUME_OVERRIDABLE = ("iterations", "num_threads", "device", "checkpoint_every", "keep_checkpoints", "logging")
+# (``collection`` changes how transitions are gathered: a run may continue on more or fewer workers)
+RESUME_OVERRIDABLE = (
+    "iterations",
+    "num_threads",
+    "device",
+    "checkpoint_every",
+    "keep_checkpoints",
+    "collection",
+    "logging",
+)
 
 
 def _flatten(data: dict, prefix: str = "") -> dict:

@@ -6,6 +6,10 @@ TD-error priority (VPG's experience replay); then it joins the replay buffer. Ep
 completed, truncated or an object falls off. Every ``checkpoint_every`` iterations the whole state
 (network, optimizer, replay buffer, RNG states, env episode, counters, config) is checkpointed, so
 ``rearrange train --resume RUN_DIR`` continues from the last checkpoint after any interruption.
+
+With ``collection.workers: N > 1`` the transitions come from N simulator processes instead
+(``rearrange.training.collection``); an iteration is then one collected transition and its one
+gradient step, and a resumed run starts new episodes in its workers.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from rearrange.modules import QNetConfig, RearrangeActor, RearrangeQNet, action_
 from rearrange.objectives import RearrangementLoss
 
 from .checkpoint import CheckpointManager
+from .collection import SEEDS_PER_RUN, ParallelCollection, worker_seeds
 from .config import RESUME_OVERRIDABLE, TrainConfig, config_differences
 from .replay import compress, decompress, make_replay_buffer
 from .tracking import RunLogger
@@ -90,7 +95,9 @@ class Trainer:
         # absent ImageNet weights fail here, before any write; a resumed run takes its weights from the checkpoint
         self.qnet = build_qnet(cfg.model if resume_from is None else replace(cfg.model, weights=None), self.device)
         # training scenarios come from their own seed range, disjoint from evaluation's default seeds
-        self.env = make_env(cfg, seed=1_000_000 + 10_000 * cfg.seed)
+        self.seed_base = 1_000_000 + SEEDS_PER_RUN * cfg.seed
+        # with several workers the simulators live in the collector's processes (run)
+        self.env = make_env(cfg, seed=self.seed_base) if cfg.collection.workers == 1 else None
         self.actor = build_actor(cfg, self.qnet, self.device)
         x = cfg.exploration
         self.policy = add_exploration(self.actor, x.eps_init, x.eps_end, x.anneal_iterations, device=self.device)
@@ -119,6 +126,7 @@ class Trainer:
         self.episodes = 0
         # wall seconds of this process's iterations in their three parts (``rearrange bench train``)
         self.seconds = dict(env=0.0, decision=0.0, learn=0.0)
+        self.startup_seconds = 0.0  # starting the collection workers (collection.workers > 1)
         w = cfg.logging.window
         self.grasps, self.grasps_after_push, self.pushes = deque(maxlen=w), deque(maxlen=w), deque(maxlen=w)
         self.episode_outcomes: deque = deque(maxlen=20)  # (completed, steps)
@@ -128,7 +136,7 @@ class Trainer:
             try:
                 self._restore(*resume_from)
             except Exception:
-                self.env.close()
+                self.close()
                 raise
         elif resume:
             print(f"no checkpoint in {self.run_dir}: starting from iteration 0")
@@ -154,7 +162,7 @@ class Trainer:
             loss=self.loss.state_dict(),
             policy=self.policy.state_dict(),
             optimizer=self.optimizer.state_dict(),
-            env=self.env.save_episode(),
+            env=None if self.env is None else self.env.save_episode(),
             previous_primitive=self.previous_primitive,
             windows=dict(
                 grasps=list(self.grasps),
@@ -209,7 +217,8 @@ class Trainer:
         random.setstate(rng["python"])
         if rng["cuda"] is not None and torch.cuda.is_available():
             torch.cuda.set_rng_state_all(rng["cuda"])
-        self.td = self.env.restore_episode(state["env"])
+        if self.env is not None and state["env"] is not None:  # a multi-worker run's episodes are not saved
+            self.td = self.env.restore_episode(state["env"])
         self.qnet.reset_goal_cache()
         print(f"resumed from {path} at iteration {self.iteration}")
 
@@ -250,15 +259,27 @@ class Trainer:
             self.replay.update_tensordict_priority(sampled)
         return {k: float(v.detach()) for k, v in losses.items() if k.startswith("loss")}
 
-    def _record_outcome(self, primitive: int, nxt):
+    def absorb(self, transition: TensorDict, previous_primitive: int | None) -> tuple[dict, int]:
+        """Everything one transition does to the learner, whoever collected it: one gradient step
+        (``learn``), one step of epsilon's schedule, the success windows and the episode counts.
+        ``previous_primitive``: the primitive before it in the same episode (None at its start), for
+        the GRASP-after-PUSH window. Returns the losses and this transition's primitive."""
+        nxt = transition["next"]
+        primitive = int(decode_action(int(transition["action"]), *self.actor.action_dims).primitive)
+        losses = self.learn(transition)
+        self.policy[-1].step()  # anneal epsilon
         if primitive == Primitive.GRASP:
             ok = bool(nxt["grasp_success"])
             self.grasps.append(ok)
-            if self.previous_primitive == Primitive.PUSH:
+            if previous_primitive == Primitive.PUSH:
                 self.grasps_after_push.append(ok)
         elif primitive == Primitive.PUSH:
             self.pushes.append(bool(nxt["push_success"]))
-        self.previous_primitive = primitive
+        self.iteration += 1
+        if bool(nxt["done"]):
+            self.episodes += 1
+            self.episode_outcomes.append((bool(nxt["completed"]), int(nxt["step_count"])))
+        return losses, primitive
 
     def scalars(self, losses: dict, reward: float, rate: float) -> dict:
         def mean(values):
@@ -290,55 +311,92 @@ class Trainer:
 
     # ---------------------------------------------------------------- the loop
     def run(self, stop_after: int | None = None) -> Path:
+        """Train until ``cfg.iterations`` (or ``stop_after``) iterations, checkpointing on the way."""
         from tqdm import tqdm
 
         cfg = self.cfg
         target = cfg.iterations if stop_after is None else min(cfg.iterations, stop_after)
+        loop = self._iterations_here if cfg.collection.workers == 1 else self._iterations_from_workers
+        self._start, self._start_iteration = time.perf_counter(), self.iteration
+        with tqdm(total=target, initial=self.iteration, desc=f"train {cfg.name}", unit="it", dynamic_ncols=True) as bar:
+            for losses, reward in loop(target):
+                self._report(losses, reward, target, bar)
+        self.logger.close()
+        return self.run_dir
+
+    def _iterations_here(self, target: int):
+        """One worker, in this process: act, step, learn; yields (losses, reward) per iteration with
+        ``self.td`` the observation to continue from (what a checkpoint saves)."""
         if self.td is None:
             self.td = self.env.reset()
             self.qnet.reset_goal_cache()
-        losses = {k: None for k in ("loss", "loss_push", "loss_grasp", "loss_place")}
-        start, start_iteration = time.perf_counter(), self.iteration
-        with tqdm(total=target, initial=self.iteration, desc=f"train {cfg.name}", unit="it", dynamic_ncols=True) as bar:
-            while self.iteration < target:
-                td = self.td
+        while self.iteration < target:
+            td = self.td
+            clock = time.perf_counter()
+            self.act(td)
+            clock = self._lap("decision", clock)
+            transition = self.env.step(td)
+            nxt = transition["next"]
+            clock = self._lap("env", clock)
+            losses, primitive = self.absorb(transition, self.previous_primitive)
+            self._lap("learn", clock)
+            self.previous_primitive = primitive
+            if bool(nxt["done"]):
                 clock = time.perf_counter()
-                self.act(td)
-                primitive = int(decode_action(int(td["action"]), *self.env.action_shape[1:]).primitive)
-                clock = self._lap("decision", clock)
-                transition = self.env.step(td)
+                self.td = self.env.reset()
+                self._lap("env", clock)
+                self.qnet.reset_goal_cache()
+                self.previous_primitive = None
+            else:
+                self.td = nxt
+            yield losses, float(nxt["reward"])
+
+    def _iterations_from_workers(self, target: int):
+        """``collection.workers`` simulators in a TorchRL collector: yields (losses, reward) per
+        collected transition, with ``self.td`` its next observation (for the Q-map images)."""
+        c = self.cfg.collection
+        configs = [self.cfg.env_config(seed) for seed in worker_seeds(self.seed_base, c.workers, self.episodes)]
+        self.qnet.eval()  # the workers' copies act; only the learner trains
+        collection = ParallelCollection(self.policy, configs, target - self.iteration, c.backend, c.ray_address)
+        previous: dict[int, int] = {}  # the last primitive of each episode in flight, by trajectory id
+        try:
+            clock, started = time.perf_counter(), False
+            for stream, transition in collection:
+                if not started:  # the workers' start (imports, simulators), not a cost of each transition
+                    self.startup_seconds += time.perf_counter() - clock
+                    clock, started = time.perf_counter(), True
+                clock = self._lap("env", clock)  # waiting for the workers: their simulation and decisions
+                losses, primitive = self.absorb(transition, previous.pop(stream, None))
                 nxt = transition["next"]
-                clock = self._lap("env", clock)
-                losses = self.learn(transition)
-                self._lap("learn", clock)
-                self.policy[-1].step()  # anneal epsilon
-                self._record_outcome(primitive, nxt)
-                self.iteration += 1
-                if bool(nxt["done"]):
-                    self.episodes += 1
-                    self.episode_outcomes.append((bool(nxt["completed"]), int(nxt["step_count"])))
-                    clock = time.perf_counter()
-                    self.td = self.env.reset()
-                    self._lap("env", clock)
-                    self.qnet.reset_goal_cache()
-                    self.previous_primitive = None
-                else:
-                    self.td = nxt
-                rate = (self.iteration - start_iteration) / (time.perf_counter() - start)
-                if self.iteration % cfg.logging.log_every == 0 or self.iteration == target:
-                    self.logger.log_scalars(self.iteration, self.scalars(losses, float(nxt["reward"]), rate))
-                if self.iteration % cfg.logging.image_every == 0:
-                    self.logger.log_image(self.iteration, "q_maps", self.q_map_image(self.td))
-                if self.iteration % cfg.checkpoint_every == 0 or self.iteration == cfg.iterations:
-                    self.save()
-                bar.set_postfix(
-                    loss=f"{losses['loss']:.3f}",
-                    grasp=self.scalars(losses, 0, rate)["grasp_success_rate"],
-                    eps=f"{float(self.policy[-1].eps):.2f}",
-                )
-                bar.update(1)
-        self.logger.close()
-        return self.run_dir
+                if not bool(nxt["done"]):
+                    previous[stream] = primitive
+                self.td = nxt
+                if self.iteration % c.sync_every == 0:
+                    collection.sync_weights()
+                clock = self._lap("learn", clock)
+                yield losses, float(nxt["reward"])
+                clock = time.perf_counter()
+                if self.iteration >= target:
+                    break
+        finally:
+            collection.close()
+
+    def _report(self, losses: dict, reward: float, target: int, bar) -> None:
+        """Metrics, Q-map images, checkpoints and the progress bar after one iteration."""
+        cfg = self.cfg
+        rate = (self.iteration - self._start_iteration) / (time.perf_counter() - self._start)
+        if self.iteration % cfg.logging.log_every == 0 or self.iteration == target:
+            self.logger.log_scalars(self.iteration, self.scalars(losses, reward, rate))
+        if self.iteration % cfg.logging.image_every == 0:
+            self.logger.log_image(self.iteration, "q_maps", self.q_map_image(self.td))
+        if self.iteration % cfg.checkpoint_every == 0 or self.iteration == cfg.iterations:
+            self.save()
+        bar.set_postfix(
+            loss=f"{losses['loss']:.3f}",
+            grasp=self.scalars(losses, 0, rate)["grasp_success_rate"],
+            eps=f"{float(self.policy[-1].eps):.2f}",
+        )
+        bar.update(1)
 
     def _lap(self, part: str, since: float) -> float:
         now = time.perf_counter()
@@ -346,4 +404,5 @@ class Trainer:
         return now
 
     def close(self):
-        self.env.close()
+        if self.env is not None:
+            self.env.close()
