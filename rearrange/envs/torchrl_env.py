@@ -72,6 +72,17 @@ PRIVILEGED_KEYS = ("object_positions", "goal_positions", "object_mask", "held_ob
 PLACE_SUPPORT_RADIUS = 0.02  # PLACE looks for the highest surface within this radius of its pixel (m)
 
 
+def set_worker_threads(torch_threads: int = 1) -> None:
+    """Threads of a worker process that runs beside others (parallel evaluation and collection):
+    ``torch_threads`` intra-op threads for the network, and one rasteriser thread for the CPU Vulkan renderer (lavapipe starts one per core unless
+    ``LP_NUM_THREADS`` says otherwise; read when the first env of the process is built). An
+    ``LP_NUM_THREADS`` already in the environment is kept."""
+    import os
+
+    os.environ.setdefault("LP_NUM_THREADS", "1")
+    torch.set_num_threads(torch_threads)
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """Every knob of ``RearrangeEnv``, validated on construction."""

@@ -133,9 +133,9 @@ class _Player:
 
 
 def _worker_main(conn, spec: PolicySpec, num_threads: int):
-    import torch
+    from rearrange.envs.torchrl_env import set_worker_threads
 
-    torch.set_num_threads(num_threads)
+    set_worker_threads(num_threads)
     player = _Player(spec)
     try:
         while True:
@@ -311,9 +311,9 @@ class _RayPlayer:
     """A Ray actor's body: a ``_Player`` in the actor's process."""
 
     def __init__(self, spec: PolicySpec, num_threads: int):
-        import torch
+        from rearrange.envs.torchrl_env import set_worker_threads
 
-        torch.set_num_threads(num_threads)
+        set_worker_threads(num_threads)
         self.player = _Player(spec)
 
     def pid(self) -> int:

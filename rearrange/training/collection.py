@@ -18,7 +18,6 @@ multi-worker run starts new episodes (one worker continues its episode exactly i
 from __future__ import annotations
 
 import functools
-import os
 from collections.abc import Iterator
 
 import torch
@@ -38,10 +37,10 @@ def worker_seeds(base: int, workers: int, episodes: int) -> list[int]:
 
 
 def make_worker_env(env_config) -> RearrangeEnv:
-    """A worker's env. One rasteriser thread: the CPU Vulkan renderer (lavapipe) otherwise starts a
-    thread per core in every worker, and N workers on N cores oversubscribe them."""
-    os.environ.setdefault("LP_NUM_THREADS", "1")
-    torch.set_num_threads(1)
+    """A worker's env, in a process of one torch thread and one rasteriser thread (N workers share N cores)."""
+    from rearrange.envs.torchrl_env import set_worker_threads
+
+    set_worker_threads()
     return RearrangeEnv(config=env_config)
 
 
