@@ -4,36 +4,19 @@ lost before its checkpoint, and the same runs on Ray actors."""
 
 import csv
 import os
-import signal
 import subprocess
-import sys
-import time
 
 import psutil
 import pytest
 import torch
-from _runs import CPU_YAML, ROOT, SMALL
+from _runs import CPU_YAML, ROOT, SMALL, resume_keeps_the_checkpoint, stored_transitions, train_cmd, train_then_sigkill
 
+from rearrange.envs.torchrl_env import OBSERVATION_KEYS
 from rearrange.modules import add_exploration
-from rearrange.training import Trainer, load_config
+from rearrange.training import load_config
 from rearrange.training.checkpoint import CheckpointManager
 from rearrange.training.collection import ParallelCollection, worker_seeds
 from rearrange.training.trainer import build_actor, build_qnet
-
-OBSERVATION = (
-    "color_heightmap",
-    "depth_heightmap",
-    "goal_color_heightmap",
-    "goal_depth_heightmap",
-    "grasp_color_heightmap",
-    "grasp_depth_heightmap",
-    "grasp_pixel",
-    "holding",
-    "primitive_mask",
-    "rotation_mask",
-    "tried_actions",
-    "step_count",
-)
 
 
 def test_worker_seeds_are_apart_and_new_after_a_resume():
@@ -68,7 +51,7 @@ def test_the_workers_act_with_the_learners_weights_after_a_sync():
 
     def learners_choice(transition) -> int:
         with torch.no_grad():
-            return int(actor(transition.select(*OBSERVATION).clone())["action"])
+            return int(actor(transition.select(*OBSERVATION_KEYS).clone())["action"])
 
     try:
         before = [next(transitions)[1] for _ in range(4)]
@@ -86,58 +69,14 @@ def test_the_workers_act_with_the_learners_weights_after_a_sync():
         collection.close()
 
 
-def _train_cmd(run, *overrides):
-    return [sys.executable, "-m", "rearrange.cli", "train", "--config", str(CPU_YAML), "--run-dir", str(run)] + [
-        *SMALL,
-        *overrides,
-    ]
-
-
-def _stored(run, checkpoint, tmp_path):
-    trainer = Trainer(load_config(CPU_YAML, SMALL), tmp_path / f"scratch_{checkpoint.name}")
-    try:
-        CheckpointManager.load_replay(checkpoint, trainer.replay)
-        return trainer.replay.storage[: len(trainer.replay)].clone()
-    finally:
-        trainer.close()
-
-
 def test_two_workers_survive_sigkill_and_resume(tmp_path):
     run = tmp_path / "run"
-    env = dict(os.environ, WANDB_MODE="offline")
     overrides = ("iterations=30", "checkpoint_every=10", "keep_checkpoints=10", "collection.workers=2")
-    proc = subprocess.Popen(
-        _train_cmd(run, *overrides), cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
-    )
-    deadline = time.time() + 600
-    while not (run / "checkpoints" / "iter_0000010" / "manifest.json").exists():
-        assert proc.poll() is None, "training exited before its first checkpoint"
-        assert time.time() < deadline
-        time.sleep(0.5)
-    workers = psutil.Process(proc.pid).children(recursive=True)
+    workers = train_then_sigkill(run, "iter_0000010", *overrides)
     assert len(workers) >= 2  # the simulators run in processes of their own
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
     _, alive = psutil.wait_procs(workers, timeout=60)
     assert not alive, "the workers outlived the killed trainer"
-    killed_at = CheckpointManager(run).latest()
-    saved = _stored(run, killed_at, tmp_path)
-
-    resume = subprocess.run(
-        [sys.executable, "-m", "rearrange.cli", "train", "--resume", str(run)],
-        cwd=ROOT,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    assert resume.returncode == 0, resume.stderr[-2000:]
-    assert f"resumed from {killed_at}" in resume.stdout
-    final = CheckpointManager(run).latest()
-    assert final.name == "iter_0000030"
-    after = _stored(run, final, tmp_path)
-    assert len(after) == 30  # one stored transition per iteration: one gradient step each
-    assert (after[: len(saved)] == saved).all()  # every transition before the checkpoint
+    final = resume_keeps_the_checkpoint(run, tmp_path, 30)  # one gradient step per collected transition
     rows = list(csv.DictReader(open(run / "metrics.csv")))
     assert [int(r["iteration"]) for r in rows] == list(range(1, 31))
     assert float(rows[-1]["epsilon"]) < float(rows[0]["epsilon"])  # the schedule went on across the kill
@@ -148,7 +87,7 @@ def test_two_workers_survive_sigkill_and_resume(tmp_path):
 def test_two_workers_on_a_ray_head(ray_head, tmp_path):
     run = tmp_path / "ray_run"
     result = subprocess.run(
-        _train_cmd(
+        train_cmd(
             run,
             "iterations=8",
             "checkpoint_every=8",
@@ -163,4 +102,4 @@ def test_two_workers_on_a_ray_head(ray_head, tmp_path):
         timeout=900,
     )
     assert result.returncode == 0, result.stderr[-3000:]
-    assert len(_stored(run, CheckpointManager(run).latest(), tmp_path)) == 8
+    assert len(stored_transitions(CheckpointManager(run).latest(), tmp_path / "scratch")) == 8

@@ -2,15 +2,10 @@
 
 import csv
 import math
-import os
-import signal
-import subprocess
-import sys
-import time
 
 import pytest
 import torch
-from _runs import CPU_YAML, ROOT, SMALL
+from _runs import CPU_YAML, SMALL, resume_keeps_the_checkpoint, train_then_sigkill
 
 from rearrange.training import Trainer, load_config
 from rearrange.training.checkpoint import CheckpointManager
@@ -72,62 +67,10 @@ def test_resume_is_exact_against_an_uninterrupted_run(tmp_path):
     second.close()
 
 
-def _train_cmd(run, *overrides):
-    return [
-        sys.executable,
-        "-m",
-        "rearrange.cli",
-        "train",
-        "--config",
-        str(CPU_YAML),
-        "--run-dir",
-        str(run),
-        *SMALL,
-        *overrides,
-    ]
-
-
 def test_sigkill_then_resume_loses_nothing_before_the_checkpoint(tmp_path):
     run = tmp_path / "run"
-    env = dict(os.environ, WANDB_MODE="offline")
-    proc = subprocess.Popen(
-        _train_cmd(run, "iterations=60", "checkpoint_every=10", "keep_checkpoints=10"),
-        cwd=ROOT,
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    deadline = time.time() + 600
-    target = run / "checkpoints" / "iter_0000020"
-    while not (target / "manifest.json").exists():
-        assert proc.poll() is None, "training exited before its second checkpoint"
-        assert time.time() < deadline
-        time.sleep(0.5)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    killed_at = CheckpointManager(run).latest()
-    before = Trainer(load_config(CPU_YAML, SMALL + ["iterations=60"]), tmp_path / "scratch")
-    CheckpointManager.load_replay(killed_at, before.replay)
-    saved = _storage(before).clone()
-    before.close()
-
-    resume = subprocess.run(
-        [sys.executable, "-m", "rearrange.cli", "train", "--resume", str(run)],
-        cwd=ROOT,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    assert resume.returncode == 0, resume.stderr[-2000:]
-    assert f"resumed from {killed_at}" in resume.stdout
-    final = CheckpointManager(run).latest()
-    assert final.name == "iter_0000060"
-    after = Trainer(load_config(CPU_YAML, SMALL + ["iterations=60"]), tmp_path / "scratch2")
-    CheckpointManager.load_replay(final, after.replay)
-    assert len(after.replay) == 60
-    assert (_storage(after)[: len(saved)] == saved).all()  # every transition before the checkpoint
-    after.close()
+    train_then_sigkill(run, "iter_0000020", "iterations=60", "checkpoint_every=10", "keep_checkpoints=10")
+    resume_keeps_the_checkpoint(run, tmp_path, 60)
     rows = [int(r["iteration"]) for r in csv.DictReader(open(run / "metrics.csv"))]
     assert rows == sorted(set(rows)) and rows[-1] == 60  # no duplicated rows from the killed run
 
