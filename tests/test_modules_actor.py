@@ -88,6 +88,43 @@ def test_actor_runs_the_real_network_on_a_batch():
     assert td["primitive_mask"].gather(-1, action.primitive.unsqueeze(-1)).all()
 
 
+def test_weights_copied_in_as_a_collector_does_empty_the_feature_caches():
+    """TorchRL's weight sync writes new weights into a worker's actor through ``.data``, which torch's
+    version counters miss, so the worker's cached goal features would outlive its old weights;
+    ``mark_weights_changed`` on the sender (carried by the sync) makes the worker drop them."""
+    torch.manual_seed(0)
+
+    def actor():
+        return RearrangeActor(
+            RearrangeQNet(backbone="resnet18", mode="fast", num_rotations=R).eval(), action_spec(R, 32, 32)
+        )
+
+    learner, worker = actor(), actor()
+    goal_cache = worker.module[0].module.goal_cache
+    td = random_observation([], 32, holding=False)
+
+    def sync():
+        TensorDict.from_module(worker).data.update_(TensorDict.from_module(learner).data)
+
+    def act(a):
+        with torch.no_grad():
+            return a(td.clone())["action_value"]
+
+    sync()
+    act(worker)
+    with torch.no_grad():
+        for p in learner.parameters():
+            p.add_(0.1 * torch.randn_like(p))
+    sync()
+    misses = goal_cache.misses
+    act(worker)
+    assert goal_cache.misses == misses  # unmarked: the goal features of the old weights are served
+    learner.mark_weights_changed()
+    sync()
+    assert torch.equal(act(worker), act(learner))
+    assert goal_cache.misses == misses + 1  # computed again, with the new weights
+
+
 def test_a_sample_with_no_legal_primitive_is_an_error():
     with pytest.raises(ValueError, match="allows no action"):
         mask_action_values(torch.zeros(2, 3, R, SIZE, SIZE), torch.tensor([[True, False, False], [False] * 3]))

@@ -192,6 +192,26 @@ class RearrangeActor(TensorDictSequential):
         self.action_dims = (num_rotations, height, width)
         self.action_mask_key = action_mask_key
         self.action_key = action_key
+        # a buffer, so that a collector's weight sync carries it to the workers' copies of the actor;
+        # non-persistent, so checkpoints do not hold it (``mark_weights_changed``)
+        self.register_buffer("weights_version", torch.zeros((), dtype=torch.long, device=device), persistent=False)
+        self._caches_version = 0
+
+    def mark_weights_changed(self) -> None:
+        """Call on the learner's actor before sending its weights to copies of it elsewhere (TorchRL's
+        weight sync). The sync copies the weights in through ``.data``, which torch's version counters
+        do not see, so a copy's cached goal and pre-grasp features (``FeatureCache``) would stay those
+        of the old weights; a copy that sees ``weights_version`` move on empties its network's caches."""
+        self.weights_version.add_(1)
+
+    def forward(self, tensordict, *args, **kwargs):
+        version = int(self.weights_version)
+        if version != self._caches_version:
+            self._caches_version = version
+            qnet = self.module[0]
+            if hasattr(qnet, "reset_goal_cache"):  # any Q module may be given; RearrangeQNet caches
+                qnet.reset_goal_cache()
+        return super().forward(tensordict, *args, **kwargs)
 
     @property
     def action_spec(self) -> Categorical:

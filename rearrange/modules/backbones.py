@@ -217,9 +217,6 @@ class FeatureExtractor(nn.Module):
         self.color_trunk = Trunk(backbone, "color", weights, frozen, device, stride)
         self.depth_trunk = Trunk(backbone, "depth", weights, frozen, device, stride)
         self.out_channels = 2 * backbone_channels(backbone, stride)
-        # counts weight copies that torch's version counters miss (``mark_weights_changed``); a buffer,
-        # so it travels with the weights to a collector's workers, and non-persistent (not in checkpoints)
-        self.register_buffer("weights_version", torch.zeros((), dtype=torch.long, device=device), persistent=False)
 
     @property
     def frozen(self) -> bool:
@@ -235,13 +232,7 @@ class FeatureExtractor(nn.Module):
     def state_key(self) -> tuple:
         """Identity and version of every weight and buffer: changes whenever the features would."""
         tensors = list(self.parameters()) + list(self.buffers())
-        return tuple((t.data_ptr(), t._version) for t in tensors) + (self.training, int(self.weights_version))
-
-    def mark_weights_changed(self) -> None:
-        """Say that the weights are about to change in a way torch does not count: TorchRL's weight
-        sync copies new weights into a worker's policy through ``.data``, which leaves the tensors'
-        version counters, and so ``state_key``, as they were. Call it on the sender before a sync."""
-        self.weights_version.add_(1)
+        return tuple((t.data_ptr(), t._version) for t in tensors) + (self.training,)
 
 
 class PixelFeatures(nn.Module):

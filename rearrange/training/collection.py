@@ -24,7 +24,7 @@ import torch
 from tensordict import TensorDictBase
 
 from rearrange.envs import RearrangeEnv
-from rearrange.modules.backbones import FeatureExtractor
+from rearrange.modules import RearrangeActor
 
 # the training seed ranges of two runs' ``seed`` are 10_000 apart (Trainer): the workers share one
 SEEDS_PER_RUN = 10_000
@@ -94,11 +94,10 @@ class ParallelCollection:
                 yield int(transition["collector", "traj_ids"]), transition
 
     def sync_weights(self) -> None:
-        """Send the learner's policy weights (and epsilon) to every worker. The workers' cached goal
-        and pre-grasp features (``FeatureCache``) are keyed on the trunks' ``weights_version``, which
-        moves on with every sync."""
+        """Send the learner's policy weights (and epsilon) to every worker; a worker's actor then
+        empties its cached goal and pre-grasp features (``RearrangeActor.mark_weights_changed``)."""
         for module in self.policy.modules():
-            if isinstance(module, FeatureExtractor):
+            if isinstance(module, RearrangeActor):
                 module.mark_weights_changed()
         self.collector.update_policy_weights_()
 

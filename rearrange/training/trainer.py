@@ -217,8 +217,10 @@ class Trainer:
         random.setstate(rng["python"])
         if rng["cuda"] is not None and torch.cuda.is_available():
             torch.cuda.set_rng_state_all(rng["cuda"])
-        if self.env is not None and state["env"] is not None:  # a multi-worker run's episodes are not saved
+        if self.env is not None and state["env"] is not None:
             self.td = self.env.restore_episode(state["env"])
+        elif self.env is not None:  # a multi-worker run's episodes are not saved: go on with new scenarios
+            self.env.set_seed(worker_seeds(self.seed_base, 1, self.episodes)[0])
         self.qnet.reset_goal_cache()
         print(f"resumed from {path} at iteration {self.iteration}")
 
