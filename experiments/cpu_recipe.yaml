@@ -1,7 +1,10 @@
 # The CPU recipe: the strongest lever rows of docs/ablations.md together, trained longer.
+# (It was levers/place_outside.yaml at 3500 iterations until the two seeds of the last two levers
+# were measured on a fresh seed base: docs/reproduction.md.)
 # - env.rewards.push_harmful: 0.0 (levers/push_harmful.yaml, row 2): no reward for a PUSH that knocks
 #   a placed object off its goal or pushes an object out of the workspace;
-# - 3-5-object general training scenes (levers/objects_3to5.yaml, row 4; the paper trains on 5);
+# - 3-5-object general training scenes (levers/objects_3to5.yaml, row 4; the paper trains on 5),
+#   widened to 3-7 below;
 # - env.rewards.push_idle: 0.0 (levers/push_idle.yaml, row 7): a PUSH is paid only when it singulates
 #   (the paper pushes "only to singulate cluttered objects");
 # - model.grasp_similarity_features: pixels (levers/push_idle_eq3_pixels.yaml, row 8): Eq. 3's
@@ -13,9 +16,13 @@
 # - model.place_outside_forbidden: true (levers/place_outside.yaml, row 10): Eq. 4's occupancy term
 #   counts the cells beyond the heightmap as forbidden, so that PLACE does not hang objects over the
 #   workspace's edge;
+# - 3-7-object general training scenes (levers/objects_3to7.yaml, row 12; replaces row 4's 3-5);
+# - model.place_pixel_stride: 4 and model.place_crop_cells: 5 (levers/place_fine.yaml, row 14): Eq. 4
+#   matches a 7 cm template in pooled heightmaps of 4 x 4-pixel cells (1.4 cm) instead of the trunks'
+#   8 x 8, so that PLACEs land closer to their goals;
 # - 3500 iterations instead of 1500: within the hour of this 2-core CPU (docs/reproduction.md gives
 #   the measured time).
 # Everything else is experiments/cpu.yaml (its header says what that reduces from the paper, and why).
-base: levers/place_outside.yaml
+base: levers/place_fine.yaml
 name: cpu_recipe
 iterations: 3500
