@@ -71,7 +71,13 @@ def test_the_workers_act_with_the_learners_weights_after_a_sync():
 
 def test_two_workers_survive_sigkill_and_resume(tmp_path):
     run = tmp_path / "run"
-    overrides = ("iterations=30", "checkpoint_every=10", "keep_checkpoints=10", "collection.workers=2")
+    overrides = (
+        "iterations=30",
+        "checkpoint_every=10",
+        "keep_checkpoints=10",
+        "collection.workers=2",
+        "collection.sync_every=5",
+    )
     workers = train_then_sigkill(run, "iter_0000010", *overrides)
     assert len(workers) >= 2  # the simulators run in processes of their own
     _, alive = psutil.wait_procs(workers, timeout=60)

@@ -145,7 +145,9 @@ class CollectionSection:
     workers: int = 1
     backend: Literal["process", "ray"] = "process"
     ray_address: Union[str, None] = None
-    sync_every: int = 10
+    # a sync copies both trunks' weights to every worker, which then recomputes its cached goal
+    # features: every 10 transitions it cost the learner a fifth of its rate (docs/scaling.md)
+    sync_every: int = 100
 
     def __post_init__(self):
         _at_least("collection.", self, 1, "workers", "sync_every")

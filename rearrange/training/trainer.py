@@ -357,6 +357,8 @@ class Trainer:
         """``collection.workers`` simulators in a TorchRL collector: yields (losses, reward) per
         collected transition, with ``self.td`` its next observation (for the Q-map images)."""
         c = self.cfg.collection
+        if self.iteration >= target:
+            return
         configs = [self.cfg.env_config(seed) for seed in worker_seeds(self.seed_base, c.workers, self.episodes)]
         self.qnet.eval()  # the workers' copies act; only the learner trains
         collection = ParallelCollection(self.policy, configs, target - self.iteration, c.backend, c.ray_address)
