@@ -23,7 +23,7 @@ from collections.abc import Iterator
 import torch
 from tensordict import TensorDictBase
 
-from rearrange.envs import RearrangeEnv
+from rearrange.envs.torchrl_env import RearrangeEnv, set_worker_threads
 from rearrange.modules import RearrangeActor
 
 # the training seed ranges of two runs' ``seed`` are 10_000 apart (Trainer): the workers share one
@@ -38,8 +38,6 @@ def worker_seeds(base: int, workers: int, episodes: int) -> list[int]:
 
 def make_worker_env(env_config) -> RearrangeEnv:
     """A worker's env, in a process of one torch thread and one rasteriser thread (N workers share N cores)."""
-    from rearrange.envs.torchrl_env import set_worker_threads
-
     set_worker_threads()
     return RearrangeEnv(config=env_config)
 

@@ -364,12 +364,13 @@ class Trainer:
         collection = ParallelCollection(self.policy, configs, target - self.iteration, c.backend, c.ray_address)
         previous: dict[int, int] = {}  # the last primitive of each episode in flight, by trajectory id
         try:
-            clock, started = time.perf_counter(), False
-            for stream, transition in collection:
-                if not started:  # the workers' start (imports, simulators), not a cost of each transition
+            clock = time.perf_counter()
+            for i, (stream, transition) in enumerate(collection):
+                if i == 0:  # the workers' start (imports, simulators), not a cost of each transition
                     self.startup_seconds += time.perf_counter() - clock
-                    clock, started = time.perf_counter(), True
-                clock = self._lap("env", clock)  # waiting for the workers: their simulation and decisions
+                    clock = time.perf_counter()
+                else:  # waiting for the workers: their simulation and decisions
+                    clock = self._lap("env", clock)
                 losses, primitive = self.absorb(transition, previous.pop(stream, None))
                 nxt = transition["next"]
                 if not bool(nxt["done"]):
