@@ -23,7 +23,8 @@ import numpy as np
 import torch
 from tensordict import TensorDictBase
 
-from rearrange.envs.actions import Primitive, decode_action
+from rearrange.envs.actions import decode_action
+from rearrange.envs.tally import PrimitiveTally
 from rearrange.envs.torchrl_env import OUTCOME_KEYS, PRIVILEGED_KEYS
 
 from .failures import LOOP_REPEATS, count_causes, episode_facts, failure_cause
@@ -90,19 +91,10 @@ def record_from_episode(
     """The ``EpisodeRecord`` of a ``[T]`` episode TensorDict (one reset to its first ``done``)."""
     actions = [[int(v) for v in decode_action(int(a), *action_shape)] for a in episode["action"]]
     grasp_success = episode["next", "grasp_success"].reshape(-1).tolist()
-    counts = dict(steps=0, pushes=0, grasps=0, grasp_successes=0, grasps_after_push=0, grasp_successes_after_push=0)
-    previous = None
-    for (primitive, *_), ok in zip(actions, grasp_success):
-        if primitive == Primitive.PUSH:
-            counts["pushes"] += 1
-            counts["steps"] += 1
-        elif primitive == Primitive.GRASP:
-            counts["grasps"] += 1
-            counts["grasp_successes"] += ok
-            counts["steps"] += 1  # the PLACE that follows a successful grasp adds nothing
-            if previous == Primitive.PUSH:
-                counts["grasps_after_push"] += 1
-                counts["grasp_successes_after_push"] += ok
+    push_success = episode["next", "push_success"].reshape(-1).tolist()
+    tally, previous = PrimitiveTally(), None
+    for (primitive, *_), grasp_ok, push_ok in zip(actions, grasp_success, push_success):
+        tally.add(primitive, grasp_ok, push_ok, previous)
         previous = primitive
     facts = episode_facts(episode, action_shape, threshold)
     last = episode[-1]["next"]
@@ -138,7 +130,7 @@ def record_from_episode(
                 "longest_repeat",
             )
         },
-        **counts,
+        **tally.counts(),
     )
 
 

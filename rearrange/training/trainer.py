@@ -29,7 +29,8 @@ from torchrl.objectives import HardUpdate, SoftUpdate
 from torchrl.objectives.utils import ValueEstimators
 
 from rearrange.envs import RearrangeEnv
-from rearrange.envs.actions import Primitive, decode_action
+from rearrange.envs.actions import decode_action
+from rearrange.envs.tally import PrimitiveTally
 from rearrange.modules import QNetConfig, RearrangeActor, RearrangeQNet, action_spec, add_exploration
 from rearrange.objectives import RearrangementLoss
 
@@ -128,7 +129,7 @@ class Trainer:
         self.seconds = dict(env=0.0, decision=0.0, learn=0.0)
         self.startup_seconds = 0.0  # starting the collection workers (collection.workers > 1)
         w = cfg.logging.window
-        self.grasps, self.grasps_after_push, self.pushes = deque(maxlen=w), deque(maxlen=w), deque(maxlen=w)
+        self.tally = PrimitiveTally(window=w)  # GRASP, GRASP-after-PUSH and PUSH success windows
         self.episode_outcomes: deque = deque(maxlen=20)  # (completed, steps)
         self.previous_primitive: int | None = None
         self.td = None
@@ -164,12 +165,7 @@ class Trainer:
             optimizer=self.optimizer.state_dict(),
             env=None if self.env is None else self.env.save_episode(),
             previous_primitive=self.previous_primitive,
-            windows=dict(
-                grasps=list(self.grasps),
-                grasps_after_push=list(self.grasps_after_push),
-                pushes=list(self.pushes),
-                episode_outcomes=list(self.episode_outcomes),
-            ),
+            windows=dict(**self.tally.state(), episode_outcomes=list(self.episode_outcomes)),
             rng=dict(
                 torch=torch.get_rng_state(),
                 numpy=np.random.get_state(),
@@ -209,8 +205,8 @@ class Trainer:
         self.iteration, self.episodes = state["iteration"], state["episodes"]
         self.previous_primitive = state["previous_primitive"]
         w = state["windows"]
-        self.grasps.extend(w["grasps"]), self.grasps_after_push.extend(w["grasps_after_push"])
-        self.pushes.extend(w["pushes"]), self.episode_outcomes.extend(w["episode_outcomes"])
+        self.tally.load(w)
+        self.episode_outcomes.extend(w["episode_outcomes"])
         rng = state["rng"]
         torch.set_rng_state(rng["torch"].cpu())
         np.random.set_state(rng["numpy"])
@@ -270,13 +266,7 @@ class Trainer:
         primitive = int(decode_action(int(transition["action"]), *self.actor.action_dims).primitive)
         losses = self.learn(transition)
         self.policy[-1].step()  # anneal epsilon
-        if primitive == Primitive.GRASP:
-            ok = bool(nxt["grasp_success"])
-            self.grasps.append(ok)
-            if previous_primitive == Primitive.PUSH:
-                self.grasps_after_push.append(ok)
-        elif primitive == Primitive.PUSH:
-            self.pushes.append(bool(nxt["push_success"]))
+        self.tally.add(primitive, bool(nxt["grasp_success"]), bool(nxt["push_success"]), previous_primitive)
         self.iteration += 1
         if bool(nxt["done"]):
             self.episodes += 1
@@ -292,9 +282,7 @@ class Trainer:
             **losses,
             reward=reward,
             epsilon=float(self.policy[-1].eps),
-            grasp_success_rate=mean(self.grasps),
-            grasp_after_push_success_rate=mean(self.grasps_after_push),
-            push_success_rate=mean(self.pushes),
+            **self.tally.rates(),
             completion_rate=mean([c for c, _ in outcomes]),
             episode_steps=mean([s for c, s in outcomes if c]),
             episodes=self.episodes,
