@@ -96,6 +96,27 @@ def test_singulated_grasp_of_each_training_family(robot, family):
     assert successes >= 9, f"{robot} {family}: {successes}/10"
 
 
+def test_an_object_held_off_centre_stays_held_on_the_way_to_rest():
+    """A learned policy's GRASP near one end of an object (general-7, test shapes, seed 16003, the
+    recorded actions of an evaluated episode): carried to rest at an empty arm's joint speed, the
+    object slipped out and fell outside the workspace, which ended the episode; carried at
+    ``CARRY_REST_STEPS`` it is held, and the next PLACE can put it down."""
+    env = RearrangeEnv(
+        robot="panda",
+        scenario="general",
+        num_objects=7,
+        shapes="test",
+        num_rotations=8,
+        heightmap_pixels=128,
+        seed=16003,
+    )
+    td = env.reset()
+    for primitive, rotation, row, col in [(1, 4, 51, 35), (2, 6, 49, 82), (1, 2, 43, 60)]:
+        td = env.step(td.set("action", torch.tensor(encode_action(primitive, rotation, row, col, 8, 128, 128))))["next"]
+    env.close()
+    assert not td["out_of_workspace"].item() and td["grasp_success"].item() and td["holding"].item()
+
+
 @pytest.mark.parametrize("robot", ROBOT_NAMES)
 def test_push_moves_an_object(robot):
     env = RearrangeEnv(robot=robot, num_objects=1, shapes="cube", seed=21)

@@ -34,6 +34,11 @@ PUSH_HEIGHT = 0.012  # TCP height above the surface during a push (m)
 PUSH_BACKOFF = 0.025  # the push starts this far behind the chosen point (m)
 PUSH_SUPPORT_RADIUS = 0.015  # a PUSH keeps above the highest surface within this radius of its start (m)
 PLACE_CLEARANCE = 0.008  # gap between the held object's bottom and the surface when released (m)
+REST_STEPS = 25  # control steps of the joint-space move to the rest pose
+# ... and of the same move with an object in the fingers: at an empty arm's speed, objects held off
+# centre slipped out on the way and fell outside the workspace, beside the rest pose, which ends the
+# episode (docs/reproduction.md); at half the joint speed the same grasps held.
+CARRY_REST_STEPS = 50
 
 
 def top_down_rotation(yaw: float) -> np.ndarray:
@@ -152,7 +157,7 @@ class RobotMotion:
         for _ in range(steps):
             self._command(position, yaw)
 
-    def go_rest(self, steps: int = 25):
+    def go_rest(self, steps: int = REST_STEPS):
         """Lift, then interpolate in joint space back to the rest configuration. Joint space (not
         Cartesian) so that the redundant arm's elbow returns to the same place every time instead
         of drifting through its null space over many IK-driven primitives."""
@@ -241,7 +246,7 @@ class Primitives:
         m.set_gripper(spec.gripper_closed, steps=15)
         m.move_to([x, y, TRAVEL_HEIGHT], grip_yaw, speed=SLOW_SPEED, settle_steps=5)
         grasped = m.finger_gap() > spec.held_opening_min
-        m.go_rest()
+        m.go_rest(CARRY_REST_STEPS if grasped else REST_STEPS)
         grasped &= m.finger_gap() > spec.held_opening_min
         return PrimitiveOutcome(bool(ok), grasped=bool(grasped), tcp_grasp_height=z)
 
