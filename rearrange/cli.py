@@ -115,6 +115,7 @@ def _open_policy(args):
         trust_checkpoint=args.trust_checkpoint,
         seed=args.seed,
         skip_tried_radius=args.skip_tried_radius,
+        place_template=args.place_template,
     )
     opened = spec.open()
     if spec.trained:
@@ -141,6 +142,13 @@ def _add_policy_arguments(p: argparse.ArgumentParser):
         metavar="{trained,off,M}",
         help="a trained policy skips repeats (within M metres) of actions already taken from a scene that "
         "looks like the current one: 'trained' (default) as its run's policy.skip_tried_radius, 'off', or M",
+    )
+    p.add_argument(
+        "--place-template",
+        default="trained",
+        metavar="{trained,window,lifted}",
+        help="a trained policy's Eq. 4 template: 'trained' (default) as its run's model.place_template, "
+        "'window' (the whole crop around the grasp) or 'lifted' (the pixels the grasp lifted)",
     )
 
 

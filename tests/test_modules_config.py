@@ -26,6 +26,7 @@ from rearrange.modules import QNetConfig, RearrangeQNet
         ("feature_stride", 4, "[8, 16, 32]"),
         ("centre_correlations", "yes", "True or False"),
         ("place_features", "trained", "['shared', 'frozen', 'pixels']"),
+        ("place_template", "object", "['window', 'lifted']"),
         ("place_pixel_stride", 3, "[2, 4, 8, 16, 32] or None"),
         ("place_pixel_stride", 4, "for place_features='pixels', not 'shared'"),
     ],

@@ -171,3 +171,48 @@ def test_eq4_occupied_best_match_moves_the_argmax_off_it():
     k, row, col, q = best_place(head, scene)
     assert max(abs(row - 52), abs(col - 52)) > 7  # off the occupied spot (the footprint reaches 7 px)
     assert abs(row - 62) <= 2 and abs(col - 62) <= 2  # to the free partial match at (12, 12)
+
+
+def test_eq4_masked_similarity_with_a_full_mask_is_the_plain_cosine():
+    torch.manual_seed(0)
+    templates, goal = torch.randn(2, 3, 4, 5, 5), torch.randn(2, 4, 9, 9)
+    plain = template_similarity(templates, goal)
+    assert torch.allclose(template_similarity(templates, goal, torch.ones(2, 3, 5, 5)), plain, atol=1e-5)
+
+
+def test_eq4_masked_template_is_not_lured_by_the_neighbour_it_was_grasped_beside():
+    """The held bar (1, 1) beside a neighbour (-1) in its 3 x 3 crop; in the goal, the bar alone at
+    (2, 2) and a look-alike bar (1, 0.6) beside the neighbour at (7, 7). By hand: the whole window's
+    cosine is 2 / sqrt(6) = 0.816 at the goal and 2.6 / (sqrt(3) sqrt(2.36)) = 0.977 at the decoy;
+    the held cells' alone, 1.0 and 1.6 / (sqrt(2) sqrt(1.36)) = 0.970."""
+    template = torch.zeros(1, 1, 1, 3, 3)
+    template[..., 1, :] = torch.tensor([-1.0, 1.0, 1.0])
+    goal = torch.zeros(1, 1, 11, 11)
+    goal[0, 0, 2, 2:4] = 1.0
+    goal[0, 0, 7, 6:9] = torch.tensor([-1.0, 1.0, 0.6])
+    held = torch.zeros(1, 1, 3, 3)
+    held[0, 0, 1, 1:] = 1.0
+    window, lifted = template_similarity(template, goal)[0, 0], template_similarity(template, goal, held)[0, 0]
+    assert abs(window[2, 2].item() - 0.816) < 1e-3 and abs(window[7, 7].item() - 0.977) < 1e-3
+    assert abs(lifted[2, 2].item() - 1.0) < 1e-4 and abs(lifted[7, 7].item() - 0.970) < 1e-3
+    assert divmod(int(window.argmax()), 11) == (7, 7) and divmod(int(lifted.argmax()), 11) == (2, 2)
+
+
+def test_eq4_lifted_template_sees_only_what_the_grasp_lifted():
+    """A neighbour in the crop window, standing before and after the grasp, changes the window
+    template's PLACE map but not the lifted one's (raw cosines, no depth term: centring and
+    occupancy would see the neighbour anywhere in the map)."""
+    scene = list(eq4_scene(goal_spot_taken=False))
+    with_neighbour = [t.clone() for t in scene]
+    with_neighbour[0][0, :, 4, 3] = E[3]  # the neighbour's features, one cell left of the held object
+    for depth_index in (3, 5):  # there now and before the grasp: not lifted
+        cell_box(with_neighbour[depth_index], [(4, 3)], height=0.05)
+    maps = {}
+    for template in ("window", "lifted"):
+        head = PlaceHead(4, crop_cells=3, place_depth_correlation=False, centred=False, template=template)
+        with torch.no_grad():
+            maps[template] = (head(*scene), head(*with_neighbour))
+    window_change = (maps["window"][0] - maps["window"][1]).abs().max()
+    lifted_change = (maps["lifted"][0] - maps["lifted"][1]).abs().max()
+    assert window_change > 0.1 and lifted_change < 1e-5
+    assert best_place(PlaceHead(4, crop_cells=3, template="lifted"), scene)[:1] == (1,)  # still the turned goal

@@ -345,6 +345,20 @@ def test_a_trained_policy_plays_with_the_skip_tried_radius_it_is_given(trained_r
         PolicySpec(checkpoint=str(trained_run), skip_tried_radius="near")
 
 
+def test_a_trained_policy_plays_with_the_place_template_it_is_given(trained_run):
+    from rearrange.policies.spec import PolicySpec
+
+    trained = PolicySpec(checkpoint=str(trained_run)).open()
+    assert trained.for_env(None).qnet.place_head.template == "window"  # the run's (cpu.yaml's default)
+    lifted = PolicySpec(checkpoint=str(trained_run), place_template="lifted").open()
+    assert lifted.for_env(None).qnet.place_head.template == "lifted"
+    assert "Eq. 4 template 'lifted'" in lifted.identity and "template" not in trained.identity
+    with pytest.raises(ValueError, match=r"allowed \['trained', 'window', 'lifted'\]"):
+        PolicySpec(checkpoint=str(trained_run), place_template="object")
+    with pytest.raises(ValueError, match="is for a trained policy"):
+        PolicySpec("oracle", place_template="lifted")
+
+
 def test_trained_policy_protocol_on_two_workers_gives_the_records_of_one(trained_run, tmp_path):
     records = {}
     for workers in ("1", "2"):

@@ -17,3 +17,4 @@ runs:
   - config: ../levers/objects_3to7.yaml
   - config: ../levers/discounted.yaml
   - config: ../levers/place_fine.yaml
+  - config: ../levers/place_lifted.yaml

@@ -28,6 +28,10 @@ SIMILARITY_FEATURES = ("shared", "pixels")
 """What Eq. 4 matches in: the shared (trained) trunks' features, a frozen copy of them as initialised, or
 the normalised heightmaps pooled to feature cells (``rearrange.modules.backbones.PixelFeatures``)."""
 
+PLACE_TEMPLATES = ("window", "lifted")
+"""What Eq. 4's template holds: the whole crop window around the grasp pixel (the paper's), or the
+pixels that the grasp lifted (``rearrange.modules.correlation.lifted_mask``)."""
+
 FEATURE_STRIDES = (8, 16, 32)
 PIXEL_STRIDES = (2, 4, 8, 16, 32)  # what PixelFeatures may pool over (it has no backbone stages)
 """Heightmap pixels per trunk feature cell: 32 is the paper's (whole backbone); 16 and 8 cut it earlier."""
@@ -116,6 +120,11 @@ class QNetConfig:
             cells place more precisely (this project's lever; docs/ablations.md); ``place_crop_cells``
             counts these cells.
         place_crop_cells: odd side, in feature cells, of the template cropped around grasp_pixel.
+        place_template: one of ``PLACE_TEMPLATES``. ``"window"`` (the paper's): Eq. 4 matches the
+            whole crop, so neighbours that stood inside the window are part of the template and of
+            the footprint. ``"lifted"``: both keep only the pixels that the grasp emptied (the
+            pre-grasp depth heightmap above the current one: the held object, seen leaving), so that
+            Eq. 4 compares the object alone (this project's lever; docs/ablations.md).
         occupancy_height: metres above the table from which a heightmap cell counts as occupied.
         occupancy_stride: heightmap pixels per cell of the occupancy grid Eq. 4's depth term uses.
         goal_match_temperature: softmax temperature that locates the held object's own goal (the
@@ -143,6 +152,7 @@ class QNetConfig:
     place_outside_forbidden: bool = False
     place_pixel_stride: Union[int, None] = None
     place_crop_cells: int = 3
+    place_template: str = "window"
     occupancy_height: float = 0.01
     occupancy_stride: int = 4
     goal_match_temperature: float = 0.02
@@ -204,6 +214,10 @@ class QNetConfig:
                     f"not {self.place_features!r}"
                 )
         _odd_positive("place_crop_cells", self.place_crop_cells)
+        if self.place_template not in PLACE_TEMPLATES:
+            raise ValueError(
+                f"place_template={self.place_template!r} is not supported: allowed {list(PLACE_TEMPLATES)}"
+            )
         _non_negative_number("occupancy_height", self.occupancy_height)
         _positive_int("occupancy_stride", self.occupancy_stride)
         _non_negative_number("goal_match_temperature", self.goal_match_temperature, strictly=True)

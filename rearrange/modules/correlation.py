@@ -97,25 +97,45 @@ def grasp_correlation_subtraction(
     return current - goal_similarity(sim_current, sim_goal, window, centred) * current
 
 
-def template_similarity(templates: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+def template_similarity(templates: torch.Tensor, goal: torch.Tensor, masks: torch.Tensor | None = None) -> torch.Tensor:
     """Normalised cross-correlation of each template with every window of the goal features.
 
-    ``out[n, k, p] = <T_nk, G_n[p]> / (|T_nk| |G_n[p]|)`` where G_n[p] is the c x c window of goal
-    features centred at cell p (zeros outside). Shapes: templates [N, K, C, c, c] (c odd), goal
-    [N, C, h, w] -> [N, K, h, w] in [-1, 1].
+    ``out[n, k, p] = <T_nk, G_n[p]>_M / (|T_nk|_M |G_n[p]|_M)`` where G_n[p] is the c x c window of
+    goal features centred at cell p (zeros outside) and ``<a, b>_M = sum_u M_nk(u) <a(u), b(u)>``
+    weighs each template cell by its mask (``masks`` None: all ones, the plain cosine). A mask that
+    keeps only the held object's cells compares the object alone, not the neighbours that share its
+    crop window (``lifted_mask``). Shapes: templates [N, K, C, c, c] (c odd), goal [N, C, h, w],
+    masks [N, K, c, c] in [0, 1] -> [N, K, h, w] in [-1, 1].
     """
     n, k, channels, size, _ = templates.shape
     height, width = goal.shape[-2:]
+    weighted = templates if masks is None else templates * masks[:, :, None]
     dots = F.conv2d(
         goal.reshape(1, n * channels, height, width),
-        templates.reshape(n * k, channels, size, size),
+        weighted.reshape(n * k, channels, size, size),
         padding=size // 2,
         groups=n,
     ).view(n, k, height, width)
-    template_norm = templates.flatten(2).pow(2).sum(-1).add(_EPS**2).sqrt()  # [N, K]
-    ones = goal.new_ones(1, 1, size, size)
-    window_norm = F.conv2d(goal.pow(2).sum(dim=1, keepdim=True), ones, padding=size // 2).add(_EPS**2).sqrt()
+    template_norm = (weighted * templates).flatten(2).sum(-1).add(_EPS**2).sqrt()  # [N, K]
+    goal_energy = goal.pow(2).sum(dim=1, keepdim=True)  # [N, 1, h, w]
+    if masks is None:  # one all-ones window for every template
+        window_energy = F.conv2d(goal_energy, goal.new_ones(1, 1, size, size), padding=size // 2)
+    else:
+        window_energy = F.conv2d(
+            goal_energy.reshape(1, n, height, width), masks.reshape(n * k, 1, size, size), padding=size // 2, groups=n
+        ).view(n, k, height, width)
+    window_norm = window_energy.clamp_min(0.0).add(_EPS**2).sqrt()
     return dots / (template_norm[..., None, None] * window_norm)
+
+
+def lifted_mask(grasp_depth: torch.Tensor, depth: torch.Tensor, height_threshold: float) -> torch.Tensor:
+    """Where the GRASP emptied the table: the pre-grasp depth heightmap above the current one.
+
+    The arm rests out of the camera's view between primitives, so after a successful GRASP these are
+    the held object's pixels as the camera saw them leave (no segmentation: two heightmaps of the
+    observation stream). [N, 1, H, W] x 2 metres -> [N, 1, H, W] in {0, 1}.
+    """
+    return (grasp_depth - depth > height_threshold).to(depth.dtype)
 
 
 def occupancy_grid(depth: torch.Tensor, height_threshold: float, stride: int) -> torch.Tensor:

@@ -18,11 +18,13 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from rearrange.modules.config import PLACE_TEMPLATES
 from rearrange.modules.correlation import (
     centre,
     depth_occupancy_correlation,
     forbidden_cells,
     grasp_correlation_subtraction,
+    lifted_mask,
     occupancy_grid,
     own_goal_footprint,
     place_value_map,
@@ -157,6 +159,10 @@ class PlaceHead(nn.Module):
         Q_k(p) = scale * place_value_map(similarity_k(p), depth_occupancy_k(p)) + bias.
         ``centred``: templates and goal windows are cut from ``centre``-d feature maps.
         ``outside_forbidden``: cells beyond the heightmap count as forbidden in the occupancy term.
+        ``template`` (one of ``PLACE_TEMPLATES``): ``"window"`` (the paper's) matches the whole crop
+        window around the grasp pixel, neighbours included; ``"lifted"`` weighs the template and the
+        footprint by ``lifted_mask`` (the pixels the grasp emptied: the held object alone), so that
+        Eq. 4 compares the object, not its former surroundings (this project's lever).
 
     Rotation semantics: rotating every input (and grasp_pixel) by a frame angle rotates each Q_k in
     the plane and leaves k unchanged (k is a change of yaw, not an absolute angle).
@@ -175,9 +181,13 @@ class PlaceHead(nn.Module):
         device=None,
         centred: bool = True,
         outside_forbidden: bool = False,
+        template: str = "window",
     ):
         super().__init__()
+        if template not in PLACE_TEMPLATES:
+            raise ValueError(f"template={template!r} is not supported: allowed {list(PLACE_TEMPLATES)}")
         self.num_rotations = num_rotations
+        self.template = template
         self.outside_forbidden = outside_forbidden
         self.centred = centred
         self.crop_cells = crop_cells
@@ -209,16 +219,26 @@ class PlaceHead(nn.Module):
                 f"frames for R={frames.num_rotations}, F={frames.num_frames} do not match "
                 f"R={self.num_rotations} and features with F={grasp_features.shape[1]}"
             )
-        similarity = self.similarity(grasp_features, goal_features, grasp_pixel, frames)
+        held = None  # which pixels of the pre-grasp view are the held object (None: the whole window)
+        if self.template == "lifted":
+            held = lifted_mask(grasp_depth, depth, self.occupancy_height)
+            lifted_something = held.flatten(1).any(dim=1).view(-1, 1, 1, 1)
+            held = torch.where(lifted_something, held, torch.ones_like(held))
+        similarity = self.similarity(grasp_features, goal_features, grasp_pixel, frames, held)
         occupancy = None
         if self.place_depth_correlation:
             # the footprint window covers the template's window on the heightmap
             window_px = self.crop_cells * frames.canvas[0] / grasp_features.shape[-2]
-            occupancy = self.depth_occupancy(similarity, grasp_pixel, depth, goal_depth, grasp_depth, window_px)
+            held_depth = grasp_depth if held is None else grasp_depth * held
+            occupancy = self.depth_occupancy(similarity, grasp_pixel, depth, goal_depth, held_depth, window_px)
         return self.scale * place_value_map(similarity, occupancy) + self.bias
 
-    def similarity(self, grasp_features, goal_features, grasp_pixel, frames: RotationFrames) -> torch.Tensor:
-        """phi_similarity of Eq. 4: [N, F, C, h, w] x 2, [N, 3] -> [N, R, H, W] in [-1, 1]."""
+    def similarity(
+        self, grasp_features, goal_features, grasp_pixel, frames: RotationFrames, held: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """phi_similarity of Eq. 4: [N, F, C, h, w] x 2, [N, 3] -> [N, R, H, W] in [-1, 1]. ``held``
+        [N, 1, H, W] in [0, 1] (``template="lifted"``) weighs each template cell by the fraction of
+        its pixels that the grasp lifted; None weighs every cell of the window alike."""
         num_frames, cells = grasp_features.shape[1], grasp_features.shape[-2]
         if self.centred:
             grasp_features, goal_features = centre(grasp_features), centre(goal_features)
@@ -234,12 +254,25 @@ class PlaceHead(nn.Module):
             ],
             dim=1,
         )  # [N, R, C, c, c]
+        masks = None
+        if held is not None:  # the same crops of the held pixels, pooled to cells
+            held_cells = F.adaptive_avg_pool2d(frames.to_frames(held).flatten(0, 1), (cells, cells))
+            held_cells = held_cells.view(held.shape[0], num_frames, 1, cells, cells)
+            masks = torch.cat(
+                [
+                    sample_patches(held_cells[:, a], rows[:, a], cols[:, a], self.crop_cells, frames.step_angles)
+                    for a in range(num_frames)
+                ],
+                dim=1,
+            )[:, :, 0]  # [N, R, c, c]
+            empty = masks.flatten(2).sum(-1, keepdim=True).unsqueeze(-1) < 1e-3  # nothing lifted in the window
+            masks = torch.where(empty, torch.ones_like(masks), masks)
         steps = frames.steps_per_frame
         k = torch.arange(self.num_rotations, device=templates.device)
         total = None
         for b in range(num_frames):
             # the match of frame a's template in goal frame b is yaw change ((b - a) mod F) * steps + s
-            sim = template_similarity(templates, goal_features[:, b])  # [N, R(a, s), h, w] in frame b
+            sim = template_similarity(templates, goal_features[:, b], masks)  # [N, R(a, s), h, w] in frame b
             sim = F.interpolate(sim, size=(canvas_h, canvas_w), mode="bilinear", align_corners=False)
             sim = frames.from_frame(sim, b)  # [N, R(a, s), H, W] in the heightmap frame
             source = ((b - k // steps) % num_frames) * steps + k % steps  # (a, s) index giving yaw change k

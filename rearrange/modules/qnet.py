@@ -116,6 +116,7 @@ class RearrangeQNetwork(nn.Module):
             device=self.device_,
             centred=config.centre_correlations,
             outside_forbidden=config.place_outside_forbidden,
+            template=config.place_template,
         )
         # Eq. 4's own features: a frozen copy of the shared trunks as built, or the pooled heightmaps
         self.place_trunks = None

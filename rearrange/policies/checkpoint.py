@@ -31,9 +31,11 @@ class TrainedPolicy:
         checkpoint: str | Path | None = None,
         trust_checkpoint: bool = False,
         skip_tried_radius: tuple = (),
+        place_template: str | None = None,
     ):
         """``skip_tried_radius``: () keeps the run's ``policy.skip_tried_radius``; (r,) plays
-        with r instead (metres, None: off)."""
+        with r instead (metres, None: off). ``place_template``: None keeps the run's
+        ``model.place_template``; a name plays Eq. 4 with that template instead."""
         from rearrange.training.checkpoint import CheckpointManager
         from rearrange.training.config import RESUME_OVERRIDABLE, config_differences, config_from_dict
         from rearrange.training.trainer import resolve_device
@@ -59,12 +61,16 @@ class TrainedPolicy:
                 f"{config_file} disagrees with its checkpoint {path}: "
                 + "; ".join(d.replace(" now", f" in {config_file.name}") for d in differences)
             )
-        self._build(state["qnet"], path, state["iteration"], skip_tried_radius)
+        self._build(state["qnet"], path, state["iteration"], skip_tried_radius, place_template)
 
-    def _build(self, qnet_state: dict, source, iteration: int, skip_tried_radius: tuple = ()) -> None:
+    def _build(
+        self, qnet_state: dict, source, iteration: int, skip_tried_radius: tuple = (), place_template: str | None = None
+    ) -> None:
         from rearrange.training.config import PolicySection
         from rearrange.training.trainer import build_actor, build_qnet
 
+        if place_template is not None:  # Eq. 4 has no weights that depend on its template
+            self.config = replace(self.config, model=replace(self.config.model, place_template=place_template))
         # its weights come from the file: no ImageNet file is needed to rebuild it
         self.qnet = build_qnet(replace(self.config.model, weights=None), self.device)
         self.qnet.load_state_dict(qnet_state)
@@ -76,8 +82,10 @@ class TrainedPolicy:
         self._episode = None
 
     @classmethod
-    def from_policy_file(cls, path: str | Path, device: str = "auto", skip_tried_radius: tuple = ()) -> "TrainedPolicy":
-        """The policy of a file written by ``export_policy`` (``skip_tried_radius`` as ``__init__``)."""
+    def from_policy_file(
+        cls, path: str | Path, device: str = "auto", skip_tried_radius: tuple = (), place_template: str | None = None
+    ) -> "TrainedPolicy":
+        """The policy of a file written by ``export_policy`` (the options as ``__init__``)."""
         from rearrange.training.checkpoint import CheckpointError, load_tensors
         from rearrange.training.config import config_from_dict
         from rearrange.training.trainer import resolve_device
@@ -93,7 +101,7 @@ class TrainedPolicy:
         policy = cls.__new__(cls)
         policy.device = resolve_device(device)
         policy.config = config_from_dict(blob["config"])
-        policy._build(blob["qnet"], path, blob["iteration"], skip_tried_radius)
+        policy._build(blob["qnet"], path, blob["iteration"], skip_tried_radius, place_template)
         return policy
 
     def export(self, path: str | Path) -> Path:

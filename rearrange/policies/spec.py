@@ -20,7 +20,9 @@ POLICY_NAMES = ("oracle", "random")
 class PolicySpec:
     """``name`` ('oracle' or 'random'), unless ``checkpoint`` (a run directory) or ``policy_file``
     (of ``rearrange export``) is given; ``seed`` seeds the random policy. ``skip_tried_radius``
-    of a trained policy: 'trained' (its run's ``policy.skip_tried_radius``), 'off', or metres."""
+    of a trained policy: 'trained' (its run's ``policy.skip_tried_radius``), 'off', or metres;
+    ``place_template``: 'trained' (its run's ``model.place_template``) or one of
+    ``rearrange.modules.config.PLACE_TEMPLATES`` (Eq. 4 has no weights of its own to refit)."""
 
     name: str = "oracle"
     checkpoint: str | None = None
@@ -29,6 +31,7 @@ class PolicySpec:
     trust_checkpoint: bool = False
     seed: int = 0
     skip_tried_radius: float | str = "trained"
+    place_template: str = "trained"
 
     def __post_init__(self):
         if self.checkpoint and self.policy_file:
@@ -46,6 +49,16 @@ class PolicySpec:
                 f"skip_tried_radius={radius!r} is for a trained policy (--checkpoint or --policy-file), "
                 f"not the {self.name} policy"
             )
+        from rearrange.modules.config import PLACE_TEMPLATES
+
+        if self.place_template not in ("trained", *PLACE_TEMPLATES):
+            raise ValueError(
+                f"place_template={self.place_template!r} is not supported: allowed {['trained', *PLACE_TEMPLATES]}"
+            )
+        if self.place_template != "trained" and not self.trained:
+            raise ValueError(
+                f"place_template={self.place_template!r} is for a trained policy, not the {self.name} policy"
+            )
 
     @property
     def trained(self) -> bool:
@@ -58,17 +71,19 @@ class PolicySpec:
         from .checkpoint import TrainedPolicy
 
         skip = {"trained": (), "off": (None,)}.get(self.skip_tried_radius, (self.skip_tried_radius,))
+        template = None if self.place_template == "trained" else self.place_template
+        options = dict(device=self.device, skip_tried_radius=skip, place_template=template)
         if self.checkpoint:
-            trained = TrainedPolicy(
-                self.checkpoint, device=self.device, trust_checkpoint=self.trust_checkpoint, skip_tried_radius=skip
-            )
+            trained = TrainedPolicy(self.checkpoint, trust_checkpoint=self.trust_checkpoint, **options)
             label = f"checkpoint {Path(self.checkpoint).name}"
         else:
-            trained = TrainedPolicy.from_policy_file(self.policy_file, device=self.device, skip_tried_radius=skip)
+            trained = TrainedPolicy.from_policy_file(self.policy_file, **options)
             label = f"policy file {Path(self.policy_file).name}"
         identity = f"{trained.checkpoint} (iteration {trained.iteration})"
         if trained.config.policy.skip_tried_radius is not None:
             identity += f", skipping tried actions within {trained.config.policy.skip_tried_radius} m"
+        if trained.config.model.place_template != "window":
+            identity += f", Eq. 4 template {trained.config.model.place_template!r}"
         return OpenPolicy(label, trained.env_overrides(), identity, lambda env: trained)
 
 
