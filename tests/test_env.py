@@ -178,6 +178,46 @@ def test_grasping_an_object_already_at_its_goal_earns_grasp_placed():
         env.close()
 
 
+@pytest.mark.parametrize("tried_put_backs", [False, True])
+def test_a_grasp_whose_object_was_put_back_is_tried_while_its_surroundings_stay(tried_put_backs):
+    """Re-grasped at its goal and put down 2 cm from where it was grasped (a put-back), the object
+    moved enough that the whole scene no longer looks the same; with ``tried_put_backs`` that GRASP
+    is a tried action in every orientation, until the object is moved away."""
+    env = RearrangeEnv(num_objects=3, seed=11, tried_put_backs=tried_put_backs)
+    try:
+        policy = OraclePolicy(env)
+        out = env.step(policy(env.reset()))["next"]
+        held = env.held_object
+        out = env.step(policy(out))["next"]  # at its goal
+        again = policy.grasp_action(held, out["depth_heightmap"][0].numpy())
+        out = env.step(out.set("action", torch.tensor(again)))["next"]
+        _, rotations, height, width = env.action_shape
+        _, _, row, col = decode_action(again, rotations, height, width)
+        shift = int(round(0.02 / env.workspace.resolution))
+        put_back = encode_action(Primitive.PLACE, 0, row + shift, col, rotations, height, width)
+        out = env.step(out.set("action", torch.tensor(put_back)))["next"]
+        every_orientation = {
+            encode_action(Primitive.GRASP, k, row, col, rotations, height, width) for k in range(rotations // 2)
+        }
+        tried = set(out["tried_actions"].tolist())
+        assert (every_orientation <= tried) is tried_put_backs
+        if tried_put_backs:  # grasped there once more and carried 12 cm away: the surroundings changed
+            out = env.step(out.set("action", torch.tensor(again)))["next"]
+            away = encode_action(
+                Primitive.PLACE,
+                0,
+                row,
+                min(col + int(0.12 / env.workspace.resolution), width - 1),
+                rotations,
+                height,
+                width,
+            )
+            out = env.step(out.set("action", torch.tensor(away)))["next"]
+            assert not every_orientation & set(out["tried_actions"].tolist())
+    finally:
+        env.close()
+
+
 def test_push_success_signal_both_ways(env):
     td = env.reset()
     row, col = _empty_pixel(td)

@@ -18,3 +18,4 @@ runs:
   - config: ../levers/discounted.yaml
   - config: ../levers/place_fine.yaml
   - config: ../levers/place_lifted.yaml
+  - config: ../levers/put_backs.yaml

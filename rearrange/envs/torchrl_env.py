@@ -13,7 +13,11 @@ looks like the current one: the same holding state, and a depth heightmap that `
 (PUSH's success rule) does not tell apart (most recent last, -1 padded). The simulation is
 deterministic, so such an action would lead where it led before: a PUSH that moved nothing, a GRASP
 that missed, a placed object grasped and put back. A policy may skip them
-(``RearrangeActor(skip_tried_radius=...)``).
+(``RearrangeActor(skip_tried_radius=...)``). With ``EnvConfig.tried_put_backs``, the list also
+holds every GRASP whose object the next PLACE put back within ``PUT_BACK_RADIUS`` of where it was
+grasped, for as long as the heightmap within ``PUT_BACK_PATCH`` of it has not changed: a put-back
+moves the object by up to a few centimetres, so the whole scene no longer looks the same, yet the
+GRASP would lead to the same put-back.
 
 Illegal or malformed actions raise ``ValueError`` before anything moves: the simulation is left
 exactly as it was.
@@ -32,7 +36,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from . import task as _task  # noqa: F401  (registers TabletopRearrange-v1)
-from .actions import NUM_PRIMITIVES, Primitive, decode_action, num_actions
+from .actions import NUM_PRIMITIVES, Primitive, decode_action, encode_action, num_actions
 from .objects import FAMILIES, SHAPE_SETS
 from .primitives import PUSH_BACKOFF, PUSH_SUPPORT_RADIUS, Primitives, RobotMotion
 from .rewards import RewardConfig, depth_changed, goal_distances, place_reward, push_singulated
@@ -56,6 +60,8 @@ OBSERVATION_KEYS = (
     "step_count",
 )
 TRIED_HISTORY = 16  # the most recent actions that ``tried_actions`` keeps
+PUT_BACK_RADIUS = 0.03  # m: a PLACE this close to the GRASP before it put the object back
+PUT_BACK_PATCH = 0.05  # m: half-side of the heightmap patch around a put-back that must stay unchanged
 OUTCOME_KEYS = (
     "grasp_success",
     "push_success",
@@ -105,6 +111,8 @@ class EnvConfig:
     # scene files (docs/scenes.md; files or directories of them): the episode with scenario seed s
     # plays scenes[s % len(scenes)] instead of a generated scenario (scenario, num_objects, shapes unused)
     scenes: tuple[str, ...] = ()
+    # ``tried_actions`` also lists the GRASPs whose object was put back where it was (module doc)
+    tried_put_backs: bool = False
 
     def __post_init__(self):
         get_robot(self.robot)
@@ -151,6 +159,8 @@ class EnvConfig:
             raise ValueError(f"max_steps={self.max_steps!r} must be a positive integer or None")
         if not isinstance(self.seed, (int, np.integer)):
             raise ValueError(f"seed={self.seed!r} must be an integer")
+        if not isinstance(self.tried_put_backs, bool):
+            raise ValueError(f"tried_put_backs={self.tried_put_backs!r} must be True or False")
 
     @property
     def workspace(self) -> Workspace:
@@ -243,6 +253,7 @@ class RearrangeEnv(EnvBase):
         self._hang = 0.0  # GRASP: TCP height while closing, which PLACE needs
         self._pre_grasp_distances: np.ndarray | None = None  # goal distances before the last GRASP (Eq. 1)
         self._visited: list[tuple[np.ndarray, bool, int]] = []  # (depth, holding, action) of each step
+        self._put_backs: list[tuple[np.ndarray, int]] = []  # (depth after the PLACE, the GRASP's action)
 
     # ------------------------------------------------------------------ specs
     @property
@@ -487,8 +498,38 @@ class RearrangeEnv(EnvBase):
             for seen, was_holding, taken in self._visited
             if was_holding == holding and not depth_changed(seen, depth, cfg, resolution)
         ]
+        if self.config.tried_put_backs and not holding:  # GRASPs, for a policy that may grasp
+            tried += self._put_backs_still_in_place(depth, action)
         tried = list(dict.fromkeys(reversed(tried)))[:TRIED_HISTORY][::-1]  # unique, the most recent kept
         return np.array(tried + [-1] * (TRIED_HISTORY - len(tried)), np.int64)
+
+    def _put_backs_still_in_place(self, depth: np.ndarray, action) -> list[int]:
+        """Record the step that ends in ``depth`` if it put back the object of the GRASP before it;
+        return, in every orientation, the GRASPs of the put-backs whose surroundings ``depth`` still
+        shows unchanged."""
+        _, rotations, height, width = self.action_shape
+        resolution = self.workspace.resolution
+        previous = self._visited[-2][2] if len(self._visited) >= 2 else None
+        now = decode_action(int(torch.as_tensor(action)), rotations, height, width)
+        if now.primitive == Primitive.PLACE and previous is not None:
+            grasp = decode_action(previous, rotations, height, width)
+            if (
+                grasp.primitive == Primitive.GRASP
+                and np.hypot(now.row - grasp.row, now.col - grasp.col) * resolution <= PUT_BACK_RADIUS
+            ):
+                self._put_backs.append((depth.astype(np.float16), previous))
+        half = int(round(PUT_BACK_PATCH / resolution))
+        listed = []
+        for seen, grasp_action in self._put_backs:
+            g = decode_action(grasp_action, rotations, height, width)
+            rows, cols = slice(max(g.row - half, 0), g.row + half + 1), slice(max(g.col - half, 0), g.col + half + 1)
+            if not depth_changed(seen[..., rows, cols], depth[..., rows, cols], self.config.rewards, resolution):
+                # every orientation of a GRASP there (k and k + R/2 are the same parallel-jaw grasp)
+                listed += [
+                    encode_action(Primitive.GRASP, k, g.row, g.col, rotations, height, width)
+                    for k in range(rotations // 2)
+                ]
+        return listed
 
     # ------------------------------------------------------------------ save / restore
     def save_episode(self) -> dict:
@@ -503,6 +544,7 @@ class RearrangeEnv(EnvBase):
             hang=self._hang,
             pre_grasp_distances=self._pre_grasp_distances,
             visited=[(depth.copy(), held, action) for depth, held, action in self._visited],
+            put_backs=[(depth.copy(), action) for depth, action in self._put_backs],
             grasp_yaw=self.primitives.grasp_yaw,
             gripper_target=self.motion.gripper_target,
             drive_targets=self.task.agent.robot.get_drive_targets().cpu().numpy(),
@@ -533,6 +575,7 @@ class RearrangeEnv(EnvBase):
         self.steps, self.held_object, self._hang = state["steps"], state["held_object"], state["hang"]
         self._pre_grasp_distances = state["pre_grasp_distances"]
         self._visited = [(depth.copy(), held, action) for depth, held, action in state.get("visited", [])]
+        self._put_backs = [(depth.copy(), action) for depth, action in state.get("put_backs", [])]
         self.primitives.grasp_yaw = state["grasp_yaw"]
         self._obs = {k: v.copy() for k, v in state["obs"].items()}
         if "rotation_mask" not in self._obs:  # saved before PLACE rotations had a mask

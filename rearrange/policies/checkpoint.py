@@ -130,6 +130,7 @@ class TrainedPolicy:
             workspace_size=e.workspace_size,
             camera_pixels=e.camera_pixels,
             robot=e.robot,
+            tried_put_backs=e.tried_put_backs,  # what its skip rule reads in tried_actions
         )
 
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
