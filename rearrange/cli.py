@@ -116,6 +116,7 @@ def _open_policy(args):
         seed=args.seed,
         skip_tried_radius=args.skip_tried_radius,
         place_template=args.place_template,
+        tried_put_backs=args.tried_put_backs,
     )
     opened = spec.open()
     if spec.trained:
@@ -149,6 +150,13 @@ def _add_policy_arguments(p: argparse.ArgumentParser):
         metavar="{trained,window,lifted}",
         help="a trained policy's Eq. 4 template: 'trained' (default) as its run's model.place_template, "
         "'window' (the whole crop around the grasp) or 'lifted' (the pixels the grasp lifted)",
+    )
+    p.add_argument(
+        "--tried-put-backs",
+        default="trained",
+        metavar="{trained,on,off}",
+        help="whether the env lists GRASPs whose object was put back among the tried actions that a "
+        "trained policy skips: 'trained' (default) as its run's env.tried_put_backs, 'on' or 'off'",
     )
 
 

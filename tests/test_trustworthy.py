@@ -359,6 +359,19 @@ def test_a_trained_policy_plays_with_the_place_template_it_is_given(trained_run)
         PolicySpec("oracle", place_template="lifted")
 
 
+def test_a_trained_policy_plays_in_envs_with_the_tried_put_backs_it_is_given(trained_run):
+    from rearrange.policies.spec import PolicySpec
+
+    trained = PolicySpec(checkpoint=str(trained_run)).open()
+    assert trained.env_overrides["tried_put_backs"] is False and "put-backs" not in trained.identity
+    on = PolicySpec(checkpoint=str(trained_run), tried_put_backs="on").open()
+    assert on.env_overrides["tried_put_backs"] is True and "put-backs tried" in on.identity
+    with pytest.raises(ValueError, match="give 'trained', 'on' or 'off'"):
+        PolicySpec(checkpoint=str(trained_run), tried_put_backs="yes")
+    with pytest.raises(ValueError, match="is for a trained policy"):
+        PolicySpec("oracle", tried_put_backs="on")
+
+
 def test_trained_policy_protocol_on_two_workers_gives_the_records_of_one(trained_run, tmp_path):
     records = {}
     for workers in ("1", "2"):

@@ -32,10 +32,13 @@ class TrainedPolicy:
         trust_checkpoint: bool = False,
         skip_tried_radius: tuple = (),
         place_template: str | None = None,
+        tried_put_backs: bool | None = None,
     ):
         """``skip_tried_radius``: () keeps the run's ``policy.skip_tried_radius``; (r,) plays
         with r instead (metres, None: off). ``place_template``: None keeps the run's
-        ``model.place_template``; a name plays Eq. 4 with that template instead."""
+        ``model.place_template``; a name plays Eq. 4 with that template instead.
+        ``tried_put_backs``: None keeps the run's ``env.tried_put_backs``; a bool replaces it (the
+        env setting that ``env_overrides`` hands to the envs it plays in)."""
         from rearrange.training.checkpoint import CheckpointManager
         from rearrange.training.config import RESUME_OVERRIDABLE, config_differences, config_from_dict
         from rearrange.training.trainer import resolve_device
@@ -61,16 +64,24 @@ class TrainedPolicy:
                 f"{config_file} disagrees with its checkpoint {path}: "
                 + "; ".join(d.replace(" now", f" in {config_file.name}") for d in differences)
             )
-        self._build(state["qnet"], path, state["iteration"], skip_tried_radius, place_template)
+        self._build(state["qnet"], path, state["iteration"], skip_tried_radius, place_template, tried_put_backs)
 
     def _build(
-        self, qnet_state: dict, source, iteration: int, skip_tried_radius: tuple = (), place_template: str | None = None
+        self,
+        qnet_state: dict,
+        source,
+        iteration: int,
+        skip_tried_radius: tuple = (),
+        place_template: str | None = None,
+        tried_put_backs: bool | None = None,
     ) -> None:
         from rearrange.training.config import PolicySection
         from rearrange.training.trainer import build_actor, build_qnet
 
         if place_template is not None:  # Eq. 4 has no weights that depend on its template
             self.config = replace(self.config, model=replace(self.config.model, place_template=place_template))
+        if tried_put_backs is not None:  # read by the skip rule only: no weights depend on it
+            self.config = replace(self.config, env=replace(self.config.env, tried_put_backs=tried_put_backs))
         # its weights come from the file: no ImageNet file is needed to rebuild it
         self.qnet = build_qnet(replace(self.config.model, weights=None), self.device)
         self.qnet.load_state_dict(qnet_state)
@@ -83,7 +94,12 @@ class TrainedPolicy:
 
     @classmethod
     def from_policy_file(
-        cls, path: str | Path, device: str = "auto", skip_tried_radius: tuple = (), place_template: str | None = None
+        cls,
+        path: str | Path,
+        device: str = "auto",
+        skip_tried_radius: tuple = (),
+        place_template: str | None = None,
+        tried_put_backs: bool | None = None,
     ) -> "TrainedPolicy":
         """The policy of a file written by ``export_policy`` (the options as ``__init__``)."""
         from rearrange.training.checkpoint import CheckpointError, load_tensors
@@ -101,7 +117,7 @@ class TrainedPolicy:
         policy = cls.__new__(cls)
         policy.device = resolve_device(device)
         policy.config = config_from_dict(blob["config"])
-        policy._build(blob["qnet"], path, blob["iteration"], skip_tried_radius, place_template)
+        policy._build(blob["qnet"], path, blob["iteration"], skip_tried_radius, place_template, tried_put_backs)
         return policy
 
     def export(self, path: str | Path) -> Path:

@@ -22,7 +22,8 @@ class PolicySpec:
     (of ``rearrange export``) is given; ``seed`` seeds the random policy. ``skip_tried_radius``
     of a trained policy: 'trained' (its run's ``policy.skip_tried_radius``), 'off', or metres;
     ``place_template``: 'trained' (its run's ``model.place_template``) or one of
-    ``rearrange.modules.config.PLACE_TEMPLATES`` (Eq. 4 has no weights of its own to refit)."""
+    ``rearrange.modules.config.PLACE_TEMPLATES`` (Eq. 4 has no weights of its own to refit);
+    ``tried_put_backs``: 'trained' (its run's ``env.tried_put_backs``), 'on' or 'off'."""
 
     name: str = "oracle"
     checkpoint: str | None = None
@@ -32,6 +33,7 @@ class PolicySpec:
     seed: int = 0
     skip_tried_radius: float | str = "trained"
     place_template: str = "trained"
+    tried_put_backs: str = "trained"
 
     def __post_init__(self):
         if self.checkpoint and self.policy_file:
@@ -59,6 +61,12 @@ class PolicySpec:
             raise ValueError(
                 f"place_template={self.place_template!r} is for a trained policy, not the {self.name} policy"
             )
+        if self.tried_put_backs not in ("trained", "on", "off"):
+            raise ValueError(f"tried_put_backs={self.tried_put_backs!r}: give 'trained', 'on' or 'off'")
+        if self.tried_put_backs != "trained" and not self.trained:
+            raise ValueError(
+                f"tried_put_backs={self.tried_put_backs!r} is for a trained policy, not the {self.name} policy"
+            )
 
     @property
     def trained(self) -> bool:
@@ -72,7 +80,8 @@ class PolicySpec:
 
         skip = {"trained": (), "off": (None,)}.get(self.skip_tried_radius, (self.skip_tried_radius,))
         template = None if self.place_template == "trained" else self.place_template
-        options = dict(device=self.device, skip_tried_radius=skip, place_template=template)
+        put_backs = {"trained": None, "on": True, "off": False}[self.tried_put_backs]
+        options = dict(device=self.device, skip_tried_radius=skip, place_template=template, tried_put_backs=put_backs)
         if self.checkpoint:
             trained = TrainedPolicy(self.checkpoint, trust_checkpoint=self.trust_checkpoint, **options)
             label = f"checkpoint {Path(self.checkpoint).name}"
@@ -84,6 +93,8 @@ class PolicySpec:
             identity += f", skipping tried actions within {trained.config.policy.skip_tried_radius} m"
         if trained.config.model.place_template != "window":
             identity += f", Eq. 4 template {trained.config.model.place_template!r}"
+        if trained.config.env.tried_put_backs:
+            identity += ", put-backs tried"
         return OpenPolicy(label, trained.env_overrides(), identity, lambda env: trained)
 
 
