@@ -1,6 +1,6 @@
 # The CPU recipe: the strongest lever rows of docs/ablations.md together, trained longer.
-# (It was levers/place_outside.yaml at 3500 iterations until the two seeds of the last two levers
-# were measured on a fresh seed base: docs/reproduction.md.)
+# (It was levers/place_outside.yaml at 3500 iterations until the two seeds of levers 12 and 14 were
+# measured on a fresh seed base, then levers/place_fine.yaml until lever 15: docs/reproduction.md.)
 # - env.rewards.push_harmful: 0.0 (levers/push_harmful.yaml, row 2): no reward for a PUSH that knocks
 #   a placed object off its goal or pushes an object out of the workspace;
 # - 3-5-object general training scenes (levers/objects_3to5.yaml, row 4; the paper trains on 5),
@@ -20,9 +20,11 @@
 # - model.place_pixel_stride: 4 and model.place_crop_cells: 5 (levers/place_fine.yaml, row 14): Eq. 4
 #   matches a 7 cm template in pooled heightmaps of 4 x 4-pixel cells (1.4 cm) instead of the trunks'
 #   8 x 8, so that PLACEs land closer to their goals;
+# - model.place_template: lifted (levers/place_lifted.yaml, row 15): Eq. 4's template and footprint keep
+#   only the pixels that the GRASP lifted, not the neighbours inside the crop window;
 # - 3500 iterations instead of 1500: within the hour of this 2-core CPU (docs/reproduction.md gives
 #   the measured time).
 # Everything else is experiments/cpu.yaml (its header says what that reduces from the paper, and why).
-base: levers/place_fine.yaml
+base: levers/place_lifted.yaml
 name: cpu_recipe
 iterations: 3500
