@@ -326,3 +326,20 @@ def test_q_maps_equal_the_reference_computed_before_the_speed_ups(mode):
     scale = float(expected.max() - expected.min())
     assert scale > 1.0  # the maps are not flat: the comparison has something to compare
     torch.testing.assert_close(q, expected, rtol=0.0, atol=1e-4 * scale)
+
+
+@pytest.mark.parametrize("mode", ["faithful", "fast"])
+def test_lifted_template_changes_only_place_and_keeps_its_rotation_semantics(mode):
+    """Eq. 4 on the lifted pixels (place_template="lifted"): PUSH and GRASP Q are the window
+    template's, PLACE Q differs, and quarter turns of every input still permute the PLACE maps as
+    they do with the window template (the mask is cut in each frame as the template is)."""
+    td = observation()
+    td["depth_heightmap"] = td["grasp_depth_heightmap"] * (torch.rand_like(td["depth_heightmap"]) < 0.5)
+    window, lifted = (qnet(mode=mode, place_template=t, feature_stride=8) for t in ("window", "lifted"))
+    with torch.no_grad():
+        q_window, q_lifted = window(td.clone())["action_value"], lifted(td.clone())["action_value"]
+        q_turned = lifted(rotated(td, math.pi / 2))["action_value"]
+    assert torch.equal(q_window[:, :2], q_lifted[:, :2])
+    assert (q_window[:, 2] - q_lifted[:, 2]).abs().max() > 1e-3
+    expected = expected_after_rotation(q_lifted, 1, math.pi / 2)
+    assert (q_turned[:, 2] - expected[:, 2]).abs().max() <= 1e-4 * q_lifted[:, 2].abs().max()
