@@ -201,7 +201,16 @@ def test_a_grasp_whose_object_was_put_back_is_tried_while_its_surroundings_stay(
         }
         tried = set(out["tried_actions"].tolist())
         assert (every_orientation <= tried) is tried_put_backs
-        if tried_put_backs:  # grasped there once more and carried 12 cm away: the surroundings changed
+        if tried_put_backs:
+            # a restored episode keeps its put-backs; a PUSH through empty table changes nothing, is
+            # tried too, and comes last: put-backs never crowd out the scene test's entries
+            restored = env.restore_episode(env.save_episode())
+            empty_row, empty_col = _empty_pixel(restored)
+            push = encode_action(Primitive.PUSH, 0, empty_row, empty_col, rotations, height, width)
+            out = env.step(restored.set("action", torch.tensor(push)))["next"]
+            listed = [a for a in out["tried_actions"].tolist() if a >= 0]
+            assert every_orientation <= set(listed) and listed[-1] == push
+            # grasped there once more and carried 12 cm away: the surroundings changed
             out = env.step(out.set("action", torch.tensor(again)))["next"]
             away = encode_action(
                 Primitive.PLACE,

@@ -216,3 +216,14 @@ def test_eq4_lifted_template_sees_only_what_the_grasp_lifted():
     lifted_change = (maps["lifted"][0] - maps["lifted"][1]).abs().max()
     assert window_change > 0.1 and lifted_change < 1e-5
     assert best_place(PlaceHead(4, crop_cells=3, template="lifted"), scene)[:1] == (1,)  # still the turned goal
+
+
+def test_eq4_lifted_template_with_nothing_lifted_is_the_window_template():
+    """A grasp the camera did not see lift anything (the pre-grasp depth nowhere above the current
+    one): the lifted template falls back to the whole window, for the similarity and the footprint."""
+    scene = list(eq4_scene(goal_spot_taken=False))
+    scene[3] = scene[5].clone()  # the current depth equals the pre-grasp depth
+    with torch.no_grad():
+        window = PlaceHead(4, crop_cells=3)(*scene)
+        lifted = PlaceHead(4, crop_cells=3, template="lifted")(*scene)
+    assert torch.allclose(window, lifted, atol=1e-5)

@@ -334,7 +334,8 @@ def test_lifted_template_changes_only_place_and_keeps_its_rotation_semantics(mod
     template's, PLACE Q differs, and quarter turns of every input still permute the PLACE maps as
     they do with the window template (the mask is cut in each frame as the template is)."""
     td = observation()
-    td["depth_heightmap"] = td["grasp_depth_heightmap"] * (torch.rand_like(td["depth_heightmap"]) < 0.5)
+    left = torch.rand(td["depth_heightmap"].shape, generator=torch.Generator().manual_seed(1)) < 0.5
+    td["depth_heightmap"] = td["grasp_depth_heightmap"] * left  # the other pixels were lifted
     window, lifted = (qnet(mode=mode, place_template=t, feature_stride=8) for t in ("window", "lifted"))
     with torch.no_grad():
         q_window, q_lifted = window(td.clone())["action_value"], lifted(td.clone())["action_value"]

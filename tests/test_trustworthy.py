@@ -364,7 +364,9 @@ def test_a_trained_policy_plays_in_envs_with_the_tried_put_backs_it_is_given(tra
 
     trained = PolicySpec(checkpoint=str(trained_run)).open()
     assert trained.env_overrides["tried_put_backs"] is False and "put-backs" not in trained.identity
-    on = PolicySpec(checkpoint=str(trained_run), tried_put_backs="on").open()
+    with pytest.raises(ValueError, match="changes nothing for a policy that skips no tried actions"):
+        PolicySpec(checkpoint=str(trained_run), tried_put_backs="on").open()  # cpu.yaml skips none
+    on = PolicySpec(checkpoint=str(trained_run), tried_put_backs="on", skip_tried_radius=0.02).open()
     assert on.env_overrides["tried_put_backs"] is True and "put-backs tried" in on.identity
     with pytest.raises(ValueError, match="give 'trained', 'on' or 'off'"):
         PolicySpec(checkpoint=str(trained_run), tried_put_backs="yes")

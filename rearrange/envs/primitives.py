@@ -37,7 +37,8 @@ PLACE_CLEARANCE = 0.008  # gap between the held object's bottom and the surface 
 REST_STEPS = 25  # control steps of the joint-space move to the rest pose
 # ... and of the same move with an object in the fingers: at an empty arm's speed, objects held off
 # centre slipped out on the way and fell outside the workspace, beside the rest pose, which ends the
-# episode (docs/reproduction.md); at half the joint speed the same grasps held.
+# episode (docs/paper-to-code.md); at about half the joint speed (45 interpolation steps against 20)
+# the same grasps held.
 CARRY_REST_STEPS = 50
 
 

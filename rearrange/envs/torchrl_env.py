@@ -499,7 +499,8 @@ class RearrangeEnv(EnvBase):
             if was_holding == holding and not depth_changed(seen, depth, cfg, resolution)
         ]
         if self.config.tried_put_backs and not holding:  # GRASPs, for a policy that may grasp
-            tried += self._put_backs_still_in_place(depth, action)
+            # older than every action of the scene test, so that those keep their place in the history
+            tried = self._put_backs_still_in_place(depth, action) + tried
         tried = list(dict.fromkeys(reversed(tried)))[:TRIED_HISTORY][::-1]  # unique, the most recent kept
         return np.array(tried + [-1] * (TRIED_HISTORY - len(tried)), np.int64)
 

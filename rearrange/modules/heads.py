@@ -220,16 +220,18 @@ class PlaceHead(nn.Module):
                 f"R={self.num_rotations} and features with F={grasp_features.shape[1]}"
             )
         held = None  # which pixels of the pre-grasp view are the held object (None: the whole window)
+        held_depth = grasp_depth  # what the footprint is cut from
         if self.template == "lifted":
             held = lifted_mask(grasp_depth, depth, self.occupancy_height)
+            # a sample where nothing was seen to leave keeps the window's footprint (and, in
+            # ``similarity``, the window's template)
             lifted_something = held.flatten(1).any(dim=1).view(-1, 1, 1, 1)
-            held = torch.where(lifted_something, held, torch.ones_like(held))
+            held_depth = torch.where(lifted_something, grasp_depth * held, grasp_depth)
         similarity = self.similarity(grasp_features, goal_features, grasp_pixel, frames, held)
         occupancy = None
         if self.place_depth_correlation:
             # the footprint window covers the template's window on the heightmap
             window_px = self.crop_cells * frames.canvas[0] / grasp_features.shape[-2]
-            held_depth = grasp_depth if held is None else grasp_depth * held
             occupancy = self.depth_occupancy(similarity, grasp_pixel, depth, goal_depth, held_depth, window_px)
         return self.scale * place_value_map(similarity, occupancy) + self.bias
 
@@ -265,7 +267,8 @@ class PlaceHead(nn.Module):
                 ],
                 dim=1,
             )[:, :, 0]  # [N, R, c, c]
-            empty = masks.flatten(2).sum(-1, keepdim=True).unsqueeze(-1) < 1e-3  # nothing lifted in the window
+            # nothing lifted in a template's window: that template is the whole window, as with "window"
+            empty = masks.flatten(2).sum(-1, keepdim=True).unsqueeze(-1) < 1e-3
             masks = torch.where(empty, torch.ones_like(masks), masks)
         steps = frames.steps_per_frame
         k = torch.arange(self.num_rotations, device=templates.device)

@@ -88,6 +88,11 @@ class PolicySpec:
         else:
             trained = TrainedPolicy.from_policy_file(self.policy_file, **options)
             label = f"policy file {Path(self.policy_file).name}"
+        if self.tried_put_backs == "on" and trained.config.policy.skip_tried_radius is None:
+            raise ValueError(
+                "tried_put_backs='on' changes nothing for a policy that skips no tried actions "
+                f"({trained.checkpoint} has policy.skip_tried_radius=None): give a skip_tried_radius in metres too"
+            )
         identity = f"{trained.checkpoint} (iteration {trained.iteration})"
         if trained.config.policy.skip_tried_radius is not None:
             identity += f", skipping tried actions within {trained.config.policy.skip_tried_radius} m"
