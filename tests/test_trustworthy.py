@@ -343,6 +343,15 @@ def test_a_trained_policy_plays_with_the_skip_tried_radius_it_is_given(trained_r
         PolicySpec("oracle", skip_tried_radius=0.02)
     with pytest.raises(ValueError, match="give 'trained', 'off' or a radius"):
         PolicySpec(checkpoint=str(trained_run), skip_tried_radius="near")
+    from rearrange.policies import TrainedPolicy
+
+    with pytest.warns(DeprecationWarning, match="decision="):  # the old keyword still plays
+        assert (
+            TrainedPolicy(trained_run, device="cpu", skip_tried_radius=(0.014,)).config.policy.skip_tried_radius
+            == 0.014
+        )
+    with pytest.raises(ValueError, match=r"\['model.backbone'\] cannot change without retraining"):
+        TrainedPolicy(trained_run, device="cpu", decision={"model.backbone": "resnet50"})
 
 
 def test_a_trained_policy_plays_with_the_place_template_it_is_given(trained_run):

@@ -11,6 +11,7 @@ checkpoint with its replay buffer.
 from __future__ import annotations
 
 import json
+import warnings
 from dataclasses import replace
 from pathlib import Path
 
@@ -18,6 +19,20 @@ import torch
 from tensordict import TensorDictBase
 
 POLICY_FORMAT = "rearrange-policy-1"
+DECISION_KEYS = ("policy.skip_tried_radius", "model.place_template", "env.tried_put_backs")
+"""The config values a trained policy may play with other than its run's: no weight depends on them."""
+
+
+def with_decision(config, decision: dict):
+    """``config`` (a ``TrainConfig``) with the ``DECISION_KEYS`` of ``decision`` replaced, each
+    section validated again: ``{"model.place_template": "lifted"}``."""
+    unknown = sorted(set(decision) - set(DECISION_KEYS))
+    if unknown:
+        raise ValueError(f"{unknown} cannot change without retraining: allowed {list(DECISION_KEYS)}")
+    for key, value in decision.items():
+        section, name = key.split(".")
+        config = replace(config, **{section: replace(getattr(config, section), **{name: value})})
+    return config
 
 
 class TrainedPolicy:
@@ -30,15 +45,18 @@ class TrainedPolicy:
         device: str = "auto",
         checkpoint: str | Path | None = None,
         trust_checkpoint: bool = False,
+        decision: dict | None = None,
         skip_tried_radius: tuple = (),
-        place_template: str | None = None,
-        tried_put_backs: bool | None = None,
     ):
-        """``skip_tried_radius``: () keeps the run's ``policy.skip_tried_radius``; (r,) plays
-        with r instead (metres, None: off). ``place_template``: None keeps the run's
-        ``model.place_template``; a name plays Eq. 4 with that template instead.
-        ``tried_put_backs``: None keeps the run's ``env.tried_put_backs``; a bool replaces it (the
-        env setting that ``env_overrides`` hands to the envs it plays in)."""
+        """``decision``: ``DECISION_KEYS`` to play with instead of the run's (``with_decision``).
+        ``skip_tried_radius=(r,)``: deprecated, ``decision={"policy.skip_tried_radius": r}``."""
+        if skip_tried_radius:
+            warnings.warn(
+                "TrainedPolicy(skip_tried_radius=(r,)) is deprecated: give decision={'policy.skip_tried_radius': r}",
+                DeprecationWarning,
+                stacklevel=2,
+            )
+            decision = {**(decision or {}), "policy.skip_tried_radius": skip_tried_radius[0]}
         from rearrange.training.checkpoint import CheckpointManager
         from rearrange.training.config import RESUME_OVERRIDABLE, config_differences, config_from_dict
         from rearrange.training.trainer import resolve_device
@@ -64,44 +82,23 @@ class TrainedPolicy:
                 f"{config_file} disagrees with its checkpoint {path}: "
                 + "; ".join(d.replace(" now", f" in {config_file.name}") for d in differences)
             )
-        self._build(state["qnet"], path, state["iteration"], skip_tried_radius, place_template, tried_put_backs)
+        self._build(state["qnet"], path, state["iteration"], decision or {})
 
-    def _build(
-        self,
-        qnet_state: dict,
-        source,
-        iteration: int,
-        skip_tried_radius: tuple = (),
-        place_template: str | None = None,
-        tried_put_backs: bool | None = None,
-    ) -> None:
-        from rearrange.training.config import PolicySection
+    def _build(self, qnet_state: dict, source, iteration: int, decision: dict) -> None:
         from rearrange.training.trainer import build_actor, build_qnet
 
-        if place_template is not None:  # Eq. 4 has no weights that depend on its template
-            self.config = replace(self.config, model=replace(self.config.model, place_template=place_template))
-        if tried_put_backs is not None:  # read by the skip rule only: no weights depend on it
-            self.config = replace(self.config, env=replace(self.config.env, tried_put_backs=tried_put_backs))
+        self.config = with_decision(self.config, decision)
         # its weights come from the file: no ImageNet file is needed to rebuild it
         self.qnet = build_qnet(replace(self.config.model, weights=None), self.device)
         self.qnet.load_state_dict(qnet_state)
         self.qnet.eval()
-        if skip_tried_radius:
-            self.config = replace(self.config, policy=PolicySection(skip_tried_radius[0]))
         self.actor = build_actor(self.config, self.qnet, self.device)
         self.checkpoint, self.iteration = source, iteration
         self._episode = None
 
     @classmethod
-    def from_policy_file(
-        cls,
-        path: str | Path,
-        device: str = "auto",
-        skip_tried_radius: tuple = (),
-        place_template: str | None = None,
-        tried_put_backs: bool | None = None,
-    ) -> "TrainedPolicy":
-        """The policy of a file written by ``export_policy`` (the options as ``__init__``)."""
+    def from_policy_file(cls, path: str | Path, device: str = "auto", decision: dict | None = None) -> "TrainedPolicy":
+        """The policy of a file written by ``export_policy`` (``decision`` as ``__init__``)."""
         from rearrange.training.checkpoint import CheckpointError, load_tensors
         from rearrange.training.config import config_from_dict
         from rearrange.training.trainer import resolve_device
@@ -117,7 +114,7 @@ class TrainedPolicy:
         policy = cls.__new__(cls)
         policy.device = resolve_device(device)
         policy.config = config_from_dict(blob["config"])
-        policy._build(blob["qnet"], path, blob["iteration"], skip_tried_radius, place_template, tried_put_backs)
+        policy._build(blob["qnet"], path, blob["iteration"], decision or {})
         return policy
 
     def export(self, path: str | Path) -> Path:

@@ -46,27 +46,31 @@ class PolicySpec:
                 raise ValueError(f"skip_tried_radius={radius!r}: give 'trained', 'off' or a radius in metres")
         elif isinstance(radius, bool) or not isinstance(radius, (int, float)) or not radius >= 0:
             raise ValueError(f"skip_tried_radius={radius!r} must be a radius >= 0 (m), 'trained' or 'off'")
-        if radius != "trained" and not self.trained:
-            raise ValueError(
-                f"skip_tried_radius={radius!r} is for a trained policy (--checkpoint or --policy-file), "
-                f"not the {self.name} policy"
-            )
         from rearrange.modules.config import PLACE_TEMPLATES
 
         if self.place_template not in ("trained", *PLACE_TEMPLATES):
             raise ValueError(
                 f"place_template={self.place_template!r} is not supported: allowed {['trained', *PLACE_TEMPLATES]}"
             )
-        if self.place_template != "trained" and not self.trained:
-            raise ValueError(
-                f"place_template={self.place_template!r} is for a trained policy, not the {self.name} policy"
-            )
         if self.tried_put_backs not in ("trained", "on", "off"):
             raise ValueError(f"tried_put_backs={self.tried_put_backs!r}: give 'trained', 'on' or 'off'")
-        if self.tried_put_backs != "trained" and not self.trained:
+        if self.decision() and not self.trained:
+            given = ", ".join(f"{key}={value!r}" for key, value in self.decision().items())
             raise ValueError(
-                f"tried_put_backs={self.tried_put_backs!r} is for a trained policy, not the {self.name} policy"
+                f"{given} is for a trained policy (--checkpoint or --policy-file), not the {self.name} policy"
             )
+
+    def decision(self) -> dict:
+        """The options given (not 'trained'), as the config values they replace in the trained
+        policy's run (``TrainedPolicy``'s ``decision``)."""
+        out = {}
+        if self.skip_tried_radius != "trained":
+            out["policy.skip_tried_radius"] = None if self.skip_tried_radius == "off" else self.skip_tried_radius
+        if self.place_template != "trained":
+            out["model.place_template"] = self.place_template
+        if self.tried_put_backs != "trained":
+            out["env.tried_put_backs"] = self.tried_put_backs == "on"
+        return out
 
     @property
     def trained(self) -> bool:
@@ -78,10 +82,7 @@ class PolicySpec:
             return OpenPolicy(self.name, {}, self.name, lambda env: _scripted(self.name, env, self.seed))
         from .checkpoint import TrainedPolicy
 
-        skip = {"trained": (), "off": (None,)}.get(self.skip_tried_radius, (self.skip_tried_radius,))
-        template = None if self.place_template == "trained" else self.place_template
-        put_backs = {"trained": None, "on": True, "off": False}[self.tried_put_backs]
-        options = dict(device=self.device, skip_tried_radius=skip, place_template=template, tried_put_backs=put_backs)
+        options = dict(device=self.device, decision=self.decision())
         if self.checkpoint:
             trained = TrainedPolicy(self.checkpoint, trust_checkpoint=self.trust_checkpoint, **options)
             label = f"checkpoint {Path(self.checkpoint).name}"
