@@ -116,6 +116,7 @@ def _open_policy(args):
         seed=args.seed,
         skip_tried_radius=args.skip_tried_radius,
         place_template=args.place_template,
+        place_occupancy_weight=args.place_occupancy_weight,
         tried_put_backs=args.tried_put_backs,
     )
     opened = spec.open()
@@ -152,12 +153,33 @@ def _add_policy_arguments(p: argparse.ArgumentParser):
         "'window' (the whole crop around the grasp) or 'lifted' (the pixels the grasp lifted)",
     )
     p.add_argument(
+        "--place-occupancy-weight",
+        default="trained",
+        type=_trained_or_weight,
+        metavar="{trained,W}",
+        help="a trained policy's weight of Eq. 4's occupancy term (Q = similarity - W * occupancy): "
+        "'trained' (default) as its run's model.place_occupancy_weight, or W > 0",
+    )
+    p.add_argument(
         "--tried-put-backs",
         default="trained",
         metavar="{trained,on,off}",
-        help="whether the env lists GRASPs whose object was put back among the tried actions that a "
-        "trained policy skips: 'trained' (default) as its run's env.tried_put_backs, 'on' or 'off'",
+        help="whether the env marks the objects that were put back where they were grasped, whose GRASPs "
+        "a trained policy that skips tried actions skips: 'trained' (default) as its run's env.tried_put_backs, "
+        "'on' or 'off'",
     )
+
+
+def _trained_or_weight(text: str):
+    if text == "trained":
+        return text
+    try:
+        weight = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: give 'trained' or a weight > 0") from None
+    if not 0 < weight < float("inf"):
+        raise argparse.ArgumentTypeError(f"{text!r}: the weight must be finite and > 0")
+    return weight
 
 
 def _skip_radius(text: str):

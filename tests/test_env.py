@@ -179,16 +179,18 @@ def test_grasping_an_object_already_at_its_goal_earns_grasp_placed():
 
 
 @pytest.mark.parametrize("tried_put_backs", [False, True])
-def test_a_grasp_whose_object_was_put_back_is_tried_while_its_surroundings_stay(tried_put_backs):
+def test_a_put_back_object_is_marked_while_its_surroundings_stay(tried_put_backs):
     """Re-grasped at its goal and put down 2 cm from where it was grasped (a put-back), the object
-    moved enough that the whole scene no longer looks the same; with ``tried_put_backs`` that GRASP
-    is a tried action in every orientation, until the object is moved away."""
+    moved enough that the whole scene no longer looks the same; with ``tried_put_backs`` its footprint
+    (and not the other objects) is on ``put_back_mask``, and a skipping actor grasps elsewhere, until the
+    object is moved away."""
     env = RearrangeEnv(num_objects=3, seed=11, tried_put_backs=tried_put_backs)
     try:
         policy = OraclePolicy(env)
         out = env.step(policy(env.reset()))["next"]
         held = env.held_object
         out = env.step(policy(out))["next"]  # at its goal
+        assert not out["put_back_mask"].any()
         again = policy.grasp_action(held, out["depth_heightmap"][0].numpy())
         out = env.step(out.set("action", torch.tensor(again)))["next"]
         _, rotations, height, width = env.action_shape
@@ -196,33 +198,54 @@ def test_a_grasp_whose_object_was_put_back_is_tried_while_its_surroundings_stay(
         shift = int(round(0.02 / env.workspace.resolution))
         put_back = encode_action(Primitive.PLACE, 0, row + shift, col, rotations, height, width)
         out = env.step(out.set("action", torch.tensor(put_back)))["next"]
-        every_orientation = {
-            encode_action(Primitive.GRASP, k, row, col, rotations, height, width) for k in range(rotations // 2)
-        }
-        tried = set(out["tried_actions"].tolist())
-        assert (every_orientation <= tried) is tried_put_backs
-        if tried_put_backs:
-            # a restored episode keeps its put-backs; a PUSH through empty table changes nothing, is
-            # tried too, and comes last: put-backs never crowd out the scene test's entries
-            restored = env.restore_episode(env.save_episode())
-            empty_row, empty_col = _empty_pixel(restored)
-            push = encode_action(Primitive.PUSH, 0, empty_row, empty_col, rotations, height, width)
-            out = env.step(restored.set("action", torch.tensor(push)))["next"]
-            listed = [a for a in out["tried_actions"].tolist() if a >= 0]
-            assert every_orientation <= set(listed) and listed[-1] == push
-            # grasped there once more and carried 12 cm away: the surroundings changed
-            out = env.step(out.set("action", torch.tensor(again)))["next"]
-            away = encode_action(
-                Primitive.PLACE,
-                0,
-                row,
-                min(col + int(0.12 / env.workspace.resolution), width - 1),
-                rotations,
-                height,
-                width,
-            )
-            out = env.step(out.set("action", torch.tensor(away)))["next"]
-            assert not every_orientation & set(out["tried_actions"].tolist())
+        assert out["put_back_mask"].shape == (1, height, width)
+
+        def marked(i, mask):
+            r, c = (int(v) for v in world_to_pixel(*env.task.object_positions()[i, :2], env.workspace))
+            return bool(mask[0, r, c])
+
+        mask = out["put_back_mask"]
+        others = [i for i in range(env.config.num_objects) if i != held]
+        assert marked(held, mask) is tried_put_backs
+        assert not any(marked(i, mask) for i in others)
+        if not tried_put_backs:
+            assert not mask.any()
+            return
+        # about the object's footprint: more than a disc of 1 cm, less than a disc of 8 cm
+        area = float(mask.sum()) * env.workspace.resolution**2
+        assert np.pi * 0.01**2 < area < np.pi * 0.08**2
+        # a skipping actor whose best GRASP is on the object grasps the next best, off the mask
+        q = torch.zeros(env.action_shape)
+        q[Primitive.GRASP, :, row, col] = 2.0
+        q[Primitive.GRASP, 0] += torch.rand(height, width, generator=torch.Generator().manual_seed(0))
+        net = TensorDictModule(
+            lambda color, q=q: q.expand(*color.shape[:-3], *q.shape), ["color_heightmap"], ["action_value"]
+        )
+        for skip, on_mask in ((None, True), (2.0, False)):
+            actor = RearrangeActor(net, env.action_spec, rotations, skip_tried_radius=skip)
+            chosen = decode_action(int(actor(out.clone())["action"]), rotations, height, width)
+            assert chosen.primitive == Primitive.GRASP and bool(mask[0, chosen.row, chosen.col]) is on_mask
+        # a restored episode keeps its put-backs; a PUSH through empty table leaves them marked
+        restored = env.restore_episode(env.save_episode())
+        assert torch.equal(restored["put_back_mask"], mask)
+        empty_row, empty_col = _empty_pixel(restored)
+        push = encode_action(Primitive.PUSH, 0, empty_row, empty_col, rotations, height, width)
+        out = env.step(restored.set("action", torch.tensor(push)))["next"]
+        assert torch.equal(out["put_back_mask"], mask)
+        # grasped there once more and carried 12 cm away: the surroundings changed
+        out = env.step(out.set("action", torch.tensor(again)))["next"]
+        assert out["holding"].item() and not out["put_back_mask"].any()  # nothing to grasp while holding
+        away = encode_action(
+            Primitive.PLACE,
+            0,
+            row,
+            min(col + int(0.12 / env.workspace.resolution), width - 1),
+            rotations,
+            height,
+            width,
+        )
+        out = env.step(out.set("action", torch.tensor(away)))["next"]
+        assert not out["put_back_mask"].any()
     finally:
         env.close()
 

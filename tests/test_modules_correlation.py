@@ -1,5 +1,6 @@
 """Eq. 3 and Eq. 4 on constructed feature maps and depths, at function and at head level."""
 
+import pytest
 import torch
 
 from rearrange.modules import (
@@ -145,6 +146,10 @@ def test_eq4_depth_term_is_the_overlap_fraction_and_subtracts():
     assert abs(outside[0, 0, 0, 0].item() - 5 / 9) < 1e-6 and abs(outside[0, 0, 0, 2].item() - 3 / 9) < 1e-6
     assert torch.equal(outside[..., 1:4, 1:4], overlap[..., 1:4, 1:4])  # inside, nothing changes
     assert torch.equal(place_value_map(similarity, None), similarity)
+    # a weight of 3: a cell with a third of the footprint on a forbidden cell ties with nothing at all
+    third = torch.full((1, 1, 1, 1), 1 / 3)
+    assert place_value_map(torch.ones(1, 1, 1, 1), third, occupancy_weight=3.0).item() == pytest.approx(0.0)
+    assert place_value_map(torch.ones(1, 1, 1, 1), third).item() == pytest.approx(2 / 3)  # the paper's weight
 
 
 def test_eq4_best_match_wins_when_free_and_its_own_goal_is_not_penalised():

@@ -368,6 +368,21 @@ def test_a_trained_policy_plays_with_the_place_template_it_is_given(trained_run)
         PolicySpec("oracle", place_template="lifted")
 
 
+def test_a_trained_policy_plays_with_the_place_occupancy_weight_it_is_given(trained_run):
+    from rearrange.policies.spec import PolicySpec
+
+    trained = PolicySpec(checkpoint=str(trained_run)).open()
+    assert trained.for_env(None).qnet.place_head.occupancy_weight == 1.0  # the run's (the paper's)
+    heavy = PolicySpec(checkpoint=str(trained_run), place_occupancy_weight=3).open()
+    assert heavy.for_env(None).qnet.place_head.occupancy_weight == 3.0
+    assert "occupancy weight 3" in heavy.identity and "occupancy" not in trained.identity
+    for bad in (0, -1.0, float("inf"), "heavy"):
+        with pytest.raises(ValueError, match="must be 'trained' or a finite weight > 0"):
+            PolicySpec(checkpoint=str(trained_run), place_occupancy_weight=bad)
+    with pytest.raises(ValueError, match="is for a trained policy"):
+        PolicySpec("oracle", place_occupancy_weight=2.0)
+
+
 def test_a_trained_policy_plays_in_envs_with_the_tried_put_backs_it_is_given(trained_run):
     from rearrange.policies.spec import PolicySpec
 

@@ -13,11 +13,16 @@ looks like the current one: the same holding state, and a depth heightmap that `
 (PUSH's success rule) does not tell apart (most recent last, -1 padded). The simulation is
 deterministic, so such an action would lead where it led before: a PUSH that moved nothing, a GRASP
 that missed, a placed object grasped and put back. A policy may skip them
-(``RearrangeActor(skip_tried_radius=...)``). With ``EnvConfig.tried_put_backs``, the list also
-holds every GRASP whose object the next PLACE put back within ``PUT_BACK_RADIUS`` of where it was
-grasped, for as long as the heightmap within ``PUT_BACK_PATCH`` of it has not changed: a put-back
-moves the object by up to a few centimetres, so the whole scene no longer looks the same, yet the
-GRASP would lead to the same put-back.
+(``RearrangeActor(skip_tried_radius=...)``).
+
+``put_back_mask`` [1, H, W] marks the footprint of every object that a PLACE put back where the GRASP
+before it lifted it (within ``PUT_BACK_RADIUS``), for as long as the depth heightmap within
+``PUT_BACK_PATCH`` of it shows no change: a put-back moves the object by a few centimetres, so the
+whole scene no longer looks the same and ``tried_actions`` misses it, and a GRASP anywhere on the
+object (not only where it was grasped before) would lead to the same put-back. The footprint is what
+the PLACE made appear: the pixels that stand higher after it than before it, widened by
+``PUT_BACK_MARGIN``. It is all False unless ``EnvConfig.tried_put_backs``; the actor that skips tried
+actions skips GRASPs there too.
 
 Illegal or malformed actions raise ``ValueError`` before anything moves: the simulation is left
 exactly as it was.
@@ -36,7 +41,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from . import task as _task  # noqa: F401  (registers TabletopRearrange-v1)
-from .actions import NUM_PRIMITIVES, Primitive, decode_action, encode_action, num_actions
+from .actions import NUM_PRIMITIVES, Primitive, decode_action, num_actions
 from .objects import FAMILIES, SHAPE_SETS
 from .primitives import PUSH_BACKOFF, PUSH_SUPPORT_RADIUS, Primitives, RobotMotion
 from .rewards import RewardConfig, depth_changed, goal_distances, place_reward, push_singulated
@@ -57,11 +62,13 @@ OBSERVATION_KEYS = (
     "primitive_mask",
     "rotation_mask",
     "tried_actions",
+    "put_back_mask",
     "step_count",
 )
 TRIED_HISTORY = 16  # the most recent actions that ``tried_actions`` keeps
 PUT_BACK_RADIUS = 0.03  # m: a PLACE this close to the GRASP before it put the object back
 PUT_BACK_PATCH = 0.05  # m: half-side of the heightmap patch around a put-back that must stay unchanged
+PUT_BACK_MARGIN = 0.01  # m: a put-back footprint widened by this (a GRASP at an object's rim lifts it too)
 OUTCOME_KEYS = (
     "grasp_success",
     "push_success",
@@ -111,7 +118,7 @@ class EnvConfig:
     # scene files (docs/scenes.md; files or directories of them): the episode with scenario seed s
     # plays scenes[s % len(scenes)] instead of a generated scenario (scenario, num_objects, shapes unused)
     scenes: tuple[str, ...] = ()
-    # ``tried_actions`` also lists the GRASPs whose object was put back where it was (module doc)
+    # ``put_back_mask`` marks the objects that were put back where they were (module doc)
     tried_put_backs: bool = False
 
     def __post_init__(self):
@@ -253,7 +260,8 @@ class RearrangeEnv(EnvBase):
         self._hang = 0.0  # GRASP: TCP height while closing, which PLACE needs
         self._pre_grasp_distances: np.ndarray | None = None  # goal distances before the last GRASP (Eq. 1)
         self._visited: list[tuple[np.ndarray, bool, int]] = []  # (depth, holding, action) of each step
-        self._put_backs: list[tuple[np.ndarray, int]] = []  # (depth after the PLACE, the GRASP's action)
+        # (depth after the PLACE, its widened footprint, the PLACE's row and col) of each put-back
+        self._put_backs: list[tuple[np.ndarray, np.ndarray, int, int]] = []
 
     # ------------------------------------------------------------------ specs
     @property
@@ -282,6 +290,7 @@ class RearrangeEnv(EnvBase):
             tried_actions=Bounded(
                 -1, num_actions(r, p, p) - 1, shape=(TRIED_HISTORY,), dtype=torch.int64
             ),  # -1: no entry
+            put_back_mask=Categorical(2, shape=(1, p, p), dtype=torch.bool),
             # primitives taken in this episode (TorchRL's StepCounter key; the env counts and truncates
             # itself because the step limit differs per episode: 6 per object, or a scene file's)
             step_count=Bounded(0, cfg_step_limit, shape=(1,), dtype=torch.int64),
@@ -349,6 +358,7 @@ class RearrangeEnv(EnvBase):
             primitive_mask=np.array([True, True, False]),
             rotation_mask=self._rotation_mask(holding=False),
             tried_actions=np.full(TRIED_HISTORY, -1, np.int64),
+            put_back_mask=np.zeros_like(depth, bool),
             step_count=np.zeros(1, np.int64),
         )
         outcome = self._no_outcome()
@@ -453,6 +463,7 @@ class RearrangeEnv(EnvBase):
             primitive_mask=np.array([not holding, not holding, holding]),
             rotation_mask=self._rotation_mask(holding),
             tried_actions=self._tried_actions(before, depth, holding, tensordict.get("action")),
+            put_back_mask=self._put_back_mask(before, depth, holding, primitive, row, col),
         )
         if primitive == Primitive.GRASP and grasp_success:
             obs.update(
@@ -498,39 +509,36 @@ class RearrangeEnv(EnvBase):
             for seen, was_holding, taken in self._visited
             if was_holding == holding and not depth_changed(seen, depth, cfg, resolution)
         ]
-        if self.config.tried_put_backs and not holding:  # GRASPs, for a policy that may grasp
-            # older than every action of the scene test, so that those keep their place in the history
-            tried = self._put_backs_still_in_place(depth, action) + tried
         tried = list(dict.fromkeys(reversed(tried)))[:TRIED_HISTORY][::-1]  # unique, the most recent kept
         return np.array(tried + [-1] * (TRIED_HISTORY - len(tried)), np.int64)
 
-    def _put_backs_still_in_place(self, depth: np.ndarray, action) -> list[int]:
-        """Record the step that ends in ``depth`` if it put back the object of the GRASP before it;
-        return, in every orientation, the GRASPs of the put-backs whose surroundings ``depth`` still
-        shows unchanged."""
-        _, rotations, height, width = self.action_shape
-        resolution = self.workspace.resolution
-        previous = self._visited[-2][2] if len(self._visited) >= 2 else None
-        now = decode_action(int(torch.as_tensor(action)), rotations, height, width)
-        if now.primitive == Primitive.PLACE and previous is not None:
+    def _put_back_mask(self, before: dict, depth: np.ndarray, holding: bool, primitive, row: int, col: int):
+        """``put_back_mask`` of the scene ``depth`` after the step (module doc); records the put-back that
+        the step ends, if it is one."""
+        mask = np.zeros_like(depth, bool)
+        if not self.config.tried_put_backs:
+            return mask
+        rotations, height, width = self.action_shape[1:]
+        resolution, rewards = self.workspace.resolution, self.config.rewards
+        previous = self._visited[-2][2] if len(self._visited) >= 2 else None  # _tried_actions recorded this step
+        if primitive == Primitive.PLACE and previous is not None:
             grasp = decode_action(previous, rotations, height, width)
             if (
                 grasp.primitive == Primitive.GRASP
-                and np.hypot(now.row - grasp.row, now.col - grasp.col) * resolution <= PUT_BACK_RADIUS
+                and np.hypot(row - grasp.row, col - grasp.col) * resolution <= PUT_BACK_RADIUS
             ):
-                self._put_backs.append((depth.astype(np.float16), previous))
+                appeared = torch.as_tensor(depth - before["depth_heightmap"] > rewards.push_min_change)
+                widen = int(round(PUT_BACK_MARGIN / resolution))
+                footprint = torch.nn.functional.max_pool2d(appeared[None].float(), 2 * widen + 1, 1, widen)[0] > 0
+                self._put_backs.append((depth.astype(np.float16), footprint.numpy(), row, col))
+        if holding:  # nothing to grasp
+            return mask
         half = int(round(PUT_BACK_PATCH / resolution))
-        listed = []
-        for seen, grasp_action in self._put_backs:
-            g = decode_action(grasp_action, rotations, height, width)
-            rows, cols = slice(max(g.row - half, 0), g.row + half + 1), slice(max(g.col - half, 0), g.col + half + 1)
-            if not depth_changed(seen[..., rows, cols], depth[..., rows, cols], self.config.rewards, resolution):
-                # every orientation of a GRASP there (k and k + R/2 are the same parallel-jaw grasp)
-                listed += [
-                    encode_action(Primitive.GRASP, k, g.row, g.col, rotations, height, width)
-                    for k in range(rotations // 2)
-                ]
-        return listed
+        for seen, footprint, r, c in self._put_backs:
+            rows, cols = slice(max(r - half, 0), r + half + 1), slice(max(c - half, 0), c + half + 1)
+            if not depth_changed(seen[..., rows, cols], depth[..., rows, cols], rewards, resolution):
+                mask |= footprint
+        return mask
 
     # ------------------------------------------------------------------ save / restore
     def save_episode(self) -> dict:
@@ -545,7 +553,7 @@ class RearrangeEnv(EnvBase):
             hang=self._hang,
             pre_grasp_distances=self._pre_grasp_distances,
             visited=[(depth.copy(), held, action) for depth, held, action in self._visited],
-            put_backs=[(depth.copy(), action) for depth, action in self._put_backs],
+            put_backs=[(depth.copy(), footprint.copy(), r, c) for depth, footprint, r, c in self._put_backs],
             grasp_yaw=self.primitives.grasp_yaw,
             gripper_target=self.motion.gripper_target,
             drive_targets=self.task.agent.robot.get_drive_targets().cpu().numpy(),
@@ -576,13 +584,17 @@ class RearrangeEnv(EnvBase):
         self.steps, self.held_object, self._hang = state["steps"], state["held_object"], state["hang"]
         self._pre_grasp_distances = state["pre_grasp_distances"]
         self._visited = [(depth.copy(), held, action) for depth, held, action in state.get("visited", [])]
-        self._put_backs = [(depth.copy(), action) for depth, action in state.get("put_backs", [])]
+        # (a state saved when put-backs were listed GRASPs holds pairs, which carry no footprint)
+        saved = [entry for entry in state.get("put_backs", []) if len(entry) == 4]
+        self._put_backs = [(depth.copy(), footprint.copy(), r, c) for depth, footprint, r, c in saved]
         self.primitives.grasp_yaw = state["grasp_yaw"]
         self._obs = {k: v.copy() for k, v in state["obs"].items()}
         if "rotation_mask" not in self._obs:  # saved before PLACE rotations had a mask
             self._obs["rotation_mask"] = self._rotation_mask(bool(self._obs["holding"][0]))
         if "tried_actions" not in self._obs:  # saved before the env kept them
             self._obs["tried_actions"] = np.full(TRIED_HISTORY, -1, np.int64)
+        if "put_back_mask" not in self._obs:  # saved before the env kept it
+            self._obs["put_back_mask"] = np.zeros_like(self._obs["depth_heightmap"], bool)
         if "step_count" not in self._obs:  # saved before the env wrote it
             self._obs["step_count"] = np.array([self.steps], np.int64)
         self._update_action_mask(self._obs["rotation_mask"])

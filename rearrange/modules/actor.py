@@ -14,7 +14,9 @@
 one): the same primitive and rotation (for GRASP, either of its two symmetric rotations) within that
 many pixels. The simulation is deterministic, so such a repeat would lead where it led before; without
 the rule, a greedy policy whose Q maps do not change with the scene repeats an action that changed
-nothing until the step limit.
+nothing until the step limit. It also skips every GRASP, in any rotation, on the env's
+``put_back_mask`` (the footprints of objects that a PLACE put back where they were grasped, while their
+surroundings stay unchanged): grasped anywhere, such an object is put back again.
 
 ``add_exploration(actor)`` appends TorchRL's ``EGreedyModule`` with ``action_mask_key="action_mask"``, so a
 random action is drawn uniformly among the *legal* flat actions only.
@@ -58,6 +60,18 @@ def tried_repeats(tried_actions: torch.Tensor, action_shape: tuple[int, int, int
     return out.reshape(*batch, primitives, rotations, height, width)
 
 
+def put_back_grasps(put_back_mask: torch.Tensor, action_shape: tuple[int, int, int, int]) -> torch.Tensor:
+    """The GRASPs on put-back objects: bool [*B, 1, H, W] (the env's ``put_back_mask``) -> bool
+    [*B, 3, R, H, W], True at every rotation of a GRASP on a marked pixel."""
+    primitives, rotations, height, width = action_shape
+    if put_back_mask.shape[-2:] != (height, width):
+        raise ValueError(f"expected put_back_mask [..., 1, {height}, {width}], got {tuple(put_back_mask.shape)}")
+    batch = put_back_mask.shape[:-3]
+    out = torch.zeros(*batch, primitives, rotations, height, width, dtype=torch.bool, device=put_back_mask.device)
+    out[..., Primitive.GRASP, :, :, :] = put_back_mask.bool()[..., :1, :, :]
+    return out
+
+
 def mask_action_values(
     action_value: torch.Tensor,
     primitive_mask: torch.Tensor,
@@ -99,8 +113,9 @@ def mask_action_values(
 class PrimitiveMask(nn.Module):
     """``mask_action_values`` as a module (wrap it in a ``TensorDictModule``).
 
-    ``skip_tried_radius`` (pixels; None: off): the module takes the env's ``tried_actions``
-    as its last input and skips their repeats (``tried_repeats``).
+    ``skip_tried_radius`` (pixels; None: off): the module takes the env's ``tried_actions`` and
+    ``put_back_mask`` as its last two inputs and skips the repeats of the former (``tried_repeats``)
+    and the GRASPs on the latter (``put_back_grasps``).
     """
 
     def __init__(self, skip_tried_radius: float | None = None):
@@ -111,13 +126,11 @@ class PrimitiveMask(nn.Module):
 
     def forward(self, action_value: torch.Tensor, primitive_mask: torch.Tensor, *masks: torch.Tensor):
         if self.skip_tried_radius is None:
-            rotation_mask, tried_actions = (masks[0] if masks else None), None
-        else:
-            *rest, tried_actions = masks
-            rotation_mask = rest[0] if rest else None
-        skipped = None
-        if tried_actions is not None:
-            skipped = tried_repeats(tried_actions, tuple(action_value.shape[-4:]), self.skip_tried_radius)
+            return mask_action_values(action_value, primitive_mask, masks[0] if masks else None)
+        *rest, tried_actions, put_back_mask = masks
+        shape = tuple(action_value.shape[-4:])
+        skipped = tried_repeats(tried_actions, shape, self.skip_tried_radius) | put_back_grasps(put_back_mask, shape)
+        rotation_mask = rest[0] if rest else None
         return mask_action_values(action_value, primitive_mask, rotation_mask, skipped)
 
 
@@ -139,8 +152,9 @@ class RearrangeActor(TensorDictSequential):
         rotation_mask_key: the env's legal (primitive, rotation) pairs [*B, 3, R] (``"rotation_mask"``):
             give it when acting in ``RearrangeEnv``, whose wrist cannot execute every PLACE rotation
             (the env refuses those); None masks by primitive only (e.g. a task of your own).
-        skip_tried_radius: pixels (None: off): skip repeats of the env's ``tried_actions``
-            (module doc), read from ``tried_actions_key``.
+        skip_tried_radius: pixels (None: off): skip repeats of the env's ``tried_actions`` and GRASPs
+            on its ``put_back_mask`` (module doc), read from ``tried_actions_key`` and
+            ``put_back_mask_key``.
     """
 
     def __init__(
@@ -157,6 +171,7 @@ class RearrangeActor(TensorDictSequential):
         rotation_mask_key: NestedKey | None = None,
         skip_tried_radius: float | None = None,
         tried_actions_key: NestedKey = "tried_actions",
+        put_back_mask_key: NestedKey = "put_back_mask",
         device=None,
     ):
         if num_rotations is None:
@@ -176,7 +191,7 @@ class RearrangeActor(TensorDictSequential):
         spec = action_spec(num_rotations, height, width, device)  # the actor's own, without a live mask
         mask_keys = [primitive_mask_key] + ([rotation_mask_key] if rotation_mask_key is not None else [])
         if skip_tried_radius is not None:
-            mask_keys.append(tried_actions_key)
+            mask_keys += [tried_actions_key, put_back_mask_key]
         masker = TensorDictModule(
             PrimitiveMask(skip_tried_radius),
             in_keys=[action_value_key, *mask_keys],

@@ -8,6 +8,7 @@ re-validates, so ``replace(config, backbone="vgg16")`` is the way to derive an a
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Union
@@ -59,10 +60,10 @@ def _positive_int(name: str, value) -> None:
 
 
 def _non_negative_number(name: str, value, strictly: bool = False) -> None:
-    bad = isinstance(value, bool) or not isinstance(value, (int, float))
+    bad = isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
     if bad or value < 0 or (strictly and value == 0):
         bound = "> 0" if strictly else ">= 0"
-        raise ValueError(f"{name}={value!r} must be a number {bound}")
+        raise ValueError(f"{name}={value!r} must be a finite number {bound}")
 
 
 @dataclass
@@ -125,6 +126,10 @@ class QNetConfig:
             the footprint. ``"lifted"``: both keep only the pixels that the grasp emptied (the
             pre-grasp depth heightmap above the current one: the held object, seen leaving), so that
             Eq. 4 compares the object alone (this project's lever; docs/ablations.md).
+        place_occupancy_weight: the weight w of Eq. 4's occupancy term, Q = similarity - w * occupancy
+            (> 0; 1 is the paper's). Larger, a look-alike's template match no longer outweighs
+            landing on an object that is there now or on another object's goal (this project's
+            lever; docs/ablations.md). Eq. 4 has no weights that depend on it.
         occupancy_height: metres above the table from which a heightmap cell counts as occupied.
         occupancy_stride: heightmap pixels per cell of the occupancy grid Eq. 4's depth term uses.
         goal_match_temperature: softmax temperature that locates the held object's own goal (the
@@ -153,6 +158,7 @@ class QNetConfig:
     place_pixel_stride: Union[int, None] = None
     place_crop_cells: int = 3
     place_template: str = "window"
+    place_occupancy_weight: float = 1.0
     occupancy_height: float = 0.01
     occupancy_stride: int = 4
     goal_match_temperature: float = 0.02
@@ -218,6 +224,7 @@ class QNetConfig:
             raise ValueError(
                 f"place_template={self.place_template!r} is not supported: allowed {list(PLACE_TEMPLATES)}"
             )
+        _non_negative_number("place_occupancy_weight", self.place_occupancy_weight, strictly=True)
         _non_negative_number("occupancy_height", self.occupancy_height)
         _positive_int("occupancy_stride", self.occupancy_stride)
         _non_negative_number("goal_match_temperature", self.goal_match_temperature, strictly=True)

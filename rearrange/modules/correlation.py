@@ -192,11 +192,15 @@ def forbidden_cells(
     return torch.maximum(current_occupancy, goal_occupancy * (1.0 - own_goal))
 
 
-def place_value_map(similarity: torch.Tensor, depth_occupancy: torch.Tensor | None) -> torch.Tensor:
-    """Eq. 4: phi_place = phi_similarity - phi_depth (``depth_occupancy`` None: the ablation without it).
+def place_value_map(
+    similarity: torch.Tensor, depth_occupancy: torch.Tensor | None, occupancy_weight: float = 1.0
+) -> torch.Tensor:
+    """Eq. 4: phi_place = phi_similarity - w * phi_depth (``depth_occupancy`` None: the ablation without it).
 
-    Shapes: both [N, R, H, W] -> [N, R, H, W].
+    The paper's ``w`` is 1. A larger ``occupancy_weight`` lets a look-alike's template match no longer
+    outweigh landing on an object that is there now, or on another object's goal (this project's
+    lever, ``QNetConfig.place_occupancy_weight``). Shapes: both [N, R, H, W] -> [N, R, H, W].
     """
     if depth_occupancy is None:
         return similarity
-    return similarity - depth_occupancy
+    return similarity - occupancy_weight * depth_occupancy

@@ -156,7 +156,7 @@ class PlaceHead(nn.Module):
         similarity_k(p) = mean over frames a of template_similarity(template of frame a turned by
         theta_s, goal features of frame a + f) brought back to the heightmap frame. With F = R (faithful)
         no crop is turned: the yaw change comes from pairing frames; with F = 1 it is all crop turning.
-        Q_k(p) = scale * place_value_map(similarity_k(p), depth_occupancy_k(p)) + bias.
+        Q_k(p) = scale * place_value_map(similarity_k(p), depth_occupancy_k(p), occupancy_weight) + bias.
         ``centred``: templates and goal windows are cut from ``centre``-d feature maps.
         ``outside_forbidden``: cells beyond the heightmap count as forbidden in the occupancy term.
         ``template`` (one of ``PLACE_TEMPLATES``): ``"window"`` (the paper's) matches the whole crop
@@ -182,12 +182,14 @@ class PlaceHead(nn.Module):
         centred: bool = True,
         outside_forbidden: bool = False,
         template: str = "window",
+        occupancy_weight: float = 1.0,
     ):
         super().__init__()
         if template not in PLACE_TEMPLATES:
             raise ValueError(f"template={template!r} is not supported: allowed {list(PLACE_TEMPLATES)}")
         self.num_rotations = num_rotations
         self.template = template
+        self.occupancy_weight = occupancy_weight
         self.outside_forbidden = outside_forbidden
         self.centred = centred
         self.crop_cells = crop_cells
@@ -233,7 +235,7 @@ class PlaceHead(nn.Module):
             # the footprint window covers the template's window on the heightmap
             window_px = self.crop_cells * frames.canvas[0] / grasp_features.shape[-2]
             occupancy = self.depth_occupancy(similarity, grasp_pixel, depth, goal_depth, held_depth, window_px)
-        return self.scale * place_value_map(similarity, occupancy) + self.bias
+        return self.scale * place_value_map(similarity, occupancy, self.occupancy_weight) + self.bias
 
     def similarity(
         self, grasp_features, goal_features, grasp_pixel, frames: RotationFrames, held: torch.Tensor | None = None

@@ -117,6 +117,7 @@ class RearrangeQNetwork(nn.Module):
             centred=config.centre_correlations,
             outside_forbidden=config.place_outside_forbidden,
             template=config.place_template,
+            occupancy_weight=config.place_occupancy_weight,
         )
         # Eq. 4's own features: a frozen copy of the shared trunks as built, or the pooled heightmaps
         self.place_trunks = None

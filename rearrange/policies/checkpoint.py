@@ -19,7 +19,12 @@ import torch
 from tensordict import TensorDictBase
 
 POLICY_FORMAT = "rearrange-policy-1"
-DECISION_KEYS = ("policy.skip_tried_radius", "model.place_template", "env.tried_put_backs")
+DECISION_KEYS = (
+    "policy.skip_tried_radius",
+    "model.place_template",
+    "model.place_occupancy_weight",
+    "env.tried_put_backs",
+)
 """The config values a trained policy may play with other than its run's: no weight depends on them."""
 
 
@@ -143,7 +148,7 @@ class TrainedPolicy:
             workspace_size=e.workspace_size,
             camera_pixels=e.camera_pixels,
             robot=e.robot,
-            tried_put_backs=e.tried_put_backs,  # what its skip rule reads in tried_actions
+            tried_put_backs=e.tried_put_backs,  # what its skip rule reads in put_back_mask
         )
 
     def __call__(self, td: TensorDictBase) -> TensorDictBase:

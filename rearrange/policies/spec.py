@@ -23,6 +23,7 @@ class PolicySpec:
     of a trained policy: 'trained' (its run's ``policy.skip_tried_radius``), 'off', or metres;
     ``place_template``: 'trained' (its run's ``model.place_template``) or one of
     ``rearrange.modules.config.PLACE_TEMPLATES`` (Eq. 4 has no weights of its own to refit);
+    ``place_occupancy_weight``: 'trained' (its run's ``model.place_occupancy_weight``) or a weight > 0;
     ``tried_put_backs``: 'trained' (its run's ``env.tried_put_backs``), 'on' or 'off'."""
 
     name: str = "oracle"
@@ -33,6 +34,7 @@ class PolicySpec:
     seed: int = 0
     skip_tried_radius: float | str = "trained"
     place_template: str = "trained"
+    place_occupancy_weight: float | str = "trained"
     tried_put_backs: str = "trained"
 
     def __post_init__(self):
@@ -52,6 +54,11 @@ class PolicySpec:
             raise ValueError(
                 f"place_template={self.place_template!r} is not supported: allowed {['trained', *PLACE_TEMPLATES]}"
             )
+        weight = self.place_occupancy_weight
+        if weight != "trained" and (
+            isinstance(weight, (bool, str)) or not isinstance(weight, (int, float)) or not 0 < weight < float("inf")
+        ):
+            raise ValueError(f"place_occupancy_weight={weight!r} must be 'trained' or a finite weight > 0")
         if self.tried_put_backs not in ("trained", "on", "off"):
             raise ValueError(f"tried_put_backs={self.tried_put_backs!r}: give 'trained', 'on' or 'off'")
         if self.decision() and not self.trained:
@@ -68,6 +75,8 @@ class PolicySpec:
             out["policy.skip_tried_radius"] = None if self.skip_tried_radius == "off" else self.skip_tried_radius
         if self.place_template != "trained":
             out["model.place_template"] = self.place_template
+        if self.place_occupancy_weight != "trained":
+            out["model.place_occupancy_weight"] = float(self.place_occupancy_weight)
         if self.tried_put_backs != "trained":
             out["env.tried_put_backs"] = self.tried_put_backs == "on"
         return out
@@ -99,6 +108,8 @@ class PolicySpec:
             identity += f", skipping tried actions within {trained.config.policy.skip_tried_radius} m"
         if trained.config.model.place_template != "window":
             identity += f", Eq. 4 template {trained.config.model.place_template!r}"
+        if trained.config.model.place_occupancy_weight != 1.0:
+            identity += f", Eq. 4 occupancy weight {trained.config.model.place_occupancy_weight:g}"
         if trained.config.env.tried_put_backs:
             identity += ", put-backs tried"
         return OpenPolicy(label, trained.env_overrides(), identity, lambda env: trained)

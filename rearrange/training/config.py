@@ -57,7 +57,7 @@ class EnvSection:
     max_steps: Union[int, None] = None
     rewards: RewardConfig = field(default_factory=RewardConfig)
     scenes: tuple[str, ...] = ()  # scene files or directories to train on (docs/scenes.md) instead of generated scenes
-    tried_put_backs: bool = False  # tried_actions also lists GRASPs whose object was put back (RearrangeEnv)
+    tried_put_backs: bool = False  # put_back_mask marks the objects put back where they were (RearrangeEnv)
 
 
 @dataclass
