@@ -105,6 +105,33 @@ def test_regrasp_placed():
     assert cause(episode(GOALS, [placed, lifted, placed, lifted, placed], steps)) == "regrasp_placed"
 
 
+def test_put_backs_count_the_places_that_left_the_object_where_it_was_lifted():
+    before = [[0.1, 0.1, 0], [0.3, 0.1, 0]]
+    lifted = [[0.1, 0.1, UP], [0.3, 0.1, 0]]
+    back = [[0.12, 0.1, 0], [0.3, 0.1, 0]]  # 2 cm from where it was lifted: a put-back
+    moved = [[0.05, 0.1, 0], [0.3, 0.1, 0]]  # 7 cm on: not one
+    steps = [(GRASP, True, 0), (PLACE, False, -1)] * 2
+    facts = episode_facts(episode(GOALS, [before, lifted, back, lifted, moved], steps), (R, P, P), THRESHOLD)
+    assert facts["put_backs"] == 1
+    records = [
+        record_from_episode(
+            episode(GOALS, [before, lifted, back, lifted, moved], steps), (R, P, P), THRESHOLD, "general", 0
+        ),
+        record_from_episode(
+            episode(GOALS, [before, lifted, [[0.01, 0.0, 0], [0.3, 0.1, 0]]], steps[:2]),
+            (R, P, P),
+            THRESHOLD,
+            "general",
+            1,
+        ),
+    ]
+    assert [r.put_backs for r in records] == [1, 0]
+    summary = summarize(records)
+    assert summary["put_backs_per_episode"] == 0.5
+    # PLACE errors 15.6 cm and 11.2 cm (beyond twice the 5 cm threshold: far off) and 1 cm
+    assert summary["place_far_rate"] == pytest.approx(2 / 3)
+
+
 def test_disturbed_placed():
     placed = [[0.0, 0.0, 0], [0.3, 0.1, 0]]
     knocked = [[0.08, 0.0, 0], [0.3, 0.1, 0]]

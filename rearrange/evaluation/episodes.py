@@ -9,7 +9,8 @@ them): a rollout, a collector's batch or ``run_episode`` give the same record
 (``record_from_episode``). Beyond the paper's metrics it reads the privileged keys (object and goal
 positions, the held object), which the policy never sees, for the diagnostics: ``placed_regrasps``
 (successful GRASPs of an object already within the completion threshold of its goal: wasted
-steps), ``place_errors`` (the held object's distance to its goal after each PLACE) and the
+steps), ``put_backs`` (PLACEs that left the object where its GRASP had lifted it: two wasted
+primitives), ``place_errors`` (the held object's distance to its goal after each PLACE) and the
 episode's ``failure_cause`` (``rearrange.evaluation.failures``).
 """
 
@@ -27,7 +28,7 @@ from rearrange.envs.actions import decode_action
 from rearrange.envs.tally import PrimitiveTally
 from rearrange.envs.torchrl_env import OUTCOME_KEYS, PRIVILEGED_KEYS
 
-from .failures import LOOP_REPEATS, count_causes, episode_facts, failure_cause
+from .failures import LOOP_REPEATS, NEAR_FACTOR, count_causes, episode_facts, failure_cause
 
 
 @dataclass
@@ -52,6 +53,7 @@ class EpisodeRecord:
     total_reward: float
     wall_time_s: float
     failure_cause: str | None = None  # one of FAILURE_CAUSES; None when completed
+    put_backs: int = 0  # PLACEs that left the object where its GRASP had lifted it (episode_facts)
     scene: str | None = None  # the scene file's name (its stem) when the episode played one
     actions: list[list[int]] = field(default_factory=list)  # (primitive, rotation, row, col) per step
     place_errors: list[float] = field(default_factory=list)  # metres, the held object's goal distance after each PLACE
@@ -114,6 +116,7 @@ def record_from_episode(
         total_reward=float(episode["next", "reward"].sum()),
         wall_time_s=wall_time_s,
         failure_cause=failure_cause(facts),
+        put_backs=facts["put_backs"],
         scene=scene,
         actions=actions,
         place_errors=facts["place_errors"],
@@ -221,8 +224,9 @@ def summarize(records: list[EpisodeRecord]) -> dict:
     """The paper's metrics over episodes: completion rate (with its standard error), mean planning
     steps and primitives over completed episodes (with std), GRASP success rate, GRASP-after-PUSH
     success rate; and the diagnostics of the module doc: the share of successful GRASPs that lifted an
-    already placed object, and over all PLACEs the median goal distance of the placed object and the
-    share within the completion threshold."""
+    already placed object, the put-backs per episode (``episode_facts``), and over all PLACEs the
+    median goal distance of the placed object, the share within the completion threshold and the
+    share beyond ``NEAR_FACTOR`` times it (far off)."""
     n = len(records)
     done = [r for r in records if r.completed]
     rate = len(done) / n if n else 0.0
@@ -246,6 +250,8 @@ def summarize(records: list[EpisodeRecord]) -> dict:
         "placed_regrasp_rate": _rate(sum(r.placed_regrasps for r in records), successes),
         "median_place_error_m": float(np.median(place_errors)) if len(place_errors) else None,
         "place_within_threshold_rate": float(np.mean(place_errors < threshold)) if len(place_errors) else None,
+        "place_far_rate": float(np.mean(place_errors > NEAR_FACTOR * threshold)) if len(place_errors) else None,
+        "put_backs_per_episode": float(np.mean([r.put_backs for r in records])) if n else None,
         "out_of_workspace_episodes": sum(r.terminated_reason == "out_of_workspace" for r in records),
         "unreached_motions": sum(r.unreached_motions for r in records),
         # failed episodes that took one action LOOP_REPEATS times in a row or more (stuck in a loop)

@@ -5,8 +5,9 @@ The cause is decided from an episode's TensorDict alone (a rollout, ``[T]`` step
 keys, and the privileged keys ``object_positions``, ``goal_positions``, ``object_mask`` and
 ``held_object`` (``rearrange.envs.torchrl_env.PRIVILEGED_KEYS``), which the policy never sees.
 
-Beside the cause, ``episode_facts`` reports ``longest_repeat``, the most times one action was taken
-in a row: an episode that ends repeating an action (``LOOP_REPEATS`` times or more) is stuck in a
+Beside the cause, ``episode_facts`` reports ``put_backs``, the PLACEs that left the held object
+within ``PUT_BACK_RADIUS`` (x, y) of where it lay before the GRASP that lifted it (a pick-and-place
+that moved nothing), and ``longest_repeat``, the most times one action was taken in a row: an episode that ends repeating an action (``LOOP_REPEATS`` times or more) is stuck in a
 loop whatever its cause, since the simulation is deterministic and a greedy policy that sees the
 same scene takes the same action (``policy.skip_tried_radius`` breaks such loops).
 
@@ -38,6 +39,7 @@ import torch
 from tensordict import TensorDictBase
 
 from rearrange.envs.actions import Primitive, decode_action
+from rearrange.envs.torchrl_env import PUT_BACK_RADIUS
 
 FAILURE_CAUSES = (
     "worker_died",
@@ -87,7 +89,8 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
         return (positions - goals).norm(dim=-1)
 
     n = len(goals)
-    failed_grasps = placed_regrasps = disturbed = 0
+    failed_grasps = placed_regrasps = disturbed = put_backs = 0
+    lifted_from: dict[int, torch.Tensor] = {}  # where each held object lay before its GRASP
     push_progress = 0.0
     lifted = [False] * n
     last_place_error: list[float | None] = [None] * n
@@ -98,6 +101,7 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
         if primitive == Primitive.GRASP:
             if grasp_success[t] and held_after[t] >= 0:
                 lifted[held_after[t]] = True
+                lifted_from[held_after[t]] = before_all[t][held_after[t]]
                 placed_regrasps += int(d_before[held_after[t]] < threshold)
             elif not grasp_success[t]:
                 failed_grasps += 1
@@ -105,6 +109,9 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
             error = float(d_after[held_before[t]])
             last_place_error[held_before[t]] = error
             place_errors.append(error)
+            origin = lifted_from.pop(held_before[t], None)
+            if origin is not None:
+                put_backs += int((after_all[t][held_before[t], :2] - origin[:2]).norm() < PUT_BACK_RADIUS)
         elif primitive == Primitive.PUSH:
             push_progress += float(d_before.sum() - d_after.sum())
         knocked = (d_before < threshold) & (d_after >= threshold)
@@ -129,6 +136,7 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
         grasps=primitives.count(Primitive.GRASP),
         failed_grasps=failed_grasps,
         placed_regrasps=placed_regrasps,
+        put_backs=put_backs,
         disturbed_placed=disturbed,
         push_progress_m=push_progress,
         misplaced=misplaced,

@@ -197,22 +197,26 @@ def markdown_report(results: dict, label: str, reference: dict | None = None, re
         "## Diagnostics (ours)",
         "",
         "Re-grasps = successful GRASPs of an object already within the completion threshold of its goal; "
-        "PLACE error = the placed object's goal distance after each PLACE; stuck in a loop = "
-        f"one action taken {LOOP_REPEATS} or more times in a row.",
+        "put-back = a PLACE that left the object within 3 cm of where its GRASP lifted it; "
+        "PLACE error = the placed object's goal distance after each PLACE (far: beyond twice the threshold); "
+        f"stuck in a loop = one action taken {LOOP_REPEATS} or more times in a row.",
         "",
-        "| setting | re-grasps of placed objects | median PLACE error | PLACEs within threshold | "
-        "motions short of their target | failed episodes stuck in a loop |",
-        "|---|---|---|---|---|---|",
+        "| setting | re-grasps of placed objects | put-backs per episode | median PLACE error | "
+        "PLACEs within threshold | PLACEs far off | motions short of their target | failed episodes stuck in a loop |",
+        "|---|---|---|---|---|---|---|---|",
     ]
+
+    def percent(value):
+        return "–" if value is None else f"{100 * value:.1f}%"
+
     for name, r in results.items():
-        regrasp, error, within = (
-            r.get(k) for k in ("placed_regrasp_rate", "median_place_error_m", "place_within_threshold_rate")
-        )
+        error, put_backs = r.get("median_place_error_m"), r.get("put_backs_per_episode")
         rows.append(
-            f"| {name} | {'–' if regrasp is None else f'{100 * regrasp:.1f}%'} | "
+            f"| {name} | {percent(r.get('placed_regrasp_rate'))} | "
+            f"{'–' if put_backs is None else f'{put_backs:.2f}'} | "
             f"{'–' if error is None else f'{100 * error:.1f} cm'} | "
-            f"{'–' if within is None else f'{100 * within:.1f}%'} | {r.get('unreached_motions', 0)} | "
-            f"{r.get('looping_failures', '–')} |"
+            f"{percent(r.get('place_within_threshold_rate'))} | {percent(r.get('place_far_rate'))} | "
+            f"{r.get('unreached_motions', 0)} | {r.get('looping_failures', '–')} |"
         )
     rows += [
         "",
