@@ -127,6 +127,12 @@ def test_bad_configuration_is_a_clear_error(capsys):
     assert "'near' is not 'trained', 'off' or a radius" in capsys.readouterr().err
     assert main(["eval", "--skip-tried-radius", "0.02", "--episodes", "1"]) == 2  # the oracle has no such rule
     assert "is for a trained policy" in capsys.readouterr().err
+    for bad in ("heavy", "0", "-1", "inf"):
+        assert main(["eval", "--place-occupancy-weight", bad, "--episodes", "1"]) == 2
+        err = capsys.readouterr().err
+        assert f"'{bad}'" in err and ("give 'trained' or a weight > 0" in err or "finite and > 0" in err)
+    assert main(["eval", "--place-occupancy-weight", "3", "--episodes", "1"]) == 2  # the oracle has no Eq. 4
+    assert "is for a trained policy" in capsys.readouterr().err
 
 
 def test_bench_train_splits_real_iterations_into_env_decision_and_learning(capsys, tmp_path, monkeypatch):

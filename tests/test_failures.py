@@ -107,7 +107,7 @@ def test_regrasp_placed():
 
 def test_put_backs_count_the_places_that_left_the_object_where_it_was_lifted():
     before = [[0.1, 0.1, 0], [0.3, 0.1, 0]]
-    lifted = [[0.1, 0.1, UP], [0.3, 0.1, 0]]
+    lifted = [[0.5, 0.5, UP], [0.3, 0.1, 0]]  # held at the rest pose, far from where it was lifted
     back = [[0.12, 0.1, 0], [0.3, 0.1, 0]]  # 2 cm from where it was lifted: a put-back
     moved = [[0.05, 0.1, 0], [0.3, 0.1, 0]]  # 7 cm on: not one
     steps = [(GRASP, True, 0), (PLACE, False, -1)] * 2

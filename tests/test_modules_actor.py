@@ -13,6 +13,7 @@ from rearrange.modules import (
     action_spec,
     add_exploration,
     mask_action_values,
+    put_back_grasps,
     tried_repeats,
 )
 from rearrange.testing import random_observation
@@ -164,6 +165,18 @@ def test_tried_repeats_cover_a_disc_of_the_same_primitive_and_rotation_and_both_
     grasp_rotations = skipped[0, Primitive.GRASP].flatten(1).any(-1).tolist()
     assert grasp_rotations == [False, True, False, True]  # k and k + R/2 are one parallel-jaw grasp
     assert not skipped[0, Primitive.PLACE].any()
+
+
+def test_put_back_grasps_cover_every_rotation_of_a_grasp_on_the_mask_and_nothing_else():
+    mask = torch.zeros(2, 1, SIZE, SIZE, dtype=torch.bool)
+    mask[0, 0, 2:4, 5] = True
+    skipped = put_back_grasps(mask, (3, R, SIZE, SIZE))
+    assert skipped.shape == (2, 3, R, SIZE, SIZE) and not skipped[1].any()
+    assert skipped[0, Primitive.GRASP].sum() == 2 * R and skipped[0, Primitive.GRASP, :, 3, 5].all()
+    assert not skipped[0, Primitive.PUSH].any() and not skipped[0, Primitive.PLACE].any()
+    for bad in (mask[:, 0], torch.zeros(2, 2, SIZE, SIZE, dtype=torch.bool), mask[..., :-1]):
+        with pytest.raises(ValueError, match=r"expected put_back_mask \[\*B, 1,"):
+            put_back_grasps(bad, (3, R, SIZE, SIZE))
 
 
 def test_skipping_never_leaves_a_sample_without_a_legal_action():

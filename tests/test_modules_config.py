@@ -41,6 +41,12 @@ def test_bad_value_raises_naming_value_and_allowed(field, value, allowed):
     assert allowed in str(err.value)
 
 
+def test_an_occupancy_weight_needs_the_occupancy_term():
+    with pytest.raises(ValueError, match="place_occupancy_weight=3.0 weighs Eq. 4's occupancy term"):
+        QNetConfig(place_occupancy_weight=3.0, place_depth_correlation="off")
+    assert QNetConfig(place_occupancy_weight=1.0, place_depth_correlation="off").place_occupancy_weight == 1.0
+
+
 def test_rotations_must_split_into_fast_frames():
     with pytest.raises(ValueError, match=r"num_rotations=6 must be a multiple of fast_frames=4.*\[1, 2\]"):
         QNetConfig(mode="fast", num_rotations=6)

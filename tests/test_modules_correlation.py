@@ -152,6 +152,19 @@ def test_eq4_depth_term_is_the_overlap_fraction_and_subtracts():
     assert place_value_map(torch.ones(1, 1, 1, 1), third).item() == pytest.approx(2 / 3)  # the paper's weight
 
 
+def test_the_place_head_weighs_its_occupancy_term():
+    scene = eq4_scene(goal_spot_taken=True)
+    paper, heavy = (PlaceHead(4, crop_cells=3, occupancy_stride=1, occupancy_weight=w) for w in (1.0, 3.0))
+    alone = PlaceHead(4, crop_cells=3, occupancy_stride=1, place_depth_correlation=False)
+    with torch.no_grad():
+        q_paper, q_heavy, similarity = paper(*scene), heavy(*scene), alone(*scene)
+    # Q = similarity - w * occupancy (scale 1, bias 0 as built): the heavy head subtracts it three times
+    assert torch.allclose(q_heavy - similarity, 3 * (q_paper - similarity), atol=1e-5)
+    assert (q_paper < similarity - 0.1).any()  # the occupied spot is in view: the term is not zero
+    with pytest.raises(ValueError, match="occupancy_weight=0 must be a finite number > 0"):
+        PlaceHead(4, occupancy_weight=0)
+
+
 def test_eq4_best_match_wins_when_free_and_its_own_goal_is_not_penalised():
     head = PlaceHead(num_rotations=4, crop_cells=3, occupancy_stride=1)
     scene = eq4_scene(goal_spot_taken=False)

@@ -69,6 +69,20 @@ def test_refused_resume_leaves_the_run_byte_identical(run_copy, capsys, override
     assert CheckpointManager(run_copy).latest().name == "iter_0000005"
 
 
+def test_a_run_saved_before_a_config_field_existed_resumes_with_its_default(run_copy):
+    """A checkpoint written by an earlier version lacks the config fields added since (here
+    ``model.place_occupancy_weight``, whose default changes nothing): the resume takes the default."""
+    from rearrange.training.checkpoint import load_tensors, save_tensors
+
+    for checkpoint in (run_copy / "checkpoints").iterdir():
+        state = load_tensors(checkpoint / "state.pt")
+        del state["config"]["model"]["place_occupancy_weight"]
+        save_tensors(state, checkpoint / "state.pt")
+        _rewrite_manifest(checkpoint)
+    assert main(["train", "--resume", str(run_copy), "iterations=5"]) == 0
+    assert CheckpointManager(run_copy).latest().name == "iter_0000005"
+
+
 def test_resume_below_the_checkpoint_iteration_is_refused(run_copy, capsys):
     before = _tree_digest(run_copy)
     assert main(["train", "--resume", str(run_copy), "iterations=3"]) == 2
@@ -391,7 +405,7 @@ def test_a_trained_policy_plays_in_envs_with_the_tried_put_backs_it_is_given(tra
     with pytest.raises(ValueError, match="changes nothing for a policy that skips no tried actions"):
         PolicySpec(checkpoint=str(trained_run), tried_put_backs="on").open()  # cpu.yaml skips none
     on = PolicySpec(checkpoint=str(trained_run), tried_put_backs="on", skip_tried_radius=0.02).open()
-    assert on.env_overrides["tried_put_backs"] is True and "put-backs tried" in on.identity
+    assert on.env_overrides["tried_put_backs"] is True and "put-back footprints skipped" in on.identity
     with pytest.raises(ValueError, match="give 'trained', 'on' or 'off'"):
         PolicySpec(checkpoint=str(trained_run), tried_put_backs="yes")
     with pytest.raises(ValueError, match="is for a trained policy"):

@@ -36,6 +36,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import torch
+import torch.nn.functional as F
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
@@ -455,6 +456,7 @@ class RearrangeEnv(EnvBase):
             holding = False
             self.held_object = None
 
+        previous_action = self._visited[-1][2] if self._visited else None  # the step before this one
         obs = dict(
             before,
             color_heightmap=color,
@@ -463,7 +465,7 @@ class RearrangeEnv(EnvBase):
             primitive_mask=np.array([not holding, not holding, holding]),
             rotation_mask=self._rotation_mask(holding),
             tried_actions=self._tried_actions(before, depth, holding, tensordict.get("action")),
-            put_back_mask=self._put_back_mask(before, depth, holding, primitive, row, col),
+            put_back_mask=self._put_back_mask(before, depth, holding, previous_action, primitive, row, col),
         )
         if primitive == Primitive.GRASP and grasp_success:
             obs.update(
@@ -512,30 +514,36 @@ class RearrangeEnv(EnvBase):
         tried = list(dict.fromkeys(reversed(tried)))[:TRIED_HISTORY][::-1]  # unique, the most recent kept
         return np.array(tried + [-1] * (TRIED_HISTORY - len(tried)), np.int64)
 
-    def _put_back_mask(self, before: dict, depth: np.ndarray, holding: bool, primitive, row: int, col: int):
+    def _put_back_mask(self, before: dict, depth: np.ndarray, holding: bool, previous_action, primitive, row, col):
         """``put_back_mask`` of the scene ``depth`` after the step (module doc); records the put-back that
-        the step ends, if it is one."""
+        the step ends, if it is one (a PLACE within ``PUT_BACK_RADIUS`` of the GRASP ``previous_action``)."""
         mask = np.zeros_like(depth, bool)
         if not self.config.tried_put_backs:
             return mask
         rotations, height, width = self.action_shape[1:]
         resolution, rewards = self.workspace.resolution, self.config.rewards
-        previous = self._visited[-2][2] if len(self._visited) >= 2 else None  # _tried_actions recorded this step
-        if primitive == Primitive.PLACE and previous is not None:
-            grasp = decode_action(previous, rotations, height, width)
-            if (
-                grasp.primitive == Primitive.GRASP
-                and np.hypot(row - grasp.row, col - grasp.col) * resolution <= PUT_BACK_RADIUS
-            ):
-                appeared = torch.as_tensor(depth - before["depth_heightmap"] > rewards.push_min_change)
+        half = int(round(PUT_BACK_PATCH / resolution))
+
+        def patch(r, c):
+            return slice(max(r - half, 0), r + half + 1), slice(max(c - half, 0), c + half + 1)
+
+        if primitive == Primitive.PLACE and previous_action is not None:
+            grasp = decode_action(previous_action, rotations, height, width)
+            near = np.hypot(row - grasp.row, col - grasp.col) * resolution <= PUT_BACK_RADIUS
+            if grasp.primitive == Primitive.GRASP and near:
+                # what the PLACE made appear around it (not what it nudged farther away), widened
+                appeared = np.zeros_like(depth, bool)
+                rows, cols = patch(row, col)
+                appeared[..., rows, cols] = (depth - before["depth_heightmap"])[
+                    ..., rows, cols
+                ] > rewards.push_min_change
                 widen = int(round(PUT_BACK_MARGIN / resolution))
-                footprint = torch.nn.functional.max_pool2d(appeared[None].float(), 2 * widen + 1, 1, widen)[0] > 0
+                footprint = F.max_pool2d(torch.as_tensor(appeared).float()[None], 2 * widen + 1, 1, widen)[0] > 0
                 self._put_backs.append((depth.astype(np.float16), footprint.numpy(), row, col))
         if holding:  # nothing to grasp
             return mask
-        half = int(round(PUT_BACK_PATCH / resolution))
         for seen, footprint, r, c in self._put_backs:
-            rows, cols = slice(max(r - half, 0), r + half + 1), slice(max(c - half, 0), c + half + 1)
+            rows, cols = patch(r, c)
             if not depth_changed(seen[..., rows, cols], depth[..., rows, cols], rewards, resolution):
                 mask |= footprint
         return mask

@@ -53,7 +53,9 @@ class EpisodeRecord:
     total_reward: float
     wall_time_s: float
     failure_cause: str | None = None  # one of FAILURE_CAUSES; None when completed
-    put_backs: int = 0  # PLACEs that left the object where its GRASP had lifted it (episode_facts)
+    # PLACEs that left the object where its GRASP had lifted it (episode_facts); None: not counted
+    # (an episode never played, or a record written before the count existed)
+    put_backs: int | None = None
     scene: str | None = None  # the scene file's name (its stem) when the episode played one
     actions: list[list[int]] = field(default_factory=list)  # (primitive, rotation, row, col) per step
     place_errors: list[float] = field(default_factory=list)  # metres, the held object's goal distance after each PLACE
@@ -236,7 +238,8 @@ def summarize(records: list[EpisodeRecord]) -> dict:
     after = sum(r.grasps_after_push for r in records)
     successes = sum(r.grasp_successes for r in records)
     place_errors = np.array([e for r in records for e in r.place_errors], dtype=float)
-    threshold = records[0].completion_threshold if n else 0.0
+    thresholds = np.array([r.completion_threshold for r in records for _ in r.place_errors], dtype=float)
+    counted = [r.put_backs for r in records if r.put_backs is not None]
     return {
         "episodes": n,
         "completion_rate": rate,
@@ -249,9 +252,9 @@ def summarize(records: list[EpisodeRecord]) -> dict:
         "grasp_after_push_success_rate": _rate(sum(r.grasp_successes_after_push for r in records), after),
         "placed_regrasp_rate": _rate(sum(r.placed_regrasps for r in records), successes),
         "median_place_error_m": float(np.median(place_errors)) if len(place_errors) else None,
-        "place_within_threshold_rate": float(np.mean(place_errors < threshold)) if len(place_errors) else None,
-        "place_far_rate": float(np.mean(place_errors > NEAR_FACTOR * threshold)) if len(place_errors) else None,
-        "put_backs_per_episode": float(np.mean([r.put_backs for r in records])) if n else None,
+        "place_within_threshold_rate": float(np.mean(place_errors < thresholds)) if len(place_errors) else None,
+        "place_far_rate": float(np.mean(place_errors > NEAR_FACTOR * thresholds)) if len(place_errors) else None,
+        "put_backs_per_episode": float(np.mean(counted)) if counted else None,
         "out_of_workspace_episodes": sum(r.terminated_reason == "out_of_workspace" for r in records),
         "unreached_motions": sum(r.unreached_motions for r in records),
         # failed episodes that took one action LOOP_REPEATS times in a row or more (stuck in a loop)

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .episodes import summarize
-from .failures import FAILURE_CAUSES, LOOP_REPEATS
+from .failures import FAILURE_CAUSES, LOOP_REPEATS, NEAR_FACTOR, PUT_BACK_RADIUS
 from .parallel import EpisodeJob, EpisodeJournal, play_jobs
 
 
@@ -197,8 +197,9 @@ def markdown_report(results: dict, label: str, reference: dict | None = None, re
         "## Diagnostics (ours)",
         "",
         "Re-grasps = successful GRASPs of an object already within the completion threshold of its goal; "
-        "put-back = a PLACE that left the object within 3 cm of where its GRASP lifted it; "
-        "PLACE error = the placed object's goal distance after each PLACE (far: beyond twice the threshold); "
+        f"put-back = a PLACE that left the object within {100 * PUT_BACK_RADIUS:g} cm of where its GRASP lifted it; "
+        f"PLACE error = the placed object's goal distance after each PLACE (far: beyond {NEAR_FACTOR:g} times "
+        "the threshold); "
         f"stuck in a loop = one action taken {LOOP_REPEATS} or more times in a row.",
         "",
         "| setting | re-grasps of placed objects | put-backs per episode | median PLACE error | "

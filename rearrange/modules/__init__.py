@@ -9,6 +9,7 @@ from rearrange.modules.actor import (
     action_spec,
     add_exploration,
     mask_action_values,
+    put_back_grasps,
     tried_repeats,
 )
 from rearrange.modules.backbones import (
@@ -82,5 +83,6 @@ __all__ = [
     "action_spec",
     "add_exploration",
     "mask_action_values",
+    "put_back_grasps",
     "tried_repeats",
 ]

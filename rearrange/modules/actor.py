@@ -64,11 +64,11 @@ def put_back_grasps(put_back_mask: torch.Tensor, action_shape: tuple[int, int, i
     """The GRASPs on put-back objects: bool [*B, 1, H, W] (the env's ``put_back_mask``) -> bool
     [*B, 3, R, H, W], True at every rotation of a GRASP on a marked pixel."""
     primitives, rotations, height, width = action_shape
-    if put_back_mask.shape[-2:] != (height, width):
-        raise ValueError(f"expected put_back_mask [..., 1, {height}, {width}], got {tuple(put_back_mask.shape)}")
+    if put_back_mask.dim() < 3 or tuple(put_back_mask.shape[-3:]) != (1, height, width):
+        raise ValueError(f"expected put_back_mask [*B, 1, {height}, {width}], got {tuple(put_back_mask.shape)}")
     batch = put_back_mask.shape[:-3]
     out = torch.zeros(*batch, primitives, rotations, height, width, dtype=torch.bool, device=put_back_mask.device)
-    out[..., Primitive.GRASP, :, :, :] = put_back_mask.bool()[..., :1, :, :]
+    out[..., Primitive.GRASP, :, :, :] = put_back_mask.bool()
     return out
 
 
@@ -81,7 +81,7 @@ def mask_action_values(
     """Q maps [*B, 3, R, H, W] and legal primitives bool [*B, 3] (and optionally the legal
     (primitive, rotation) pairs bool [*B, 3, R], the env's ``rotation_mask``) -> (flat masked Q,
     flat mask) [*B, 3RHW]. Illegal entries get -inf. A sample with nothing legal is an error.
-    ``skipped`` bool [*B, 3, R, H, W] (``tried_repeats``): legal actions masked too, unless that
+    ``skipped`` bool [*B, 3, R, H, W] (``tried_repeats``, ``put_back_grasps``): legal actions masked too, unless that
     would leave a sample with none.
     """
     if primitive_mask.shape[-1] != NUM_PRIMITIVES or action_value.shape[-4] != NUM_PRIMITIVES:
@@ -113,23 +113,35 @@ def mask_action_values(
 class PrimitiveMask(nn.Module):
     """``mask_action_values`` as a module (wrap it in a ``TensorDictModule``).
 
-    ``skip_tried_radius`` (pixels; None: off): the module takes the env's ``tried_actions`` and
-    ``put_back_mask`` as its last two inputs and skips the repeats of the former (``tried_repeats``)
-    and the GRASPs on the latter (``put_back_grasps``).
+    ``skip_tried_radius`` (pixels; None: off): the module takes the env's ``tried_actions`` (and,
+    with ``put_backs``, its ``put_back_mask``) as its last inputs and skips the repeats of the former
+    (``tried_repeats``) and the GRASPs on the latter (``put_back_grasps``).
     """
 
-    def __init__(self, skip_tried_radius: float | None = None):
+    def __init__(self, skip_tried_radius: float | None = None, put_backs: bool = True):
         super().__init__()
         if skip_tried_radius is not None and not skip_tried_radius >= 0:
             raise ValueError(f"skip_tried_radius={skip_tried_radius!r} must be >= 0 pixels or None (off)")
         self.skip_tried_radius = skip_tried_radius
+        self.put_backs = put_backs
 
     def forward(self, action_value: torch.Tensor, primitive_mask: torch.Tensor, *masks: torch.Tensor):
         if self.skip_tried_radius is None:
             return mask_action_values(action_value, primitive_mask, masks[0] if masks else None)
-        *rest, tried_actions, put_back_mask = masks
         shape = tuple(action_value.shape[-4:])
-        skipped = tried_repeats(tried_actions, shape, self.skip_tried_radius) | put_back_grasps(put_back_mask, shape)
+        if self.put_backs:
+            *rest, tried_actions, put_back_mask = masks
+            if tuple(put_back_mask.shape[:-3]) != tuple(action_value.shape[:-4]):
+                raise ValueError(
+                    f"put_back_mask {tuple(put_back_mask.shape)} does not match action_value "
+                    f"{tuple(action_value.shape)}: expected [*B, 1, H, W] with the same batch"
+                )
+            skipped = tried_repeats(tried_actions, shape, self.skip_tried_radius) | put_back_grasps(
+                put_back_mask, shape
+            )
+        else:
+            *rest, tried_actions = masks
+            skipped = tried_repeats(tried_actions, shape, self.skip_tried_radius)
         rotation_mask = rest[0] if rest else None
         return mask_action_values(action_value, primitive_mask, rotation_mask, skipped)
 
@@ -154,7 +166,7 @@ class RearrangeActor(TensorDictSequential):
             (the env refuses those); None masks by primitive only (e.g. a task of your own).
         skip_tried_radius: pixels (None: off): skip repeats of the env's ``tried_actions`` and GRASPs
             on its ``put_back_mask`` (module doc), read from ``tried_actions_key`` and
-            ``put_back_mask_key``.
+            ``put_back_mask_key`` (None: a task without put-back footprints; tried actions only).
     """
 
     def __init__(
@@ -171,7 +183,7 @@ class RearrangeActor(TensorDictSequential):
         rotation_mask_key: NestedKey | None = None,
         skip_tried_radius: float | None = None,
         tried_actions_key: NestedKey = "tried_actions",
-        put_back_mask_key: NestedKey = "put_back_mask",
+        put_back_mask_key: NestedKey | None = "put_back_mask",
         device=None,
     ):
         if num_rotations is None:
@@ -191,9 +203,9 @@ class RearrangeActor(TensorDictSequential):
         spec = action_spec(num_rotations, height, width, device)  # the actor's own, without a live mask
         mask_keys = [primitive_mask_key] + ([rotation_mask_key] if rotation_mask_key is not None else [])
         if skip_tried_radius is not None:
-            mask_keys += [tried_actions_key, put_back_mask_key]
+            mask_keys += [tried_actions_key] + ([put_back_mask_key] if put_back_mask_key is not None else [])
         masker = TensorDictModule(
-            PrimitiveMask(skip_tried_radius),
+            PrimitiveMask(skip_tried_radius, put_backs=put_back_mask_key is not None),
             in_keys=[action_value_key, *mask_keys],
             out_keys=[masked_action_value_key, action_mask_key],
         )

@@ -225,6 +225,11 @@ class QNetConfig:
                 f"place_template={self.place_template!r} is not supported: allowed {list(PLACE_TEMPLATES)}"
             )
         _non_negative_number("place_occupancy_weight", self.place_occupancy_weight, strictly=True)
+        if self.place_occupancy_weight != 1.0 and not self.place_depth_correlation:
+            raise ValueError(
+                f"place_occupancy_weight={self.place_occupancy_weight!r} weighs Eq. 4's occupancy term, which "
+                "place_depth_correlation='off' leaves out: keep the weight 1.0 or turn the term on"
+            )
         _non_negative_number("occupancy_height", self.occupancy_height)
         _positive_int("occupancy_stride", self.occupancy_stride)
         _non_negative_number("goal_match_temperature", self.goal_match_temperature, strictly=True)

@@ -187,6 +187,12 @@ class PlaceHead(nn.Module):
         super().__init__()
         if template not in PLACE_TEMPLATES:
             raise ValueError(f"template={template!r} is not supported: allowed {list(PLACE_TEMPLATES)}")
+        if (
+            isinstance(occupancy_weight, bool)
+            or not isinstance(occupancy_weight, (int, float))
+            or not 0 < occupancy_weight < float("inf")
+        ):
+            raise ValueError(f"occupancy_weight={occupancy_weight!r} must be a finite number > 0")
         self.num_rotations = num_rotations
         self.template = template
         self.occupancy_weight = occupancy_weight

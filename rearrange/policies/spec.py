@@ -110,8 +110,8 @@ class PolicySpec:
             identity += f", Eq. 4 template {trained.config.model.place_template!r}"
         if trained.config.model.place_occupancy_weight != 1.0:
             identity += f", Eq. 4 occupancy weight {trained.config.model.place_occupancy_weight:g}"
-        if trained.config.env.tried_put_backs:
-            identity += ", put-backs tried"
+        if trained.config.env.tried_put_backs and trained.config.policy.skip_tried_radius is not None:
+            identity += ", put-back footprints skipped"
         return OpenPolicy(label, trained.env_overrides(), identity, lambda env: trained)
 
 

@@ -102,7 +102,8 @@ class ExplorationSection:
 class PolicySection:
     """How the Q maps become actions, in training and in evaluation (``RearrangeActor``)."""
 
-    # skip repeats of the env's ``tried_actions``, within this radius (m); None: off (the paper)
+    # skip repeats of the env's ``tried_actions`` within this radius (m), and GRASPs on its ``put_back_mask``;
+    # None: off (the paper)
     skip_tried_radius: Union[float, None] = None
 
     def __post_init__(self):

@@ -36,7 +36,7 @@ from rearrange.objectives import RearrangementLoss
 
 from .checkpoint import CheckpointManager
 from .collection import SEEDS_PER_RUN, ParallelCollection, worker_seeds
-from .config import RESUME_OVERRIDABLE, TrainConfig, config_differences
+from .config import RESUME_OVERRIDABLE, TrainConfig, config_differences, config_from_dict
 from .replay import compress, decompress, make_replay_buffer
 from .tracking import RunLogger
 
@@ -183,7 +183,8 @@ class Trainer:
         if path is None:
             return None
         state = CheckpointManager.load_state(path, trust=self.trust_checkpoint)
-        differences = config_differences(state["config"], cfg.to_dict())
+        # the saved config with this version's defaults for fields it predates (they change nothing)
+        differences = config_differences(config_from_dict(state["config"]).to_dict(), cfg.to_dict())
         if differences:
             raise ValueError(
                 f"cannot resume {path} with a different config: {'; '.join(differences)}. "
