@@ -2,9 +2,10 @@
 # object that a PLACE put back within 3 cm of where the GRASP before it lifted it, while the 10 x 10 cm
 # around it stay unchanged (env.tried_put_backs: true); the actor that skips tried actions
 # (policy.skip_tried_radius) skips every GRASP on it.
-# The recipe's failed episodes spent 2.6-3 GRASP-PLACE pairs each putting an object back where it was
-# (an object 3-5 cm from its goal, which Eq. 3 does not see as placed and Eq. 4 puts back there), and
-# re-grasped it 2.5-5 cm from the grasp before: a disc around one grasp point does not cover it.
+# The recipe's failed episodes put objects back where they had just grasped them, again and again
+# (the put-backs of protocol.md's diagnostics), and re-grasped them a few centimetres from the grasp
+# before: a disc around one grasp point does not cover them. Measured: fewer put-backs, as many
+# completed episodes (docs/ablations.md, rows 16 and 16').
 base: place_lifted.yaml
 name: lever_put_backs
 env:
