@@ -7,8 +7,9 @@ keys, and the privileged keys ``object_positions``, ``goal_positions``, ``object
 
 Beside the cause, ``episode_facts`` reports ``put_backs``, the PLACEs that left the held object
 within ``PUT_BACK_RADIUS`` (x, y) of where it lay before the GRASP that lifted it (a pick-and-place
-that moved nothing), and ``longest_repeat``, the most times one action was taken in a row: an episode that ends repeating an action (``LOOP_REPEATS`` times or more) is stuck in a
-loop whatever its cause, since the simulation is deterministic and a greedy policy that sees the
+that moved nothing), and ``longest_repeat``, the most times one action was taken in a row: an
+episode that ends repeating an action (``LOOP_REPEATS`` times or more) is stuck in a loop whatever
+its cause, since the simulation is deterministic and a greedy policy that sees the
 same scene takes the same action (``policy.skip_tried_radius`` breaks such loops).
 
 ``FAILURE_CAUSES`` lists the causes in their order of precedence: a failed episode gets the first
