@@ -81,9 +81,13 @@ class ReplaySection:
     batch_size: int = 2  # the newest transition plus (batch_size - 1) prioritized replays, as VPG
     alpha: float = 0.6  # prioritization exponent (0: uniform)
     beta: float = 0.4  # importance-sampling correction
+    # copies of each GRASP stored with an earlier scene of its episode as the goal (rearrange.training.hindsight);
+    # 0: off (the paper)
+    hindsight_grasps: int = 0
 
     def __post_init__(self):
         _at_least("replay.", self, 1, "capacity", "batch_size")
+        _at_least("replay.", self, 0, "hindsight_grasps")
         _probability("replay.", self, "alpha", "beta")
 
 
@@ -211,6 +215,11 @@ class TrainConfig:
         if self.replay.capacity < self.replay.batch_size:
             raise ValueError(
                 f"replay.batch_size={self.replay.batch_size} must be in [1, replay.capacity={self.replay.capacity}]"
+            )
+        if self.replay.hindsight_grasps and self.collection.workers > 1:
+            raise ValueError(
+                f"replay.hindsight_grasps={self.replay.hindsight_grasps} needs collection.workers=1 (the "
+                f"learner keeps the scenes of one episode at a time; workers={self.collection.workers})"
             )
         if self.model.num_rotations % 2 and self.loss.symmetric_grasp:
             raise ValueError("loss.symmetric_grasp needs an even model.num_rotations")

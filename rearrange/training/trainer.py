@@ -37,6 +37,7 @@ from rearrange.objectives import RearrangementLoss
 from .checkpoint import CheckpointManager
 from .collection import SEEDS_PER_RUN, ParallelCollection, worker_seeds
 from .config import RESUME_OVERRIDABLE, TrainConfig, config_differences, config_from_dict
+from .hindsight import GraspHindsight
 from .replay import compress, decompress, make_replay_buffer
 from .tracking import RunLogger
 
@@ -121,6 +122,7 @@ class Trainer:
             else torch.optim.Adam(params, lr=o.lr, weight_decay=o.weight_decay)
         )
         self.replay = make_replay_buffer(cfg.replay.capacity, cfg.replay.alpha, cfg.replay.beta)
+        self.hindsight = GraspHindsight(cfg.replay.hindsight_grasps, cfg.env.rewards)
         self.checkpoints = CheckpointManager(self.run_dir, keep=cfg.keep_checkpoints)
 
         self.iteration = 0
@@ -165,6 +167,7 @@ class Trainer:
             optimizer=self.optimizer.state_dict(),
             env=None if self.env is None else self.env.save_episode(),
             previous_primitive=self.previous_primitive,
+            hindsight_scenes=self.hindsight.state(),
             windows=dict(**self.tally.state(), episode_outcomes=list(self.episode_outcomes)),
             rng=dict(
                 torch=torch.get_rng_state(),
@@ -205,6 +208,7 @@ class Trainer:
         CheckpointManager.load_replay(path, self.replay, trust=self.trust_checkpoint)
         self.iteration, self.episodes = state["iteration"], state["episodes"]
         self.previous_primitive = state["previous_primitive"]
+        self.hindsight.load(state.get("hindsight_scenes", []))  # absent from checkpoints that predate it
         w = state["windows"]
         self.tally.load(w)
         self.episode_outcomes.extend(w["episode_outcomes"])
@@ -229,8 +233,9 @@ class Trainer:
         td["action"] = out["action"].cpu()
         return out
 
-    def learn(self, transition: TensorDict) -> dict:
-        """One gradient step on the new transition plus prioritized replays; then store it."""
+    def learn(self, transition: TensorDict, primitive: int | None = None) -> dict:
+        """One gradient step on the new transition plus prioritized replays; then store it, and
+        its hindsight copies (``replay.hindsight_grasps``; ``primitive`` is the transition's)."""
         stored = compress(transition, with_next_observation=self.cfg.loss.gamma > 0)
         # the newest transition is learned from as it comes (weight 1, the largest of TorchRL's
         # max-normalised importance weights); replays carry their importance weights (replay.beta)
@@ -251,6 +256,12 @@ class Trainer:
         if self.target_updater is not None:
             self.target_updater.step()
         td_error = batch["td_error"].detach().cpu()
+        if primitive is not None:
+            # the copies are stored, not learned from now: they wait for the replay at its highest priority
+            threshold = self.env.completion_threshold if self.env is not None else None
+            for copy in self.hindsight.relabelled(transition, primitive, stored, threshold, self.iteration):
+                copy["td_error"] = torch.tensor(float(self.replay.sampler.default_priority))
+                self.replay.add(copy)
         stored["td_error"] = td_error[0]
         self.replay.add(stored)
         if sampled is not None:
@@ -265,7 +276,7 @@ class Trainer:
         the GRASP-after-PUSH window. Returns the losses and this transition's primitive."""
         nxt = transition["next"]
         primitive = int(decode_action(int(transition["action"]), *self.actor.action_dims).primitive)
-        losses = self.learn(transition)
+        losses = self.learn(transition, primitive)
         self.policy[-1].step()  # anneal epsilon
         self.tally.add(primitive, bool(nxt["grasp_success"]), bool(nxt["push_success"]), previous_primitive)
         self.iteration += 1

@@ -1,0 +1,9 @@
+# Lever 18: the CPU recipe + hindsight goals for GRASP (rearrange.training.hindsight): beside each GRASP
+# transition, the replay stores two copies whose goal image is an earlier nothing-held scene of the same
+# episode, rewarded as the env would have rewarded that GRASP for that goal (env.rewards.grasp_placed
+# where the lifted object had not moved since). Chosen from the failure causes: the recipe's first cause
+# is regrasp_placed, GRASPs of objects already at their goals (docs/ablations.md).
+base: ../cpu_recipe.yaml
+name: hindsight_grasps
+replay:
+  hindsight_grasps: 2
