@@ -38,8 +38,10 @@ def test_resume_is_exact_against_an_uninterrupted_run(tmp_path):
     the actions after the resume equal those of one uninterrupted run of the same seed."""
 
     def config(iterations):
-        # with the actor's skip rule on, the env's record of tried actions must survive the resume too
+        # with the actor's skip rule on, the env's record of tried actions must survive the resume too,
+        # and with hindsight GRASPs the episode's earlier scenes (the copies in the replay are compared)
         overrides = [f"iterations={iterations}", "checkpoint_every=4", "policy.skip_tried_radius=0.02"]
+        overrides += ["replay.hindsight_grasps=2"]
         return load_config(CPU_YAML, SMALL + overrides)
 
     whole = Trainer(config(10), tmp_path / "whole")
@@ -61,6 +63,7 @@ def test_resume_is_exact_against_an_uninterrupted_run(tmp_path):
         [float(r["loss"]) for r in csv.DictReader(open(tmp_path / run / "metrics.csv"))] for run in ("whole", "split")
     ]
     assert losses[0] == losses[1] and len(losses[0]) == 10  # iterations 5-10 ran after the resume
+    assert len(whole.replay) > 10  # hindsight copies beside the 10 transitions
     assert torch.equal(_storage(whole)["action"], _storage(second)["action"])  # every action, 1-10
     assert (_storage(whole) == _storage(second)).all()
     whole.close()

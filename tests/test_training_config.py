@@ -55,6 +55,8 @@ def test_overrides_apply_with_yaml_types():
         (["policy.skip_tried_radius=-0.01"], "policy.skip_tried_radius=-0.01 must be >= 0"),
         (["policy.skip_tried_radius=near"], "policy.skip_tried_radius='near' has the wrong type"),
         (["iterations"], "must look like section.key=value"),
+        (["replay.hindsight_grasps=-1"], "replay.hindsight_grasps=-1 must be >= 0"),
+        (["replay.hindsight_grasps=1", "collection.workers=2"], "replay.hindsight_grasps=1 needs collection.workers=1"),
     ],
 )
 def test_bad_keys_and_values_are_errors(override, match):

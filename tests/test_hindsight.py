@@ -1,0 +1,69 @@
+"""Hindsight goals for GRASP (``replay.hindsight_grasps``) on real transitions of the simulator."""
+
+import torch
+
+from rearrange.envs import RearrangeEnv
+from rearrange.envs.actions import Primitive, decode_action
+from rearrange.envs.rewards import RewardConfig
+from rearrange.policies import OraclePolicy
+from rearrange.training.hindsight import GraspHindsight
+from rearrange.training.replay import compress
+
+
+def test_grasps_relabelled_with_earlier_scenes_get_the_reward_of_that_goal():
+    """The oracle grasps object a, places it at its goal, grasps b; then a again. Relabelled with
+    the first scene as the goal, the GRASP of b (which has not moved since) lifted a placed object
+    (grasp_placed, where the env paid grasp_success), and the second GRASP of a (moved since) did not;
+    relabelled with the scene after a's PLACE, that GRASP of a lifted a placed object."""
+    rewards = RewardConfig(grasp_placed=0.25)
+    env = RearrangeEnv(num_objects=3, seed=11, rewards=rewards)
+    hindsight = GraspHindsight(2, rewards)
+    threshold = env.completion_threshold
+    try:
+        policy = OraclePolicy(env)
+        seen = []
+
+        def step(td, action=None):
+            td = policy(td) if action is None else td.set("action", torch.tensor(action))
+            transition = env.step(td)
+            primitive = decode_action(int(transition["action"]), *policy_dims).primitive
+            stored = compress(transition, with_next_observation=False)
+            copies = hindsight.relabelled(transition, primitive, stored, threshold, iteration=len(seen))
+            seen.append(transition)
+            return transition, stored, copies
+
+        policy_dims = (env.config.num_rotations, env.config.heightmap_pixels, env.config.heightmap_pixels)
+        first = env.reset()
+        grasp_a, _, copies = step(first)
+        a = env.held_object
+        assert grasp_a["next", "grasp_success"].item() and copies == []  # no earlier scene yet
+        place_a, _, copies = step(grasp_a["next"])
+        assert copies == [] and env.goal_distances()[a] < threshold
+        grasp_b, stored_b, copies = step(place_a["next"])
+        b = env.held_object
+        assert b != a and grasp_b["next", "reward"].item() == 1.0
+        assert len(copies) == 1  # one earlier scene: the first
+        (copy,) = copies
+        assert copy["next", "reward"].item() == 0.25  # b lies where it lay in the first scene
+        assert torch.equal(copy["goal_depth_heightmap"], first["depth_heightmap"].to(torch.float16))
+        assert torch.equal(copy["goal_color_heightmap"], compress(grasp_a, False)["color_heightmap"])
+        for key in ("action", "depth_heightmap", "color_heightmap", "primitive_mask"):
+            assert torch.equal(copy[key], stored_b[key]), key
+        assert not torch.equal(copy["goal_depth_heightmap"], stored_b["goal_depth_heightmap"])
+        place_b, _, _ = step(grasp_b["next"])
+        again = policy.grasp_action(a, place_b["next", "depth_heightmap"][0].numpy())
+        grasp_again, _, copies = step(place_b["next"], again)
+        assert env.held_object == a and grasp_again["next", "reward"].item() == 0.25  # a was placed
+        assert len(copies) == 2  # the first scene and the one before b's GRASP, a at its goal in it
+        assert [c["next", "reward"].item() for c in copies] == [1.0, 0.25]
+        assert len(hindsight.scenes) == 3
+        restored = GraspHindsight(2, rewards)
+        restored.load(hindsight.state())
+        assert all((x == y).all() for x, y in zip(restored.scenes, hindsight.scenes))
+        last = grasp_again.clone()
+        last["next", "done"] = torch.ones_like(last["next", "done"])
+        hindsight.relabelled(last, Primitive.PLACE, copy, threshold, 0)
+        assert hindsight.scenes == []  # the episode ended: its scenes are no goals for the next one
+        assert GraspHindsight(0, rewards).relabelled(grasp_again, Primitive.GRASP, copy, threshold, 0) == []
+    finally:
+        env.close()
