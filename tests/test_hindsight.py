@@ -21,6 +21,7 @@ def test_grasps_relabelled_with_earlier_scenes_get_the_reward_of_that_goal():
     threshold = env.completion_threshold
     try:
         policy = OraclePolicy(env)
+        policy_dims = (env.config.num_rotations, env.config.heightmap_pixels, env.config.heightmap_pixels)
         seen = []
 
         def step(td, action=None):
@@ -32,7 +33,6 @@ def test_grasps_relabelled_with_earlier_scenes_get_the_reward_of_that_goal():
             seen.append(transition)
             return transition, stored, copies
 
-        policy_dims = (env.config.num_rotations, env.config.heightmap_pixels, env.config.heightmap_pixels)
         first = env.reset()
         grasp_a, _, copies = step(first)
         a = env.held_object
@@ -52,11 +52,16 @@ def test_grasps_relabelled_with_earlier_scenes_get_the_reward_of_that_goal():
         assert not torch.equal(copy["goal_depth_heightmap"], stored_b["goal_depth_heightmap"])
         place_b, _, _ = step(grasp_b["next"])
         again = policy.grasp_action(a, place_b["next", "depth_heightmap"][0].numpy())
-        grasp_again, _, copies = step(place_b["next"], again)
+        two_scenes = hindsight.state()  # before the GRASP below adds its own
+        grasp_again, stored_again, copies = step(place_b["next"], again)
         assert env.held_object == a and grasp_again["next", "reward"].item() == 0.25  # a was placed
         assert len(copies) == 2  # the first scene and the one before b's GRASP, a at its goal in it
         assert [c["next", "reward"].item() for c in copies] == [1.0, 0.25]
         assert len(hindsight.scenes) == 3
+        more = GraspHindsight(3, rewards)  # more copies asked for than there are scenes: every scene once
+        more.load(two_scenes)
+        copies = more.relabelled(grasp_again, Primitive.GRASP, stored_again, threshold, iteration=1)
+        assert [c["next", "reward"].item() for c in copies] == [1.0, 0.25]
         restored = GraspHindsight(2, rewards)
         restored.load(hindsight.state())
         assert all((x == y).all() for x, y in zip(restored.scenes, hindsight.scenes))

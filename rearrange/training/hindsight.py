@@ -24,8 +24,6 @@ from tensordict import TensorDict, TensorDictBase
 from rearrange.envs.actions import Primitive
 from rearrange.envs.rewards import RewardConfig, goal_distances
 
-from .replay import compress
-
 SCENE_KEYS = ("color_heightmap", "depth_heightmap", "object_positions", "object_mask")
 GOAL_KEYS = {"color_heightmap": "goal_color_heightmap", "depth_heightmap": "goal_depth_heightmap"}
 
@@ -50,7 +48,7 @@ def hindsight_grasp_reward(
 def relabel_grasp(
     stored: TensorDictBase, transition: TensorDictBase, scene: TensorDictBase, rewards: RewardConfig, threshold: float
 ) -> TensorDict:
-    """A copy of ``stored`` (``compress(transition)``) with ``scene`` (``SCENE_KEYS``, its heightmaps
+    """A copy of ``stored`` (``rearrange.training.replay.compress(transition)``) with ``scene`` (``SCENE_KEYS``, its heightmaps
     compressed) as the goal, of the observation and of ``next`` where that is stored, and the reward
     that goal gives (``hindsight_grasp_reward``)."""
     if not bool(scene["object_mask"].eq(transition["object_mask"]).all()):
@@ -85,11 +83,11 @@ class GraspHindsight:
         out = []
         if primitive == Primitive.GRASP and self.scenes:
             n = len(self.scenes)
-            chosen = sorted({(iteration + (i * n) // self.copies) % n for i in range(min(self.copies, n))})
+            k = min(self.copies, n)  # k distinct scenes, n / k >= 1 apart
+            chosen = sorted((iteration + (i * n) // k) % n for i in range(k))
             out = [relabel_grasp(stored, transition, self.scenes[i], self.rewards, threshold) for i in chosen]
         if primitive in (Primitive.PUSH, Primitive.GRASP):
-            observation = compress(transition, with_next_observation=False)
-            scene = {k: observation[k] for k in GOAL_KEYS}
+            scene = {k: stored[k].clone() for k in GOAL_KEYS}  # the heightmaps as the replay stores them
             scene.update({k: transition[k].clone() for k in SCENE_KEYS if k not in GOAL_KEYS})
             self.scenes.append(TensorDict(scene, batch_size=[]))
         if bool(transition["next", "done"]):

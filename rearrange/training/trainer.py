@@ -233,7 +233,7 @@ class Trainer:
         td["action"] = out["action"].cpu()
         return out
 
-    def learn(self, transition: TensorDict, primitive: int | None = None) -> dict:
+    def learn(self, transition: TensorDict, primitive: int) -> dict:
         """One gradient step on the new transition plus prioritized replays; then store it, and
         its hindsight copies (``replay.hindsight_grasps``; ``primitive`` is the transition's)."""
         stored = compress(transition, with_next_observation=self.cfg.loss.gamma > 0)
@@ -256,12 +256,12 @@ class Trainer:
         if self.target_updater is not None:
             self.target_updater.step()
         td_error = batch["td_error"].detach().cpu()
-        if primitive is not None:
-            # the copies are stored, not learned from now: they wait for the replay at its highest priority
-            threshold = self.env.completion_threshold if self.env is not None else None
-            for copy in self.hindsight.relabelled(transition, primitive, stored, threshold, self.iteration):
-                copy["td_error"] = torch.tensor(float(self.replay.sampler.default_priority))
-                self.replay.add(copy)
+        # hindsight copies (none unless replay.hindsight_grasps, which needs this process's env) are
+        # stored, not learned from now: they wait for the replay at its highest priority
+        threshold = self.env.completion_threshold if self.env is not None else None
+        for copy in self.hindsight.relabelled(transition, primitive, stored, threshold, self.iteration):
+            copy["td_error"] = torch.tensor(float(self.replay.sampler.default_priority))
+            self.replay.add(copy)
         stored["td_error"] = td_error[0]
         self.replay.add(stored)
         if sampled is not None:
