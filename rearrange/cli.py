@@ -118,6 +118,7 @@ def _open_policy(args):
         place_template=args.place_template,
         place_occupancy_weight=args.place_occupancy_weight,
         tried_put_backs=args.tried_put_backs,
+        goal_match_threshold=args.goal_match_threshold,
     )
     opened = spec.open()
     if spec.trained:
@@ -168,30 +169,39 @@ def _add_policy_arguments(p: argparse.ArgumentParser):
         "a trained policy that skips tried actions skips: 'trained' (default) as its run's env.tried_put_backs, "
         "'on' or 'off'",
     )
+    p.add_argument(
+        "--goal-match-threshold",
+        default="trained",
+        type=_trained_off_or_threshold,
+        metavar="{trained,off,T}",
+        help="a trained policy skips GRASPs where the scene already matches the goal (Eq. 3's similarity of "
+        "the pooled heightmaps >= T): 'trained' (default) as its run's policy.goal_match_threshold, 'off', "
+        "or T in (0, 1]",
+    )
 
 
-def _trained_or_weight(text: str):
-    if text == "trained":
-        return text
-    try:
-        weight = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: give 'trained' or a weight > 0") from None
-    if not 0 < weight < float("inf"):
-        raise argparse.ArgumentTypeError(f"{text!r}: the weight must be finite and > 0")
-    return weight
+def _word_or_number(words: tuple, valid, what: str):
+    """An argparse type: one of ``words`` as given, else a float for which ``valid`` holds (``what``
+    names the numbers allowed, for the error)."""
+    allowed = ", ".join(repr(w) for w in words)
+
+    def parse(text: str):
+        if text in words:
+            return text
+        try:
+            value = float(text)
+        except ValueError:
+            value = float("nan")
+        if not valid(value):
+            raise argparse.ArgumentTypeError(f"{text!r} is not {allowed} or {what}")
+        return value
+
+    return parse
 
 
-def _skip_radius(text: str):
-    if text in ("trained", "off"):
-        return text
-    try:
-        radius = float(text)
-    except ValueError:
-        radius = float("nan")
-    if not radius >= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} is not 'trained', 'off' or a radius >= 0 in metres")
-    return radius
+_skip_radius = _word_or_number(("trained", "off"), lambda r: r >= 0, "a radius >= 0 in metres")
+_trained_or_weight = _word_or_number(("trained",), lambda w: 0 < w < float("inf"), "a finite weight > 0")
+_trained_off_or_threshold = _word_or_number(("trained", "off"), lambda t: 0 < t <= 1, "a threshold in (0, 1]")
 
 
 def cmd_export(args) -> int:

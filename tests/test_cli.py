@@ -130,8 +130,13 @@ def test_bad_configuration_is_a_clear_error(capsys):
     for bad in ("heavy", "0", "-1", "inf"):
         assert main(["eval", "--place-occupancy-weight", bad, "--episodes", "1"]) == 2
         err = capsys.readouterr().err
-        assert f"'{bad}'" in err and ("give 'trained' or a weight > 0" in err or "finite and > 0" in err)
+        assert f"'{bad}' is not 'trained' or a finite weight > 0" in err
     assert main(["eval", "--place-occupancy-weight", "3", "--episodes", "1"]) == 2  # the oracle has no Eq. 4
+    assert "is for a trained policy" in capsys.readouterr().err
+    for bad in ("high", "0", "1.5"):
+        assert main(["eval", "--goal-match-threshold", bad, "--episodes", "1"]) == 2
+        assert f"'{bad}' is not 'trained', 'off' or a threshold in (0, 1]" in capsys.readouterr().err
+    assert main(["eval", "--goal-match-threshold", "0.95", "--episodes", "1"]) == 2  # the oracle grasps by state
     assert "is for a trained policy" in capsys.readouterr().err
 
 

@@ -8,6 +8,7 @@ from torch import nn
 
 from rearrange.envs.actions import Primitive, decode_action, encode_action
 from rearrange.modules import (
+    GoalMatch,
     RearrangeActor,
     RearrangeQNet,
     action_spec,
@@ -175,7 +176,7 @@ def test_put_back_grasps_cover_every_rotation_of_a_grasp_on_the_mask_and_nothing
     assert skipped[0, Primitive.GRASP].sum() == 2 * R and skipped[0, Primitive.GRASP, :, 3, 5].all()
     assert not skipped[0, Primitive.PUSH].any() and not skipped[0, Primitive.PLACE].any()
     for bad in (mask[:, 0], torch.zeros(2, 2, SIZE, SIZE, dtype=torch.bool), mask[..., :-1]):
-        with pytest.raises(ValueError, match=r"expected put_back_mask \[\*B, 1,"):
+        with pytest.raises(ValueError, match=r"expected a pixel mask \[\*B, 1,"):
             put_back_grasps(bad, (3, R, SIZE, SIZE))
 
 
@@ -189,3 +190,53 @@ def test_skipping_never_leaves_a_sample_without_a_legal_action():
     some[0, Primitive.PLACE, :, :4] = True
     _, mask = mask_action_values(q, holding, skipped=some)
     assert mask.sum() == R * SIZE * SIZE // 2
+
+
+def _table_with_blocks(size, blocks):
+    """Colour and depth heightmaps [1, 3|1, size, size] of a grey table with coloured boxes at
+    ``blocks`` [(row, col, rgb)], each 8 x 8 pixels and 3 cm tall."""
+    color = torch.full((1, 3, size, size), 0.5)
+    depth = torch.zeros(1, 1, size, size)
+    for row, col, rgb in blocks:
+        color[0, :, row : row + 8, col : col + 8] = torch.tensor(rgb).view(3, 1, 1)
+        depth[0, 0, row : row + 8, col : col + 8] = 0.03
+    return color, depth
+
+
+def test_goal_match_skips_grasps_on_an_object_at_its_goal_and_only_there():
+    size = 48  # 6 x 6 cells of 8 pixels
+    red, blue = (0.9, 0.1, 0.1), (0.1, 0.2, 0.9)
+    # red is where the goal has it; blue lies at (8, 32) but belongs at (32, 32)
+    color, depth = _table_with_blocks(size, [(8, 8, red), (8, 32, blue)])
+    goal_color, goal_depth = _table_with_blocks(size, [(8, 8, red), (32, 32, blue)])
+    matched = GoalMatch(0.9, stride=8, window=3)(color, depth, goal_color, goal_depth)
+    assert matched.shape == (1, 1, size, size) and matched.dtype == torch.bool
+    assert matched[0, 0, 8:16, 8:16].all()  # the placed red block
+    assert not matched[0, 0, 8:16, 32:40].any()  # the misplaced blue block
+
+    q = torch.zeros(3, R, size, size)
+    q[Primitive.GRASP, 1, 11, 12] = 5.0  # on the placed red block: the best GRASP
+    q[Primitive.GRASP, 2, 12, 35] = 4.0  # on the misplaced blue one
+    observation = TensorDict(
+        {
+            "color_heightmap": color,
+            "depth_heightmap": depth,
+            "goal_color_heightmap": goal_color,
+            "goal_depth_heightmap": goal_depth,
+            "primitive_mask": torch.tensor([[True, True, False]]),
+        },
+        [1],
+    )
+    qnet = TensorDictModule(FixedQ(q), in_keys=["color_heightmap"], out_keys=["action_value"])
+    plain = RearrangeActor(qnet, action_spec(R, size, size), num_rotations=R)
+    matching = RearrangeActor(qnet, action_spec(R, size, size), num_rotations=R, goal_match=GoalMatch(0.9, 8, 3))
+    assert plain(observation.clone())["action"].item() == encode_action(1, 1, 11, 12, R, size, size)
+    out = matching(observation.clone())
+    assert out["action"].item() == encode_action(1, 2, 12, 35, R, size, size)
+    assert torch.equal(out["goal_match_mask"], matched)
+
+
+@pytest.mark.parametrize("threshold", [0.0, 1.5, -0.1, True])
+def test_goal_match_refuses_a_threshold_outside_0_1(threshold):
+    with pytest.raises(ValueError, match=r"must be in \(0, 1\]"):
+        GoalMatch(threshold)

@@ -54,6 +54,8 @@ def test_overrides_apply_with_yaml_types():
         (["logging.wandb=sometimes"], "logging.wandb='sometimes'"),
         (["policy.skip_tried_radius=-0.01"], "policy.skip_tried_radius=-0.01 must be >= 0"),
         (["policy.skip_tried_radius=near"], "policy.skip_tried_radius='near' has the wrong type"),
+        (["policy.goal_match_threshold=0"], r"policy.goal_match_threshold=0.0 must be in \(0, 1\]"),
+        (["policy.goal_match_threshold=1.5"], r"policy.goal_match_threshold=1.5 must be in \(0, 1\]"),
         (["iterations"], "must look like section.key=value"),
         (["replay.hindsight_grasps=-1"], "replay.hindsight_grasps=-1 must be >= 0"),
         (["replay.hindsight_grasps=1", "collection.workers=2"], "replay.hindsight_grasps=1 needs collection.workers=1"),

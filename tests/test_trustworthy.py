@@ -397,6 +397,25 @@ def test_a_trained_policy_plays_with_the_place_occupancy_weight_it_is_given(trai
         PolicySpec("oracle", place_occupancy_weight=2.0)
 
 
+def test_a_trained_policy_skips_grasps_where_the_goal_matches_when_told(trained_run):
+    from rearrange.modules import GoalMatch
+    from rearrange.policies.spec import PolicySpec
+
+    def goal_matches(opened):
+        return [m for m in opened.for_env(None).actor.modules() if isinstance(m, GoalMatch)]
+
+    trained = PolicySpec(checkpoint=str(trained_run)).open()
+    assert goal_matches(trained) == [] and "goal matches" not in trained.identity  # cpu.yaml: off
+    matching = PolicySpec(checkpoint=str(trained_run), goal_match_threshold=0.95).open()
+    (match,) = goal_matches(matching)
+    assert match.threshold == 0.95 and "GRASPs skipped where the goal matches (s >= 0.95)" in matching.identity
+    for bad in (0, 1.5, "high", True):
+        with pytest.raises(ValueError, match=r"must be 'trained', 'off' or a threshold in \(0, 1\]"):
+            PolicySpec(checkpoint=str(trained_run), goal_match_threshold=bad)
+    with pytest.raises(ValueError, match="is for a trained policy"):
+        PolicySpec("oracle", goal_match_threshold=0.9)
+
+
 def test_a_trained_policy_plays_in_envs_with_the_tried_put_backs_it_is_given(trained_run):
     from rearrange.policies.spec import PolicySpec
 

@@ -4,6 +4,7 @@ Everything here works on TensorDicts or tensors alone; nothing imports the simul
 """
 
 from rearrange.modules.actor import (
+    GoalMatch,
     PrimitiveMask,
     RearrangeActor,
     action_spec,
@@ -78,6 +79,7 @@ __all__ = [
     "DEFAULT_IN_KEYS",
     "RearrangeQNetwork",
     "RearrangeQNet",
+    "GoalMatch",
     "PrimitiveMask",
     "RearrangeActor",
     "action_spec",

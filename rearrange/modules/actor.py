@@ -18,6 +18,12 @@ nothing until the step limit. It also skips every GRASP, in any rotation, on the
 ``put_back_mask`` (the footprints of objects that a PLACE put back where they were grasped, while their
 surroundings stay unchanged): grasped anywhere, such an object is put back again.
 
+``goal_match`` (``GoalMatch``, off by default): also masks every GRASP on a pixel where the scene
+already matches the goal, Eq. 3's similarity s of the pooled heightmaps at or above a threshold. Eq. 3
+only weakens the GRASP head's features there, so a head can still rank such a GRASP first; the rule
+makes it illegal. Like the other skips it reads observations only (two heightmaps), never the
+simulator's state.
+
 ``add_exploration(actor)`` appends TorchRL's ``EGreedyModule`` with ``action_mask_key="action_mask"``, so a
 random action is drawn uniformly among the *legal* flat actions only.
 """
@@ -34,6 +40,8 @@ from torchrl.data import Categorical
 from torchrl.modules import EGreedyModule, QValueModule
 
 from rearrange.envs.actions import NUM_PRIMITIVES, Primitive, decode_action, num_actions
+from rearrange.modules.backbones import PixelFeatures
+from rearrange.modules.correlation import goal_similarity
 
 
 def tried_repeats(tried_actions: torch.Tensor, action_shape: tuple[int, int, int, int], radius: float):
@@ -61,15 +69,44 @@ def tried_repeats(tried_actions: torch.Tensor, action_shape: tuple[int, int, int
 
 
 def put_back_grasps(put_back_mask: torch.Tensor, action_shape: tuple[int, int, int, int]) -> torch.Tensor:
-    """The GRASPs on put-back objects: bool [*B, 1, H, W] (the env's ``put_back_mask``) -> bool
-    [*B, 3, R, H, W], True at every rotation of a GRASP on a marked pixel."""
+    """The GRASPs on marked pixels: bool [*B, 1, H, W] (the env's ``put_back_mask``, or
+    ``GoalMatch``'s ``goal_match_mask``) -> bool [*B, 3, R, H, W], True at every rotation of a GRASP on
+    a marked pixel."""
     primitives, rotations, height, width = action_shape
     if put_back_mask.dim() < 3 or tuple(put_back_mask.shape[-3:]) != (1, height, width):
-        raise ValueError(f"expected put_back_mask [*B, 1, {height}, {width}], got {tuple(put_back_mask.shape)}")
+        raise ValueError(f"expected a pixel mask [*B, 1, {height}, {width}], got {tuple(put_back_mask.shape)}")
     batch = put_back_mask.shape[:-3]
     out = torch.zeros(*batch, primitives, rotations, height, width, dtype=torch.bool, device=put_back_mask.device)
     out[..., Primitive.GRASP, :, :, :] = put_back_mask.bool()
     return out
+
+
+class GoalMatch(nn.Module):
+    """Where the scene already looks like the goal: Eq. 3's similarity s (``goal_similarity``) of the
+    pooled heightmaps (``PixelFeatures``), s >= ``threshold``, each feature cell spread over its
+    ``stride`` x ``stride`` pixels.
+
+    Shapes: colour [*B, 3, H, W], depth [*B, 1, H, W], the goal's the same -> bool [*B, 1, H, W].
+    ``stride`` and ``window`` are Eq. 3's cell size and window (``QNetConfig.feature_stride``,
+    ``grasp_similarity_window``); it has no weights.
+    """
+
+    def __init__(self, threshold: float, stride: int = 8, window: int = 3):
+        super().__init__()
+        if isinstance(threshold, bool) or not isinstance(threshold, (int, float)) or not 0.0 < threshold <= 1.0:
+            raise ValueError(f"goal match threshold={threshold!r} must be in (0, 1]: Eq. 3's similarity is in [0, 1]")
+        self.threshold, self.window = float(threshold), window
+        self.pixels = PixelFeatures(stride)
+
+    def forward(self, color, depth, goal_color, goal_depth) -> torch.Tensor:
+        batch, (height, width) = color.shape[:-3], color.shape[-2:]
+        if height % self.pixels.stride or width % self.pixels.stride:
+            raise ValueError(f"heightmaps {height} x {width} are not a multiple of the stride {self.pixels.stride}")
+        flat = [t.reshape(-1, *t.shape[-3:]) for t in (color, depth, goal_color, goal_depth)]
+        similarity = goal_similarity(self.pixels(*flat[:2]), self.pixels(*flat[2:]), self.window)
+        matched = similarity >= self.threshold
+        cells = matched.repeat_interleave(self.pixels.stride, -2).repeat_interleave(self.pixels.stride, -1)
+        return cells.reshape(*batch, 1, height, width)
 
 
 def mask_action_values(
@@ -113,37 +150,50 @@ def mask_action_values(
 class PrimitiveMask(nn.Module):
     """``mask_action_values`` as a module (wrap it in a ``TensorDictModule``).
 
-    ``skip_tried_radius`` (pixels; None: off): the module takes the env's ``tried_actions`` (and,
-    with ``put_backs``, its ``put_back_mask``) as its last inputs and skips the repeats of the former
-    (``tried_repeats``) and the GRASPs on the latter (``put_back_grasps``).
+    Its inputs are the Q maps, ``primitive_mask``, then, each where switched on and in this order: the
+    env's ``rotation_mask``; with ``skip_tried_radius`` (pixels; None: off) its ``tried_actions``, whose
+    repeats are skipped (``tried_repeats``), and, with ``put_backs``, its ``put_back_mask``, whose
+    GRASPs are skipped (``put_back_grasps``); with ``goal_match``, ``GoalMatch``'s mask, whose GRASPs
+    are skipped too.
     """
 
-    def __init__(self, skip_tried_radius: float | None = None, put_backs: bool = True):
+    def __init__(
+        self,
+        skip_tried_radius: float | None = None,
+        put_backs: bool = True,
+        rotation_mask: bool = True,
+        goal_match: bool = False,
+    ):
         super().__init__()
         if skip_tried_radius is not None and not skip_tried_radius >= 0:
             raise ValueError(f"skip_tried_radius={skip_tried_radius!r} must be >= 0 pixels or None (off)")
         self.skip_tried_radius = skip_tried_radius
-        self.put_backs = put_backs
+        self.put_backs = put_backs and skip_tried_radius is not None
+        self.rotation_mask = rotation_mask
+        self.goal_match = goal_match
 
     def forward(self, action_value: torch.Tensor, primitive_mask: torch.Tensor, *masks: torch.Tensor):
-        if self.skip_tried_radius is None:
-            return mask_action_values(action_value, primitive_mask, masks[0] if masks else None)
+        expected = self.rotation_mask + (self.skip_tried_radius is not None) + self.put_backs + self.goal_match
+        if len(masks) != expected:
+            raise ValueError(f"PrimitiveMask expected {expected} masks after primitive_mask, got {len(masks)}")
+        masks = list(masks)
+        rotation_mask = masks.pop(0) if self.rotation_mask else None
         shape = tuple(action_value.shape[-4:])
-        if self.put_backs:
-            *rest, tried_actions, put_back_mask = masks
-            if tuple(put_back_mask.shape[:-3]) != tuple(action_value.shape[:-4]):
+        skipped = []
+        if self.skip_tried_radius is not None:
+            skipped.append(tried_repeats(masks.pop(0), shape, self.skip_tried_radius))
+        for _ in range(self.put_backs + self.goal_match):  # pixel masks of GRASPs to skip
+            pixel_mask = masks.pop(0)
+            if tuple(pixel_mask.shape[:-3]) != tuple(action_value.shape[:-4]):
                 raise ValueError(
-                    f"put_back_mask {tuple(put_back_mask.shape)} does not match action_value "
+                    f"pixel mask {tuple(pixel_mask.shape)} does not match action_value "
                     f"{tuple(action_value.shape)}: expected [*B, 1, H, W] with the same batch"
                 )
-            skipped = tried_repeats(tried_actions, shape, self.skip_tried_radius) | put_back_grasps(
-                put_back_mask, shape
-            )
-        else:
-            *rest, tried_actions = masks
-            skipped = tried_repeats(tried_actions, shape, self.skip_tried_radius)
-        rotation_mask = rest[0] if rest else None
-        return mask_action_values(action_value, primitive_mask, rotation_mask, skipped)
+            skipped.append(put_back_grasps(pixel_mask, shape))
+        union = None
+        for skip in skipped:
+            union = skip if union is None else union | skip
+        return mask_action_values(action_value, primitive_mask, rotation_mask, union)
 
 
 def action_spec(num_rotations: int, height: int, width: int, device=None) -> Categorical:
@@ -167,6 +217,9 @@ class RearrangeActor(TensorDictSequential):
         skip_tried_radius: pixels (None: off): skip repeats of the env's ``tried_actions`` and GRASPs
             on its ``put_back_mask`` (module doc), read from ``tried_actions_key`` and
             ``put_back_mask_key`` (None: a task without put-back footprints; tried actions only).
+        goal_match: a ``GoalMatch`` (None: off): skip GRASPs where the scene matches the goal, read from
+            ``heightmap_keys`` (current colour, depth, goal colour, goal depth); its mask is written to
+            ``goal_match_key``.
     """
 
     def __init__(
@@ -184,6 +237,9 @@ class RearrangeActor(TensorDictSequential):
         skip_tried_radius: float | None = None,
         tried_actions_key: NestedKey = "tried_actions",
         put_back_mask_key: NestedKey | None = "put_back_mask",
+        goal_match: GoalMatch | None = None,
+        heightmap_keys: tuple = ("color_heightmap", "depth_heightmap", "goal_color_heightmap", "goal_depth_heightmap"),
+        goal_match_key: NestedKey = "goal_match_mask",
         device=None,
     ):
         if num_rotations is None:
@@ -204,8 +260,17 @@ class RearrangeActor(TensorDictSequential):
         mask_keys = [primitive_mask_key] + ([rotation_mask_key] if rotation_mask_key is not None else [])
         if skip_tried_radius is not None:
             mask_keys += [tried_actions_key] + ([put_back_mask_key] if put_back_mask_key is not None else [])
+        matcher = []
+        if goal_match is not None:
+            matcher = [TensorDictModule(goal_match.to(device), in_keys=list(heightmap_keys), out_keys=[goal_match_key])]
+            mask_keys += [goal_match_key]
         masker = TensorDictModule(
-            PrimitiveMask(skip_tried_radius, put_backs=put_back_mask_key is not None),
+            PrimitiveMask(
+                skip_tried_radius,
+                put_backs=put_back_mask_key is not None,
+                rotation_mask=rotation_mask_key is not None,
+                goal_match=goal_match is not None,
+            ),
             in_keys=[action_value_key, *mask_keys],
             out_keys=[masked_action_value_key, action_mask_key],
         )
@@ -214,7 +279,7 @@ class RearrangeActor(TensorDictSequential):
             spec=spec,
             out_keys=[action_key, masked_action_value_key, "chosen_action_value"],
         )
-        super().__init__(qnet, masker, greedy)
+        super().__init__(qnet, *matcher, masker, greedy)
         self.spec_ = spec
         self.action_dims = (num_rotations, height, width)
         self.action_mask_key = action_mask_key

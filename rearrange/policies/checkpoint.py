@@ -21,6 +21,7 @@ from tensordict import TensorDictBase
 POLICY_FORMAT = "rearrange-policy-1"
 DECISION_KEYS = (
     "policy.skip_tried_radius",
+    "policy.goal_match_threshold",
     "model.place_template",
     "model.place_occupancy_weight",
     "env.tried_put_backs",

@@ -24,7 +24,9 @@ class PolicySpec:
     ``place_template``: 'trained' (its run's ``model.place_template``) or one of
     ``rearrange.modules.config.PLACE_TEMPLATES`` (Eq. 4 has no weights of its own to refit);
     ``place_occupancy_weight``: 'trained' (its run's ``model.place_occupancy_weight``) or a weight > 0;
-    ``tried_put_backs``: 'trained' (its run's ``env.tried_put_backs``), 'on' or 'off'."""
+    ``tried_put_backs``: 'trained' (its run's ``env.tried_put_backs``), 'on' or 'off';
+    ``goal_match_threshold``: 'trained' (its run's ``policy.goal_match_threshold``), 'off', or a
+    threshold in (0, 1] (GRASPs where the scene matches the goal are skipped: ``GoalMatch``)."""
 
     name: str = "oracle"
     checkpoint: str | None = None
@@ -36,6 +38,7 @@ class PolicySpec:
     place_template: str = "trained"
     place_occupancy_weight: float | str = "trained"
     tried_put_backs: str = "trained"
+    goal_match_threshold: float | str = "trained"
 
     def __post_init__(self):
         if self.checkpoint and self.policy_file:
@@ -61,6 +64,11 @@ class PolicySpec:
             raise ValueError(f"place_occupancy_weight={weight!r} must be 'trained' or a finite weight > 0")
         if self.tried_put_backs not in ("trained", "on", "off"):
             raise ValueError(f"tried_put_backs={self.tried_put_backs!r}: give 'trained', 'on' or 'off'")
+        threshold = self.goal_match_threshold
+        if threshold not in ("trained", "off") and (
+            isinstance(threshold, (bool, str)) or not isinstance(threshold, (int, float)) or not 0 < threshold <= 1
+        ):
+            raise ValueError(f"goal_match_threshold={threshold!r} must be 'trained', 'off' or a threshold in (0, 1]")
         if self.decision() and not self.trained:
             given = ", ".join(f"{key}={value!r}" for key, value in self.decision().items())
             raise ValueError(
@@ -79,6 +87,9 @@ class PolicySpec:
             out["model.place_occupancy_weight"] = float(self.place_occupancy_weight)
         if self.tried_put_backs != "trained":
             out["env.tried_put_backs"] = self.tried_put_backs == "on"
+        if self.goal_match_threshold != "trained":
+            threshold = self.goal_match_threshold
+            out["policy.goal_match_threshold"] = None if threshold == "off" else float(threshold)
         return out
 
     @property
@@ -112,6 +123,8 @@ class PolicySpec:
             identity += f", Eq. 4 occupancy weight {trained.config.model.place_occupancy_weight:g}"
         if trained.config.env.tried_put_backs and trained.config.policy.skip_tried_radius is not None:
             identity += ", put-back footprints skipped"
+        if trained.config.policy.goal_match_threshold is not None:
+            identity += f", GRASPs skipped where the goal matches (s >= {trained.config.policy.goal_match_threshold:g})"
         return OpenPolicy(label, trained.env_overrides(), identity, lambda env: trained)
 
 

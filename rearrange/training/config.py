@@ -109,10 +109,16 @@ class PolicySection:
     # skip repeats of the env's ``tried_actions`` within this radius (m), and GRASPs on its ``put_back_mask``;
     # None: off (the paper)
     skip_tried_radius: Union[float, None] = None
+    # skip GRASPs where Eq. 3's similarity of the pooled heightmaps (current vs goal) is at least this,
+    # in (0, 1] (``rearrange.modules.GoalMatch``); None: off (the paper)
+    goal_match_threshold: Union[float, None] = None
 
     def __post_init__(self):
         if self.skip_tried_radius is not None:
             _at_least("policy.", self, 0.0, "skip_tried_radius")
+        t = self.goal_match_threshold
+        if t is not None and not 0.0 < t <= 1.0:
+            raise ValueError(f"policy.goal_match_threshold={t!r} must be in (0, 1] or null (off)")
 
     def skip_radius_pixels(self, workspace_size: float, heightmap_pixels: int) -> float | None:
         """``skip_tried_radius`` in heightmap pixels (None: off)."""
