@@ -119,6 +119,8 @@ def _open_policy(args):
         place_occupancy_weight=args.place_occupancy_weight,
         tried_put_backs=args.tried_put_backs,
         goal_match_threshold=args.goal_match_threshold,
+        goal_match_stride=args.goal_match_stride,
+        goal_match_window=args.goal_match_window,
     )
     opened = spec.open()
     if spec.trained:
@@ -178,6 +180,15 @@ def _add_policy_arguments(p: argparse.ArgumentParser):
         "the pooled heightmaps >= T): 'trained' (default) as its run's policy.goal_match_threshold, 'off', "
         "or T in (0, 1]",
     )
+    for what, name in (("cells, in pixels,", "stride"), ("window, in cells,", "window")):
+        p.add_argument(
+            f"--goal-match-{name}",
+            default="trained",
+            type=_trained_or_whole_number,
+            metavar="{trained,N}",
+            help=f"the {what} of that goal match: 'trained' (default) as its run's policy.goal_match_{name} "
+            "(null: Eq. 3's), or N",
+        )
 
 
 def _word_or_number(words: tuple, valid, what: str):
@@ -202,6 +213,11 @@ def _word_or_number(words: tuple, valid, what: str):
 _skip_radius = _word_or_number(("trained", "off"), lambda r: r >= 0, "a radius >= 0 in metres")
 _trained_or_weight = _word_or_number(("trained",), lambda w: 0 < w < float("inf"), "a finite weight > 0")
 _trained_off_or_threshold = _word_or_number(("trained", "off"), lambda t: 0 < t <= 1, "a threshold in (0, 1]")
+
+
+def _trained_or_whole_number(text: str):
+    value = _word_or_number(("trained",), lambda n: n >= 1 and n == int(n), "a whole number >= 1")(text)
+    return value if value == "trained" else int(value)
 
 
 def cmd_export(args) -> int:

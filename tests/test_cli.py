@@ -136,6 +136,9 @@ def test_bad_configuration_is_a_clear_error(capsys):
     for bad in ("high", "0", "1.5"):
         assert main(["eval", "--goal-match-threshold", bad, "--episodes", "1"]) == 2
         assert f"'{bad}' is not 'trained', 'off' or a threshold in (0, 1]" in capsys.readouterr().err
+    for bad in ("fine", "0", "2.5"):
+        assert main(["eval", "--goal-match-stride", bad, "--episodes", "1"]) == 2
+        assert f"'{bad}' is not 'trained' or a whole number >= 1" in capsys.readouterr().err
     assert main(["eval", "--goal-match-threshold", "0.95", "--episodes", "1"]) == 2  # the oracle grasps by state
     assert "is for a trained policy" in capsys.readouterr().err
 

@@ -56,6 +56,8 @@ def test_overrides_apply_with_yaml_types():
         (["policy.skip_tried_radius=near"], "policy.skip_tried_radius='near' has the wrong type"),
         (["policy.goal_match_threshold=0"], r"policy.goal_match_threshold=0.0 must be in \(0, 1\]"),
         (["policy.goal_match_threshold=1.5"], r"policy.goal_match_threshold=1.5 must be in \(0, 1\]"),
+        (["policy.goal_match_stride=3"], r"policy.goal_match_stride=3 is not allowed: one of \[2, 4, 8, 16, 32\]"),
+        (["policy.goal_match_window=4"], "policy.goal_match_window=4 must be an odd number of cells"),
         (["iterations"], "must look like section.key=value"),
         (["replay.hindsight_grasps=-1"], "replay.hindsight_grasps=-1 must be >= 0"),
         (["replay.hindsight_grasps=1", "collection.workers=2"], "replay.hindsight_grasps=1 needs collection.workers=1"),

@@ -408,7 +408,17 @@ def test_a_trained_policy_skips_grasps_where_the_goal_matches_when_told(trained_
     assert goal_matches(trained) == [] and "goal matches" not in trained.identity  # cpu.yaml: off
     matching = PolicySpec(checkpoint=str(trained_run), goal_match_threshold=0.95).open()
     (match,) = goal_matches(matching)
-    assert match.threshold == 0.95 and "GRASPs skipped where the goal matches (s >= 0.95)" in matching.identity
+    assert match.threshold == 0.95 and (match.pixels.stride, match.window) == (8, 3)  # cpu.yaml's Eq. 3
+    assert "GRASPs skipped where the goal matches (s >= 0.95 in 8-pixel cells, window 3)" in matching.identity
+    finer = PolicySpec(checkpoint=str(trained_run), goal_match_threshold=0.9, goal_match_stride=4, goal_match_window=1)
+    (match,) = goal_matches(finer.open())
+    assert (match.threshold, match.pixels.stride, match.window) == (0.9, 4, 1)
+    with pytest.raises(ValueError, match="change nothing for a policy that skips no GRASPs"):
+        PolicySpec(checkpoint=str(trained_run), goal_match_stride=4).open()
+    with pytest.raises(ValueError, match="policy.goal_match_stride=5 is not allowed"):
+        PolicySpec(checkpoint=str(trained_run), goal_match_threshold=0.9, goal_match_stride=5).open()
+    with pytest.raises(ValueError, match="policy.goal_match_window=2 must be an odd number"):
+        PolicySpec(checkpoint=str(trained_run), goal_match_threshold=0.9, goal_match_window=2).open()
     for bad in (0, 1.5, "high", True):
         with pytest.raises(ValueError, match=r"must be 'trained', 'off' or a threshold in \(0, 1\]"):
             PolicySpec(checkpoint=str(trained_run), goal_match_threshold=bad)

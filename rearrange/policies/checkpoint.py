@@ -22,6 +22,8 @@ POLICY_FORMAT = "rearrange-policy-1"
 DECISION_KEYS = (
     "policy.skip_tried_radius",
     "policy.goal_match_threshold",
+    "policy.goal_match_stride",
+    "policy.goal_match_window",
     "model.place_template",
     "model.place_occupancy_weight",
     "env.tried_put_backs",

@@ -26,7 +26,9 @@ class PolicySpec:
     ``place_occupancy_weight``: 'trained' (its run's ``model.place_occupancy_weight``) or a weight > 0;
     ``tried_put_backs``: 'trained' (its run's ``env.tried_put_backs``), 'on' or 'off';
     ``goal_match_threshold``: 'trained' (its run's ``policy.goal_match_threshold``), 'off', or a
-    threshold in (0, 1] (GRASPs where the scene matches the goal are skipped: ``GoalMatch``)."""
+    threshold in (0, 1] (GRASPs where the scene matches the goal are skipped: ``GoalMatch``);
+    ``goal_match_stride`` and ``goal_match_window``: 'trained' (its run's ``policy.goal_match_stride``
+    and ``goal_match_window``) or the cells (pixels) and window (cells) of that match."""
 
     name: str = "oracle"
     checkpoint: str | None = None
@@ -39,6 +41,8 @@ class PolicySpec:
     place_occupancy_weight: float | str = "trained"
     tried_put_backs: str = "trained"
     goal_match_threshold: float | str = "trained"
+    goal_match_stride: int | str = "trained"
+    goal_match_window: int | str = "trained"
 
     def __post_init__(self):
         if self.checkpoint and self.policy_file:
@@ -69,6 +73,10 @@ class PolicySpec:
             isinstance(threshold, (bool, str)) or not isinstance(threshold, (int, float)) or not 0 < threshold <= 1
         ):
             raise ValueError(f"goal_match_threshold={threshold!r} must be 'trained', 'off' or a threshold in (0, 1]")
+        for name in ("goal_match_stride", "goal_match_window"):
+            value = getattr(self, name)
+            if value != "trained" and (isinstance(value, (bool, str)) or not isinstance(value, int)):
+                raise ValueError(f"{name}={value!r} must be 'trained' or a whole number")
         if self.decision() and not self.trained:
             given = ", ".join(f"{key}={value!r}" for key, value in self.decision().items())
             raise ValueError(
@@ -90,6 +98,9 @@ class PolicySpec:
         if self.goal_match_threshold != "trained":
             threshold = self.goal_match_threshold
             out["policy.goal_match_threshold"] = None if threshold == "off" else float(threshold)
+        for name in ("goal_match_stride", "goal_match_window"):
+            if getattr(self, name) != "trained":
+                out[f"policy.{name}"] = int(getattr(self, name))
         return out
 
     @property
@@ -114,6 +125,12 @@ class PolicySpec:
                 "tried_put_backs='on' changes nothing for a policy that skips no tried actions "
                 f"({trained.checkpoint} has policy.skip_tried_radius=None): give a skip_tried_radius in metres too"
             )
+        cells_given = self.goal_match_stride != "trained" or self.goal_match_window != "trained"
+        if cells_given and trained.config.policy.goal_match_threshold is None:
+            raise ValueError(
+                "goal_match_stride and goal_match_window change nothing for a policy that skips no GRASPs where the "
+                f"goal matches ({trained.checkpoint} has policy.goal_match_threshold=None): give a goal_match_threshold too"
+            )
         identity = f"{trained.checkpoint} (iteration {trained.iteration})"
         if trained.config.policy.skip_tried_radius is not None:
             identity += f", skipping tried actions within {trained.config.policy.skip_tried_radius} m"
@@ -123,8 +140,12 @@ class PolicySpec:
             identity += f", Eq. 4 occupancy weight {trained.config.model.place_occupancy_weight:g}"
         if trained.config.env.tried_put_backs and trained.config.policy.skip_tried_radius is not None:
             identity += ", put-back footprints skipped"
-        if trained.config.policy.goal_match_threshold is not None:
-            identity += f", GRASPs skipped where the goal matches (s >= {trained.config.policy.goal_match_threshold:g})"
+        match = trained.config.policy.goal_match(trained.config.model)
+        if match is not None:
+            identity += (
+                f", GRASPs skipped where the goal matches (s >= {match.threshold:g} in {match.pixels.stride}-pixel "
+                f"cells, window {match.window})"
+            )
         return OpenPolicy(label, trained.env_overrides(), identity, lambda env: trained)
 
 

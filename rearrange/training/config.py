@@ -21,7 +21,8 @@ import torch
 import yaml
 
 from rearrange.envs.rewards import RewardConfig
-from rearrange.modules.config import QNetConfig
+from rearrange.modules.actor import GoalMatch
+from rearrange.modules.config import PIXEL_STRIDES, QNetConfig
 
 RUN_NAME = re.compile(r"[A-Za-z0-9_.-]+")
 
@@ -112,6 +113,10 @@ class PolicySection:
     # skip GRASPs where Eq. 3's similarity of the pooled heightmaps (current vs goal) is at least this,
     # in (0, 1] (``rearrange.modules.GoalMatch``); None: off (the paper)
     goal_match_threshold: Union[float, None] = None
+    # the cells (pixels) and the window (cells, odd) of that similarity; None: Eq. 3's own
+    # (model.feature_stride, model.grasp_similarity_window)
+    goal_match_stride: Union[int, None] = None
+    goal_match_window: Union[int, None] = None
 
     def __post_init__(self):
         if self.skip_tried_radius is not None:
@@ -119,6 +124,22 @@ class PolicySection:
         t = self.goal_match_threshold
         if t is not None and not 0.0 < t <= 1.0:
             raise ValueError(f"policy.goal_match_threshold={t!r} must be in (0, 1] or null (off)")
+        if self.goal_match_stride is not None and self.goal_match_stride not in PIXEL_STRIDES:
+            raise ValueError(
+                f"policy.goal_match_stride={self.goal_match_stride!r} is not allowed: one of {list(PIXEL_STRIDES)} or null"
+            )
+        w = self.goal_match_window
+        if w is not None and not (w >= 1 and w % 2 == 1):
+            raise ValueError(f"policy.goal_match_window={w!r} must be an odd number of cells >= 1, or null")
+
+    def goal_match(self, model: QNetConfig) -> GoalMatch | None:
+        """The actor's ``GoalMatch`` (None: off), with Eq. 3's cells and window of ``model`` (a
+        ``QNetConfig``) where this section gives none."""
+        if self.goal_match_threshold is None:
+            return None
+        stride = model.feature_stride if self.goal_match_stride is None else self.goal_match_stride
+        window = model.grasp_similarity_window if self.goal_match_window is None else self.goal_match_window
+        return GoalMatch(self.goal_match_threshold, stride, window)
 
     def skip_radius_pixels(self, workspace_size: float, heightmap_pixels: int) -> float | None:
         """``skip_tried_radius`` in heightmap pixels (None: off)."""

@@ -31,7 +31,7 @@ from torchrl.objectives.utils import ValueEstimators
 from rearrange.envs import RearrangeEnv
 from rearrange.envs.actions import decode_action
 from rearrange.envs.tally import PrimitiveTally
-from rearrange.modules import GoalMatch, QNetConfig, RearrangeActor, RearrangeQNet, action_spec, add_exploration
+from rearrange.modules import QNetConfig, RearrangeActor, RearrangeQNet, action_spec, add_exploration
 from rearrange.objectives import RearrangementLoss
 
 from .checkpoint import CheckpointManager
@@ -72,9 +72,7 @@ def build_actor(cfg: TrainConfig, qnet: RearrangeQNet, device: torch.device) -> 
         action_spec(cfg.model.num_rotations, p, p),
         rotation_mask_key="rotation_mask",
         skip_tried_radius=cfg.policy.skip_radius_pixels(cfg.env.workspace_size, p),
-        goal_match=None
-        if cfg.policy.goal_match_threshold is None
-        else GoalMatch(cfg.policy.goal_match_threshold, cfg.model.feature_stride, cfg.model.grasp_similarity_window),
+        goal_match=cfg.policy.goal_match(cfg.model),
         device=device,
     )
 
