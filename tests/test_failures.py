@@ -22,9 +22,10 @@ def _pad(rows):
     return out
 
 
-def episode(goals, positions, steps, completed=False, out_of_workspace=False):
+def episode(goals, positions, steps, completed=False, out_of_workspace=False, colors=None):
     """A [T] episode TensorDict with the env's keys. ``positions``: T + 1 arrangements (before the
-    first step, then after each); ``steps``: T (primitive, grasp_success, held object after)."""
+    first step, then after each); ``steps``: T (primitive, grasp_success, held object after);
+    ``colors``: the objects' RGB (None: the episode has no ``object_colors``)."""
     n = len(goals)
     held = [-1] + [h for _, _, h in steps]
     T = len(steps)
@@ -38,6 +39,7 @@ def episode(goals, positions, steps, completed=False, out_of_workspace=False):
             goal_positions=_pad(goals),
             object_mask=torch.arange(MAX_OBJECTS) < n,
             held_object=torch.tensor([held[i]]),
+            **({} if colors is None else {"object_colors": _pad(colors)}),
         )
 
     stack = lambda idx: {k: torch.stack([state(i)[k] for i in idx]) for k in state(0)}  # noqa: E731
@@ -263,3 +265,32 @@ def test_privileged_keys_are_never_inputs_of_the_policy():
     for module in (qnet, actor):
         inputs = {k if isinstance(k, str) else k[-1] for k in module.in_keys}
         assert inputs and not inputs & set(PRIVILEGED_KEYS), inputs & set(PRIVILEGED_KEYS)
+
+
+def test_lookalikes_are_objects_with_another_colour_within_the_distance():
+    from rearrange.evaluation.failures import LOOKALIKE_COLOR_DISTANCE, lookalikes
+
+    red, near_red, blue = (0.9, 0.1, 0.1), (0.9 - LOOKALIKE_COLOR_DISTANCE / 2, 0.1, 0.1), (0.1, 0.1, 0.9)
+    assert lookalikes([red, near_red, blue]) == [True, True, False]
+    assert lookalikes([red, (0.9 - 2 * LOOKALIKE_COLOR_DISTANCE, 0.1, 0.1)]) == [False, False]
+    assert lookalikes([red]) == [False]
+
+
+def test_failed_episodes_name_their_misplaced_lookalikes():
+    """Object 1 is misplaced in both episodes; in the first it looks like object 0, in the second not."""
+    misplaced = [[0.0, 0.0, 0.0], [0.3, 0.1, 0.0]]
+    steps = [(PUSH, False, -1)]
+    red, near_red, blue = (0.9, 0.1, 0.1), (0.8, 0.15, 0.1), (0.1, 0.1, 0.9)
+    records = [
+        record_from_episode(episode(GOALS, [misplaced] * 2, steps, colors=c), (R, P, P), THRESHOLD, "general", 0)
+        for c in ([red, near_red], [red, blue])
+    ]
+    assert [r.diagnostics["lookalike_misplaced"] for r in records] == [[1], []]
+    assert summarize(records)["lookalike_failures"] == 1
+    assert [r.diagnostics["lookalike_objects"] for r in records] == [2, 0]
+    assert summarize(records)["lookalike_object_rate"] == 0.5  # 2 of the 4 objects
+    done = episode(GOALS, [AT_GOALS] * 2, steps, completed=True, colors=[red, near_red])
+    record = record_from_episode(done, (R, P, P), THRESHOLD, "general", 2)
+    assert record.diagnostics["lookalike_misplaced"] == [] and summarize([record])["lookalike_failures"] == 0
+    no_colors = record_from_episode(episode(GOALS, [misplaced] * 2, steps), (R, P, P), THRESHOLD, "general", 3)
+    assert no_colors.diagnostics["lookalike_misplaced"] is None and summarize([no_colors])["lookalike_failures"] is None

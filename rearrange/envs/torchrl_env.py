@@ -82,7 +82,7 @@ OUTCOME_KEYS = (
 # The simulator's ground truth, for rewards, metrics and failure causes; never an input of a policy
 # (the network's in_keys exclude them, and a test checks it). Per-object rows are padded to
 # MAX_OBJECTS; ``object_mask`` says which rows are objects of this scene.
-PRIVILEGED_KEYS = ("object_positions", "goal_positions", "object_mask", "held_object")
+PRIVILEGED_KEYS = ("object_positions", "goal_positions", "object_mask", "held_object", "object_colors")
 PLACE_SUPPORT_RADIUS = 0.02  # PLACE looks for the highest surface within this radius of its pixel (m)
 
 
@@ -305,6 +305,7 @@ class RearrangeEnv(EnvBase):
             object_positions=Unbounded(shape=(MAX_OBJECTS, 3), dtype=torch.float32),
             goal_positions=Unbounded(shape=(MAX_OBJECTS, 3), dtype=torch.float32),
             object_mask=Categorical(2, shape=(MAX_OBJECTS,), dtype=torch.bool),
+            object_colors=Bounded(0.0, 1.0, shape=(MAX_OBJECTS, 3), dtype=torch.float32),  # RGB of each object
             held_object=Bounded(-1, MAX_OBJECTS - 1, shape=(1,), dtype=torch.int64),  # -1: nothing held
         )
         self.action_spec = Categorical(num_actions(r, p, p), shape=(), dtype=torch.int64)
@@ -658,7 +659,10 @@ class RearrangeEnv(EnvBase):
         positions[:n] = torch.as_tensor(self.task.object_positions(), dtype=torch.float32)
         goals[:n] = torch.as_tensor(self.task.goal_positions, dtype=torch.float32)
         held = -1 if self.held_object is None else self.held_object
+        colors = torch.zeros(MAX_OBJECTS, 3)
+        colors[:n] = torch.tensor([obj.color for obj in self.scenario.objects], dtype=torch.float32).reshape(n, 3)
         return dict(
+            object_colors=colors,
             object_positions=positions,
             goal_positions=goals,
             object_mask=torch.arange(MAX_OBJECTS) < n,

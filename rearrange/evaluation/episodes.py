@@ -133,6 +133,8 @@ def record_from_episode(
                 "never_lifted",
                 "final_distances",
                 "longest_repeat",
+                "lookalike_misplaced",
+                "lookalike_objects",
             )
         },
         **tally.counts(),
@@ -260,6 +262,16 @@ def summarize(records: list[EpisodeRecord]) -> dict:
         # failed episodes that took one action LOOP_REPEATS times in a row or more (stuck in a loop)
         "looping_failures": sum(
             not r.completed and r.diagnostics.get("longest_repeat", 0) >= LOOP_REPEATS for r in records
+        ),
+        # failed episodes that left an object misplaced which another object looks like (LOOKALIKE_COLOR_DISTANCE)
+        # (None where no record knows its objects' colours)
+        "lookalike_failures": None
+        if all(r.diagnostics.get("lookalike_misplaced") is None for r in records)
+        else sum(not r.completed and bool(r.diagnostics.get("lookalike_misplaced")) for r in records),
+        # the share of all objects that another object of their episode looks like: what chance alone would give
+        "lookalike_object_rate": _rate(
+            sum(r.diagnostics.get("lookalike_objects") or 0 for r in records),
+            sum(r.num_objects for r in records if r.diagnostics.get("lookalike_objects") is not None),
         ),
         "failure_causes": count_causes([r.failure_cause for r in records]),
         "mean_wall_time_s": float(np.mean([r.wall_time_s for r in records])) if n else 0.0,

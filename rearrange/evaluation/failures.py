@@ -12,6 +12,12 @@ episode that ends repeating an action (``LOOP_REPEATS`` times or more) is stuck 
 its cause, since the simulation is deterministic and a greedy policy that sees the
 same scene takes the same action (``policy.skip_tried_radius`` breaks such loops).
 
+Beside them too, ``lookalike_misplaced``: the misplaced objects that another object of the episode
+looks like (``lookalikes``: colours within ``LOOKALIKE_COLOR_DISTANCE``, from the privileged
+``object_colors``). It is not a cause (it says what was confused, not what the policy did), but
+the failures it marks are many more than chance gives: the evaluation reports it beside the share
+of all objects that have a look-alike.
+
 ``FAILURE_CAUSES`` lists the causes in their order of precedence: a failed episode gets the first
 one whose condition holds, so each failure gets exactly one. "Placed" means within the completion
 threshold of its goal; "misplaced", beyond it.
@@ -34,6 +40,7 @@ threshold of its goal; "misplaced", beyond it.
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 
 import torch
@@ -61,6 +68,18 @@ MIN_REPEATS = 2  # a behaviour counts as the cause when it happened at least thi
 PUSH_SHARE = 1 / 3  # ... and, for pushes, made up at least this share of the primitives
 NEAR_FACTOR = 2.0  # "near": within this many completion thresholds
 LOOP_REPEATS = 5  # one action taken this many times in a row: the episode is stuck in a loop
+# two objects whose RGB colours (in [0, 1]) are closer than this look alike to features that pool
+# colour and height over cells (Eq. 3 and Eq. 4 on the pooled heightmaps), whatever their outlines
+LOOKALIKE_COLOR_DISTANCE = 0.25
+
+
+def lookalikes(colors) -> list[bool]:
+    """For each object, whether another object of the episode looks like it: [N] RGB colours in
+    [0, 1] -> [N] bools (another colour within ``LOOKALIKE_COLOR_DISTANCE``, Euclidean)."""
+    out = []
+    for i, a in enumerate(colors):
+        out.append(any(j != i and math.dist(a, b) < LOOKALIKE_COLOR_DISTANCE for j, b in enumerate(colors)))
+    return out
 
 
 def longest_repeat(actions: list[int]) -> int:
@@ -79,6 +98,7 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
     threshold (m). Returns plain Python numbers and lists (JSON-ready)."""
     mask = episode[0]["object_mask"].bool()
     goals = episode[0]["goal_positions"][mask].double()
+    colors = episode[0]["object_colors"][mask].tolist() if "object_colors" in episode.keys() else None
     before_all = episode["object_positions"][:, mask].double()  # [T, N, 3] before each step
     after_all = episode["next", "object_positions"][:, mask].double()  # [T, N, 3] after each step
     primitives = [int(decode_action(int(a), *action_shape).primitive) for a in episode["action"]]
@@ -143,6 +163,9 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
         misplaced=misplaced,
         blocked_goals=blocked,
         never_lifted=[i for i in misplaced if not lifted[i]],
+        # misplaced objects that another object looks like (None: the episode has no object_colors)
+        lookalike_misplaced=None if colors is None else [i for i in misplaced if lookalikes(colors)[i]],
+        lookalike_objects=None if colors is None else sum(lookalikes(colors)),  # misplaced or not
         final_distances=[float(v) for v in d_final],
         last_place_errors=last_place_error,
         place_errors=place_errors,

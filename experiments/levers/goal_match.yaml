@@ -1,0 +1,12 @@
+# Lever (docs/ablations.md, row 19): cpu_recipe.yaml + the actor skips every GRASP on a pixel where
+# the scene already matches the goal: Eq. 3's similarity of the pooled heightmaps (current vs goal)
+# at or above policy.goal_match_threshold, in cells of policy.goal_match_stride pixels with a window
+# of policy.goal_match_window cells (rearrange.modules.GoalMatch).
+# The recipe's first failure cause is regrasp_placed: Eq. 3 only weakens the GRASP head's features
+# where the goal matches, and the head still ranks some GRASPs of placed objects first. No weight
+# depends on the rule, so it was measured on the recipe's trained checkpoint
+# (rearrange eval --goal-match-threshold T --goal-match-stride S --goal-match-window W).
+base: ../cpu_recipe.yaml
+name: lever_goal_match
+policy:
+  goal_match_threshold: 0.9
