@@ -289,6 +289,7 @@ def test_failed_episodes_name_their_misplaced_lookalikes():
     assert summarize(records)["lookalike_failures"] == 1
     assert [r.diagnostics["lookalike_objects"] for r in records] == [2, 0]
     assert summarize(records)["lookalike_object_rate"] == 0.5  # 2 of the 4 objects
+    assert summarize(records)["lookalike_misplaced_rate"] == 0.5  # object 1 of the first, not of the second
     done = episode(GOALS, [AT_GOALS] * 2, steps, completed=True, colors=[red, near_red])
     record = record_from_episode(done, (R, P, P), THRESHOLD, "general", 2)
     assert record.diagnostics["lookalike_misplaced"] == [] and summarize([record])["lookalike_failures"] == 0

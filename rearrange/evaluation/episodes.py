@@ -268,7 +268,16 @@ def summarize(records: list[EpisodeRecord]) -> dict:
         "lookalike_failures": None
         if all(r.diagnostics.get("lookalike_misplaced") is None for r in records)
         else sum(not r.completed and bool(r.diagnostics.get("lookalike_misplaced")) for r in records),
-        # the share of all objects that another object of their episode looks like: what chance alone would give
+        # the share of the failed episodes' misplaced objects that another object looks like ...
+        "lookalike_misplaced_rate": _rate(
+            sum(len(r.diagnostics.get("lookalike_misplaced") or []) for r in records if not r.completed),
+            sum(
+                len(r.diagnostics.get("misplaced", []))
+                for r in records
+                if not r.completed and r.diagnostics.get("lookalike_misplaced") is not None
+            ),
+        ),
+        # ... and of all objects: what chance alone would give
         "lookalike_object_rate": _rate(
             sum(r.diagnostics.get("lookalike_objects") or 0 for r in records),
             sum(r.num_objects for r in records if r.diagnostics.get("lookalike_objects") is not None),

@@ -201,11 +201,12 @@ def markdown_report(results: dict, label: str, reference: dict | None = None, re
         f"PLACE error = the placed object's goal distance after each PLACE (far: beyond {NEAR_FACTOR:g} times "
         "the threshold); "
         f"stuck in a loop = one action taken {LOOP_REPEATS} or more times in a row; "
-        f"look-alike = another object's colour within {LOOKALIKE_COLOR_DISTANCE:g} (RGB in [0, 1]).",
+        f"look-alike = another object's colour within {LOOKALIKE_COLOR_DISTANCE:g} (RGB in [0, 1]); misplaced = "
+        "at the end of a failed episode.",
         "",
         "| setting | re-grasps of placed objects | put-backs per episode | median PLACE error | "
         "PLACEs within threshold | PLACEs far off | motions short of their target | failed episodes stuck in a loop | "
-        "failed episodes with a look-alike misplaced | objects with a look-alike |",
+        "misplaced objects with a look-alike | all objects with a look-alike |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
 
@@ -219,7 +220,7 @@ def markdown_report(results: dict, label: str, reference: dict | None = None, re
             f"{'–' if put_backs is None else f'{put_backs:.2f}'} | "
             f"{'–' if error is None else f'{100 * error:.1f} cm'} | "
             f"{percent(r.get('place_within_threshold_rate'))} | {percent(r.get('place_far_rate'))} | "
-            f"{r.get('unreached_motions', 0)} | {r.get('looping_failures', '–')} | {'–' if r.get('lookalike_failures') is None else r['lookalike_failures']} | "
+            f"{r.get('unreached_motions', 0)} | {r.get('looping_failures', '–')} | {percent(r.get('lookalike_misplaced_rate'))} | "
             f"{percent(r.get('lookalike_object_rate'))} |"
         )
     rows += [
