@@ -121,6 +121,7 @@ def _open_policy(args):
         goal_match_threshold=args.goal_match_threshold,
         goal_match_stride=args.goal_match_stride,
         goal_match_window=args.goal_match_window,
+        decision_overrides=tuple(args.decision),
     )
     opened = spec.open()
     if spec.trained:
@@ -180,6 +181,16 @@ def _add_policy_arguments(p: argparse.ArgumentParser):
         "the pooled heightmaps >= T): 'trained' (default) as its run's policy.goal_match_threshold, 'off', "
         "or T in (0, 1]",
     )
+    p.add_argument(
+        "--decision",
+        action="append",
+        default=[],
+        type=_decision_item,
+        metavar="KEY=VALUE",
+        help="a trained policy plays with another value of one of its run's decision keys, the config values "
+        "no weight depends on (rearrange.policies.checkpoint.DECISION_KEYS), e.g. model.place_pixel_stride=2; "
+        "repeatable",
+    )
     for what, name in (("cells, in pixels,", "stride"), ("window, in cells,", "window")):
         p.add_argument(
             f"--goal-match-{name}",
@@ -213,6 +224,20 @@ def _word_or_number(words: tuple, valid, what: str):
 _skip_radius = _word_or_number(("trained", "off"), lambda r: r >= 0, "a radius >= 0 in metres")
 _trained_or_weight = _word_or_number(("trained",), lambda w: 0 < w < float("inf"), "a finite weight > 0")
 _trained_off_or_threshold = _word_or_number(("trained", "off"), lambda t: 0 < t <= 1, "a threshold in (0, 1]")
+
+
+def _decision_item(text: str) -> tuple:
+    """``"model.place_pixel_stride=2"`` -> ("model.place_pixel_stride", 2): the value read as YAML, as
+    a config override's is (the config checks it)."""
+    import yaml
+
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"{text!r} must look like section.key=value")
+    try:
+        return key.strip(), yaml.safe_load(raw)
+    except yaml.YAMLError:
+        raise argparse.ArgumentTypeError(f"{text!r}: the value {raw!r} is not valid YAML") from None
 
 
 def _trained_or_whole_number(text: str):

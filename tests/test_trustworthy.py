@@ -426,6 +426,28 @@ def test_a_trained_policy_skips_grasps_where_the_goal_matches_when_told(trained_
         PolicySpec("oracle", goal_match_threshold=0.9)
 
 
+def test_a_trained_policy_plays_with_any_decision_key_it_is_given(trained_run):
+    from rearrange.policies.spec import PolicySpec
+
+    finer = (("model.place_pixel_stride", 2), ("model.place_crop_cells", 9))
+    opened = PolicySpec(checkpoint=str(trained_run), decision_overrides=finer).open()
+    policy = opened.for_env(None)
+    assert policy.qnet.place_trunks.stride == 2 and policy.config.model.place_crop_cells == 9
+    assert "with model.place_pixel_stride=2, model.place_crop_cells=9" in opened.identity
+    with pytest.raises(ValueError, match=r"model.backbone: not a decision key; allowed \['policy.skip_tried_radius'"):
+        PolicySpec(checkpoint=str(trained_run), decision_overrides=(("model.backbone", "resnet50"),))
+    with pytest.raises(ValueError, match="given twice"):
+        PolicySpec(
+            checkpoint=str(trained_run),
+            place_template="lifted",
+            decision_overrides=(("model.place_template", "window"),),
+        )
+    with pytest.raises(ValueError, match=r"place_crop_cells=4 must be an odd integer"):
+        PolicySpec(checkpoint=str(trained_run), decision_overrides=(("model.place_crop_cells", 4),)).open()
+    with pytest.raises(ValueError, match="is for a trained policy"):
+        PolicySpec("oracle", decision_overrides=(("model.place_pixel_stride", 2),))
+
+
 def test_a_trained_policy_plays_in_envs_with_the_tried_put_backs_it_is_given(trained_run):
     from rearrange.policies.spec import PolicySpec
 

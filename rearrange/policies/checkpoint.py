@@ -26,21 +26,28 @@ DECISION_KEYS = (
     "policy.goal_match_window",
     "model.place_template",
     "model.place_occupancy_weight",
+    "model.place_pixel_stride",
+    "model.place_crop_cells",
     "env.tried_put_backs",
 )
-"""The config values a trained policy may play with other than its run's: no weight depends on them."""
+"""The config values a trained policy may play with other than its run's: no weight depends on them
+(Eq. 4 on the pooled heightmaps has none: its cells, template and occupancy weight are free)."""
 
 
 def with_decision(config, decision: dict):
-    """``config`` (a ``TrainConfig``) with the ``DECISION_KEYS`` of ``decision`` replaced, each
-    section validated again: ``{"model.place_template": "lifted"}``."""
+    """``config`` (a ``TrainConfig``) with the ``DECISION_KEYS`` of ``decision`` replaced, the whole
+    config checked again as a config file's is (types, ranges, combinations):
+    ``{"model.place_template": "lifted"}``."""
+    from rearrange.training.config import config_from_dict
+
     unknown = sorted(set(decision) - set(DECISION_KEYS))
     if unknown:
         raise ValueError(f"{unknown} cannot change without retraining: allowed {list(DECISION_KEYS)}")
+    data = config.to_dict()
     for key, value in decision.items():
         section, name = key.split(".")
-        config = replace(config, **{section: replace(getattr(config, section), **{name: value})})
-    return config
+        data[section][name] = value
+    return config_from_dict(data)
 
 
 class TrainedPolicy:

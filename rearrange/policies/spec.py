@@ -28,7 +28,9 @@ class PolicySpec:
     ``goal_match_threshold``: 'trained' (its run's ``policy.goal_match_threshold``), 'off', or a
     threshold in (0, 1] (GRASPs where the scene matches the goal are skipped: ``GoalMatch``);
     ``goal_match_stride`` and ``goal_match_window``: 'trained' (its run's ``policy.goal_match_stride``
-    and ``goal_match_window``) or the cells (pixels) and window (cells) of that match."""
+    and ``goal_match_window``) or the cells (pixels) and window (cells) of that match;
+    ``decision_overrides``: ((key, value), ...) of any other ``DECISION_KEYS`` (``--decision KEY=VALUE``;
+    the options above are the same thing under their own names)."""
 
     name: str = "oracle"
     checkpoint: str | None = None
@@ -43,6 +45,7 @@ class PolicySpec:
     goal_match_threshold: float | str = "trained"
     goal_match_stride: int | str = "trained"
     goal_match_window: int | str = "trained"
+    decision_overrides: tuple = ()
 
     def __post_init__(self):
         if self.checkpoint and self.policy_file:
@@ -77,6 +80,16 @@ class PolicySpec:
             value = getattr(self, name)
             if value != "trained" and (isinstance(value, (bool, str)) or not isinstance(value, int)):
                 raise ValueError(f"{name}={value!r} must be 'trained' or a whole number")
+        from .checkpoint import DECISION_KEYS
+
+        named = self._named_decision()
+        for key, _ in self.decision_overrides:
+            if key not in DECISION_KEYS:
+                raise ValueError(f"--decision {key}: not a decision key; allowed {list(DECISION_KEYS)}")
+            if key in named:
+                raise ValueError(f"--decision {key} is given twice (once under its own option)")
+        if len(dict(self.decision_overrides)) != len(self.decision_overrides):
+            raise ValueError(f"a decision key is given twice in {self.decision_overrides}")
         if self.decision() and not self.trained:
             given = ", ".join(f"{key}={value!r}" for key, value in self.decision().items())
             raise ValueError(
@@ -86,6 +99,9 @@ class PolicySpec:
     def decision(self) -> dict:
         """The options given (not 'trained'), as the config values they replace in the trained
         policy's run (``TrainedPolicy``'s ``decision``)."""
+        return {**self._named_decision(), **dict(self.decision_overrides)}
+
+    def _named_decision(self) -> dict:
         out = {}
         if self.skip_tried_radius != "trained":
             out["policy.skip_tried_radius"] = None if self.skip_tried_radius == "off" else self.skip_tried_radius
@@ -146,6 +162,8 @@ class PolicySpec:
                 f", GRASPs skipped where the goal matches (s >= {match.threshold:g} in {match.pixels.stride}-pixel "
                 f"cells, window {match.window})"
             )
+        if self.decision_overrides:
+            identity += ", with " + ", ".join(f"{key}={value!r}" for key, value in self.decision_overrides)
         return OpenPolicy(label, trained.env_overrides(), identity, lambda env: trained)
 
 
