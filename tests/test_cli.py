@@ -140,11 +140,11 @@ def test_bad_configuration_is_a_clear_error(capsys):
         assert main(["eval", "--goal-match-stride", bad, "--episodes", "1"]) == 2
         assert f"'{bad}' is not 'trained' or a whole number >= 1" in capsys.readouterr().err
     assert main(["eval", "--goal-match-threshold", "0.95", "--episodes", "1"]) == 2  # the oracle grasps by state
+    assert "is for a trained policy" in capsys.readouterr().err
     assert main(["eval", "--decision", "place_pixel_stride", "--episodes", "1"]) == 2
     assert "'place_pixel_stride' must look like section.key=value" in capsys.readouterr().err
     assert main(["eval", "--decision", "model.backbone=resnet50", "--episodes", "1"]) == 2
     assert "model.backbone: not a decision key; allowed" in capsys.readouterr().err
-    assert "is for a trained policy" in capsys.readouterr().err
 
 
 def test_bench_train_splits_real_iterations_into_env_decision_and_learning(capsys, tmp_path, monkeypatch):

@@ -413,8 +413,9 @@ def test_a_trained_policy_skips_grasps_where_the_goal_matches_when_told(trained_
     finer = PolicySpec(checkpoint=str(trained_run), goal_match_threshold=0.9, goal_match_stride=4, goal_match_window=1)
     (match,) = goal_matches(finer.open())
     assert (match.threshold, match.pixels.stride, match.window) == (0.9, 4, 1)
-    with pytest.raises(ValueError, match="change nothing for a policy that skips no GRASPs"):
-        PolicySpec(checkpoint=str(trained_run), goal_match_stride=4).open()
+    for given in (dict(goal_match_stride=4), dict(decision_overrides=(("policy.goal_match_window", 1),))):
+        with pytest.raises(ValueError, match="change nothing for a policy that skips no GRASPs"):
+            PolicySpec(checkpoint=str(trained_run), **given).open()
     with pytest.raises(ValueError, match="policy.goal_match_stride=5 is not allowed"):
         PolicySpec(checkpoint=str(trained_run), goal_match_threshold=0.9, goal_match_stride=5).open()
     with pytest.raises(ValueError, match="policy.goal_match_window=2 must be an odd number"):

@@ -141,7 +141,7 @@ class PolicySpec:
                 "tried_put_backs='on' changes nothing for a policy that skips no tried actions "
                 f"({trained.checkpoint} has policy.skip_tried_radius=None): give a skip_tried_radius in metres too"
             )
-        cells_given = self.goal_match_stride != "trained" or self.goal_match_window != "trained"
+        cells_given = {"policy.goal_match_stride", "policy.goal_match_window"} & set(self.decision())
         if cells_given and trained.config.policy.goal_match_threshold is None:
             raise ValueError(
                 "goal_match_stride and goal_match_window change nothing for a policy that skips no GRASPs where the "
