@@ -118,9 +118,6 @@ def _open_policy(args):
         place_template=args.place_template,
         place_occupancy_weight=args.place_occupancy_weight,
         tried_put_backs=args.tried_put_backs,
-        goal_match_threshold=args.goal_match_threshold,
-        goal_match_stride=args.goal_match_stride,
-        goal_match_window=args.goal_match_window,
         decision_overrides=tuple(args.decision),
     )
     opened = spec.open()
@@ -173,33 +170,15 @@ def _add_policy_arguments(p: argparse.ArgumentParser):
         "'on' or 'off'",
     )
     p.add_argument(
-        "--goal-match-threshold",
-        default="trained",
-        type=_trained_off_or_threshold,
-        metavar="{trained,off,T}",
-        help="a trained policy skips GRASPs where the scene already matches the goal (Eq. 3's similarity of "
-        "the pooled heightmaps >= T): 'trained' (default) as its run's policy.goal_match_threshold, 'off', "
-        "or T in (0, 1]",
-    )
-    p.add_argument(
         "--decision",
         action="append",
         default=[],
         type=_decision_item,
         metavar="KEY=VALUE",
         help="a trained policy plays with another value of one of its run's decision keys, the config values "
-        "no weight depends on (rearrange.policies.checkpoint.DECISION_KEYS), e.g. model.place_pixel_stride=2; "
-        "repeatable",
+        "no weight depends on (rearrange.policies.checkpoint.DECISION_KEYS), e.g. model.place_pixel_stride=2 or "
+        "policy.goal_match_threshold=0.9 (null: off); repeatable",
     )
-    for what, name in (("cells, in pixels,", "stride"), ("window, in cells,", "window")):
-        p.add_argument(
-            f"--goal-match-{name}",
-            default="trained",
-            type=_trained_or_whole_number,
-            metavar="{trained,N}",
-            help=f"the {what} of that goal match: 'trained' (default) as its run's policy.goal_match_{name} "
-            "(null: Eq. 3's), or N",
-        )
 
 
 def _word_or_number(words: tuple, valid, what: str):
@@ -223,7 +202,6 @@ def _word_or_number(words: tuple, valid, what: str):
 
 _skip_radius = _word_or_number(("trained", "off"), lambda r: r >= 0, "a radius >= 0 in metres")
 _trained_or_weight = _word_or_number(("trained",), lambda w: 0 < w < float("inf"), "a finite weight > 0")
-_trained_off_or_threshold = _word_or_number(("trained", "off"), lambda t: 0 < t <= 1, "a threshold in (0, 1]")
 
 
 def _decision_item(text: str) -> tuple:
@@ -238,11 +216,6 @@ def _decision_item(text: str) -> tuple:
         return key.strip(), yaml.safe_load(raw)
     except yaml.YAMLError:
         raise argparse.ArgumentTypeError(f"{text!r}: the value {raw!r} is not valid YAML") from None
-
-
-def _trained_or_whole_number(text: str):
-    value = _word_or_number(("trained",), lambda n: n >= 1 and n == int(n), "a whole number >= 1")(text)
-    return value if value == "trained" else int(value)
 
 
 def cmd_export(args) -> int:

@@ -133,13 +133,7 @@ def test_bad_configuration_is_a_clear_error(capsys):
         assert f"'{bad}' is not 'trained' or a finite weight > 0" in err
     assert main(["eval", "--place-occupancy-weight", "3", "--episodes", "1"]) == 2  # the oracle has no Eq. 4
     assert "is for a trained policy" in capsys.readouterr().err
-    for bad in ("high", "0", "1.5"):
-        assert main(["eval", "--goal-match-threshold", bad, "--episodes", "1"]) == 2
-        assert f"'{bad}' is not 'trained', 'off' or a threshold in (0, 1]" in capsys.readouterr().err
-    for bad in ("fine", "0", "2.5"):
-        assert main(["eval", "--goal-match-stride", bad, "--episodes", "1"]) == 2
-        assert f"'{bad}' is not 'trained' or a whole number >= 1" in capsys.readouterr().err
-    assert main(["eval", "--goal-match-threshold", "0.95", "--episodes", "1"]) == 2  # the oracle grasps by state
+    assert main(["eval", "--decision", "policy.goal_match_threshold=0.95", "--episodes", "1"]) == 2  # grasps by state
     assert "is for a trained policy" in capsys.readouterr().err
     assert main(["eval", "--decision", "place_pixel_stride", "--episodes", "1"]) == 2
     assert "'place_pixel_stride' must look like section.key=value" in capsys.readouterr().err

@@ -401,30 +401,36 @@ def test_a_trained_policy_skips_grasps_where_the_goal_matches_when_told(trained_
     from rearrange.modules import GoalMatch
     from rearrange.policies.spec import PolicySpec
 
+    def spec(**decision):
+        return PolicySpec(
+            checkpoint=str(trained_run), decision_overrides=tuple((f"policy.{k}", v) for k, v in decision.items())
+        )
+
     def goal_matches(opened):
         return [m for m in opened.for_env(None).actor.modules() if isinstance(m, GoalMatch)]
 
     trained = PolicySpec(checkpoint=str(trained_run)).open()
     assert goal_matches(trained) == [] and "goal matches" not in trained.identity  # cpu.yaml: off
-    matching = PolicySpec(checkpoint=str(trained_run), goal_match_threshold=0.95).open()
+    matching = spec(goal_match_threshold=0.95).open()
     (match,) = goal_matches(matching)
     assert match.threshold == 0.95 and (match.pixels.stride, match.window) == (8, 3)  # cpu.yaml's Eq. 3
     assert "GRASPs skipped where the goal matches (s >= 0.95 in 8-pixel cells, window 3)" in matching.identity
-    finer = PolicySpec(checkpoint=str(trained_run), goal_match_threshold=0.9, goal_match_stride=4, goal_match_window=1)
-    (match,) = goal_matches(finer.open())
+    (match,) = goal_matches(spec(goal_match_threshold=0.9, goal_match_stride=4, goal_match_window=1).open())
     assert (match.threshold, match.pixels.stride, match.window) == (0.9, 4, 1)
-    for given in (dict(goal_match_stride=4), dict(decision_overrides=(("policy.goal_match_window", 1),))):
+    for given in (dict(goal_match_stride=4), dict(goal_match_window=1)):
         with pytest.raises(ValueError, match="change nothing for a policy that skips no GRASPs"):
-            PolicySpec(checkpoint=str(trained_run), **given).open()
+            spec(**given).open()
     with pytest.raises(ValueError, match="policy.goal_match_stride=5 is not allowed"):
-        PolicySpec(checkpoint=str(trained_run), goal_match_threshold=0.9, goal_match_stride=5).open()
+        spec(goal_match_threshold=0.9, goal_match_stride=5).open()
     with pytest.raises(ValueError, match="policy.goal_match_window=2 must be an odd number"):
-        PolicySpec(checkpoint=str(trained_run), goal_match_threshold=0.9, goal_match_window=2).open()
-    for bad in (0, 1.5, "high", True):
-        with pytest.raises(ValueError, match=r"must be 'trained', 'off' or a threshold in \(0, 1\]"):
-            PolicySpec(checkpoint=str(trained_run), goal_match_threshold=bad)
+        spec(goal_match_threshold=0.9, goal_match_window=2).open()
+    for bad in (0.0, 1.5):
+        with pytest.raises(ValueError, match=r"policy.goal_match_threshold=.* must be in \(0, 1\]"):
+            spec(goal_match_threshold=bad).open()
+    with pytest.raises(ValueError, match="goal_match_threshold='high' has the wrong type"):
+        spec(goal_match_threshold="high").open()
     with pytest.raises(ValueError, match="is for a trained policy"):
-        PolicySpec("oracle", goal_match_threshold=0.9)
+        PolicySpec("oracle", decision_overrides=(("policy.goal_match_threshold", 0.9),))
 
 
 def test_a_trained_policy_plays_with_any_decision_key_it_is_given(trained_run):

@@ -98,7 +98,7 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
     threshold (m). Returns plain Python numbers and lists (JSON-ready)."""
     mask = episode[0]["object_mask"].bool()
     goals = episode[0]["goal_positions"][mask].double()
-    colors = episode[0]["object_colors"][mask].tolist() if "object_colors" in episode.keys() else None
+    alike = lookalikes(episode[0]["object_colors"][mask].tolist()) if "object_colors" in episode.keys() else None
     before_all = episode["object_positions"][:, mask].double()  # [T, N, 3] before each step
     after_all = episode["next", "object_positions"][:, mask].double()  # [T, N, 3] after each step
     primitives = [int(decode_action(int(a), *action_shape).primitive) for a in episode["action"]]
@@ -164,8 +164,8 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
         blocked_goals=blocked,
         never_lifted=[i for i in misplaced if not lifted[i]],
         # misplaced objects that another object looks like (None: the episode has no object_colors)
-        lookalike_misplaced=None if colors is None else [i for i in misplaced if lookalikes(colors)[i]],
-        lookalike_objects=None if colors is None else sum(lookalikes(colors)),  # misplaced or not
+        lookalike_misplaced=None if alike is None else [i for i in misplaced if alike[i]],
+        lookalike_objects=None if alike is None else sum(alike),  # misplaced or not
         final_distances=[float(v) for v in d_final],
         last_place_errors=last_place_error,
         place_errors=place_errors,

@@ -25,12 +25,9 @@ class PolicySpec:
     ``rearrange.modules.config.PLACE_TEMPLATES`` (Eq. 4 has no weights of its own to refit);
     ``place_occupancy_weight``: 'trained' (its run's ``model.place_occupancy_weight``) or a weight > 0;
     ``tried_put_backs``: 'trained' (its run's ``env.tried_put_backs``), 'on' or 'off';
-    ``goal_match_threshold``: 'trained' (its run's ``policy.goal_match_threshold``), 'off', or a
-    threshold in (0, 1] (GRASPs where the scene matches the goal are skipped: ``GoalMatch``);
-    ``goal_match_stride`` and ``goal_match_window``: 'trained' (its run's ``policy.goal_match_stride``
-    and ``goal_match_window``) or the cells (pixels) and window (cells) of that match;
-    ``decision_overrides``: ((key, value), ...) of any other ``DECISION_KEYS`` (``--decision KEY=VALUE``;
-    the options above are the same thing under their own names)."""
+    ``decision_overrides``: ((key, value), ...) of any other ``DECISION_KEYS`` (``--decision KEY=VALUE``,
+    e.g. ``("policy.goal_match_threshold", 0.9)``; the options above are the same thing under their
+    own names)."""
 
     name: str = "oracle"
     checkpoint: str | None = None
@@ -42,9 +39,6 @@ class PolicySpec:
     place_template: str = "trained"
     place_occupancy_weight: float | str = "trained"
     tried_put_backs: str = "trained"
-    goal_match_threshold: float | str = "trained"
-    goal_match_stride: int | str = "trained"
-    goal_match_window: int | str = "trained"
     decision_overrides: tuple = ()
 
     def __post_init__(self):
@@ -71,15 +65,6 @@ class PolicySpec:
             raise ValueError(f"place_occupancy_weight={weight!r} must be 'trained' or a finite weight > 0")
         if self.tried_put_backs not in ("trained", "on", "off"):
             raise ValueError(f"tried_put_backs={self.tried_put_backs!r}: give 'trained', 'on' or 'off'")
-        threshold = self.goal_match_threshold
-        if threshold not in ("trained", "off") and (
-            isinstance(threshold, (bool, str)) or not isinstance(threshold, (int, float)) or not 0 < threshold <= 1
-        ):
-            raise ValueError(f"goal_match_threshold={threshold!r} must be 'trained', 'off' or a threshold in (0, 1]")
-        for name in ("goal_match_stride", "goal_match_window"):
-            value = getattr(self, name)
-            if value != "trained" and (isinstance(value, (bool, str)) or not isinstance(value, int)):
-                raise ValueError(f"{name}={value!r} must be 'trained' or a whole number")
         from .checkpoint import DECISION_KEYS
 
         named = self._named_decision()
@@ -111,12 +96,6 @@ class PolicySpec:
             out["model.place_occupancy_weight"] = float(self.place_occupancy_weight)
         if self.tried_put_backs != "trained":
             out["env.tried_put_backs"] = self.tried_put_backs == "on"
-        if self.goal_match_threshold != "trained":
-            threshold = self.goal_match_threshold
-            out["policy.goal_match_threshold"] = None if threshold == "off" else float(threshold)
-        for name in ("goal_match_stride", "goal_match_window"):
-            if getattr(self, name) != "trained":
-                out[f"policy.{name}"] = int(getattr(self, name))
         return out
 
     @property
@@ -144,8 +123,8 @@ class PolicySpec:
         cells_given = {"policy.goal_match_stride", "policy.goal_match_window"} & set(self.decision())
         if cells_given and trained.config.policy.goal_match_threshold is None:
             raise ValueError(
-                "goal_match_stride and goal_match_window change nothing for a policy that skips no GRASPs where the "
-                f"goal matches ({trained.checkpoint} has policy.goal_match_threshold=None): give a goal_match_threshold too"
+                f"{sorted(cells_given)} change nothing for a policy that skips no GRASPs where the goal matches "
+                f"({trained.checkpoint} has policy.goal_match_threshold=None): give policy.goal_match_threshold too"
             )
         identity = f"{trained.checkpoint} (iteration {trained.iteration})"
         if trained.config.policy.skip_tried_radius is not None:
