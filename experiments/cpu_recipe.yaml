@@ -1,6 +1,7 @@
 # The CPU recipe: the strongest lever rows of docs/ablations.md together, trained longer.
 # (It was levers/place_outside.yaml at 3500 iterations until the two seeds of levers 12 and 14 were
-# measured on a fresh seed base, then levers/place_fine.yaml until lever 15: docs/reproduction.md.)
+# measured on a fresh seed base, then levers/place_fine.yaml until lever 15, then levers/place_lifted.yaml
+# until levers 20 and 21: docs/reproduction.md.)
 # - env.rewards.push_harmful: 0.0 (levers/push_harmful.yaml, row 2): no reward for a PUSH that knocks
 #   a placed object off its goal or pushes an object out of the workspace;
 # - 3-5-object general training scenes (levers/objects_3to5.yaml, row 4; the paper trains on 5),
@@ -22,9 +23,14 @@
 #   8 x 8, so that PLACEs land closer to their goals;
 # - model.place_template: lifted (levers/place_lifted.yaml, row 15): Eq. 4's template and footprint keep
 #   only the pixels that the GRASP lifted, not the neighbours inside the crop window;
+# - model.place_colour_levels: 6 (levers/place_colours.yaml, row 20): Eq. 4 sees colour as kernel
+#   responses to 216 prototype colours, so that objects of close colours no longer match as one;
+# - model.place_template: outlined (levers/place_outlined.yaml, row 21): Eq. 4's lifted template with
+#   a ring of bare table around the object, so that a larger object of the same colour does not
+#   match the held one in full;
 # - 3500 iterations instead of 1500: within the hour of this 2-core CPU (docs/reproduction.md gives
 #   the measured time).
 # Everything else is experiments/cpu.yaml (its header says what that reduces from the paper, and why).
-base: levers/place_lifted.yaml
+base: levers/place_outlined.yaml
 name: cpu_recipe
 iterations: 3500

@@ -149,9 +149,10 @@ def _add_policy_arguments(p: argparse.ArgumentParser):
     p.add_argument(
         "--place-template",
         default="trained",
-        metavar="{trained,window,lifted}",
+        metavar="{trained,window,lifted,outlined}",
         help="a trained policy's Eq. 4 template: 'trained' (default) as its run's model.place_template, "
-        "'window' (the whole crop around the grasp) or 'lifted' (the pixels the grasp lifted)",
+        "'window' (the whole crop around the grasp), 'lifted' (the pixels the grasp lifted) or 'outlined' "
+        "(those with a ring of bare table around them)",
     )
     p.add_argument(
         "--place-occupancy-weight",

@@ -295,3 +295,34 @@ def test_failed_episodes_name_their_misplaced_lookalikes():
     assert record.diagnostics["lookalike_misplaced"] == [] and summarize([record])["lookalike_failures"] == 0
     no_colors = record_from_episode(episode(GOALS, [misplaced] * 2, steps), (R, P, P), THRESHOLD, "general", 3)
     assert no_colors.diagnostics["lookalike_misplaced"] is None and summarize([no_colors])["lookalike_failures"] is None
+
+
+def test_places_at_another_objects_goal_are_counted_and_named_lookalike_or_not():
+    """Object 0 is grasped and placed on object 1's goal (0.2, 0); the same PLACE on its own goal
+    counts nothing, and only a look-alike object 1 makes it a look-alike's goal."""
+    start = [[0.1, 0.1, 0.0], [0.3, 0.1, 0.0]]
+    lifted = [[0.1, 0.1, UP], [0.3, 0.1, 0.0]]
+    steps = [(GRASP, True, 0), (PLACE, False, -1)]
+    red, near_red, blue = (0.9, 0.1, 0.1), (0.8, 0.15, 0.1), (0.1, 0.1, 0.9)
+
+    def facts(landing, colors):
+        ep = episode(GOALS, [start, lifted, [landing, start[1]]], steps, colors=colors)
+        return episode_facts(ep, (R, P, P), THRESHOLD)
+
+    on_other = facts([0.21, 0.01, 0.0], [red, near_red])
+    assert (on_other["places_at_other_goal"], on_other["places_at_lookalike_goal"]) == (1, 1)
+    unlike = facts([0.21, 0.01, 0.0], [red, blue])
+    assert (unlike["places_at_other_goal"], unlike["places_at_lookalike_goal"]) == (1, 0)
+    own = facts([0.01, 0.01, 0.0], [red, near_red])
+    assert (own["places_at_other_goal"], own["places_at_lookalike_goal"]) == (0, 0)
+    no_colors = facts([0.21, 0.01, 0.0], None)
+    assert (no_colors["places_at_other_goal"], no_colors["places_at_lookalike_goal"]) == (1, None)
+    record = record_from_episode(
+        episode(GOALS, [start, lifted, [[0.21, 0.01, 0.0], start[1]]], steps, colors=[red, near_red]),
+        (R, P, P),
+        THRESHOLD,
+        "general",
+        0,
+    )
+    summary = summarize([record])
+    assert summary["place_other_goal_rate"] == 1.0 and summary["place_lookalike_goal_rate"] == 1.0

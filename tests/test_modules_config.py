@@ -29,9 +29,11 @@ from rearrange.modules import QNetConfig, RearrangeQNet
         ("feature_stride", 4, "[8, 16, 32]"),
         ("centre_correlations", "yes", "True or False"),
         ("place_features", "trained", "['shared', 'frozen', 'pixels']"),
-        ("place_template", "object", "['window', 'lifted']"),
+        ("place_template", "object", "['window', 'lifted', 'outlined']"),
         ("place_pixel_stride", 3, "[2, 4, 8, 16, 32] or None"),
         ("place_pixel_stride", 4, "for place_features='pixels', not 'shared'"),
+        ("place_colour_levels", 7, "[2, 3, 4, 5, 6] or None"),
+        ("place_colour_levels", 6, "for place_features='pixels', not 'shared'"),
     ],
 )
 def test_bad_value_raises_naming_value_and_allowed(field, value, allowed):

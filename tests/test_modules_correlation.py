@@ -9,6 +9,7 @@ from rearrange.modules import (
     depth_occupancy_correlation,
     goal_similarity,
     grasp_correlation_subtraction,
+    outlined_template,
     place_value_map,
     template_similarity,
 )
@@ -245,3 +246,43 @@ def test_eq4_lifted_template_with_nothing_lifted_is_the_window_template():
         window = PlaceHead(4, crop_cells=3)(*scene)
         lifted = PlaceHead(4, crop_cells=3, template="lifted")(*scene)
     assert torch.allclose(window, lifted, atol=1e-5)
+
+
+def test_eq4_outlined_template_tells_the_object_from_a_larger_lookalike():
+    """One held cell (e0); in the goal, its own goal (one e0 cell) and a 3 x 3 block of e0 (a larger
+    object of the same colour). The lifted cell alone matches both with cosine 1; with a ring of
+    table (zero features) around it, the block's window has energy 9 and the cosine is 1 / 3."""
+    template = torch.zeros(1, 1, 4, 3, 3)
+    template[0, 0, :, 1, 1] = E[0]
+    template[0, 0, :, 1, 0] = E[3]  # a neighbour beside it before the grasp: the ring replaces it
+    mask = torch.zeros(1, 1, 3, 3)
+    mask[0, 0, 1, 1] = 1.0
+    goal = torch.zeros(1, 4, 12, 12)
+    goal[0, :, 2, 2] = E[0]
+    goal[0, :, 7:10, 7:10] = E[0][:, None, None]
+    outlined, ring_mask = outlined_template(template, mask, torch.zeros(1, 1, 4))
+    assert torch.equal(ring_mask, torch.ones(1, 1, 3, 3)) and outlined[0, 0, 3, 1, 0] == 0.0
+    lifted = template_similarity(template, goal, mask)[0, 0]
+    ringed = template_similarity(outlined, goal, ring_mask)[0, 0]
+    assert abs(lifted[2, 2].item() - 1.0) < 1e-5 and abs(lifted[8, 8].item() - 1.0) < 1e-5
+    assert abs(ringed[2, 2].item() - 1.0) < 1e-5 and abs(ringed[8, 8].item() - 1 / 3) < 1e-4
+
+
+def test_eq4_outlined_head_places_on_the_own_goal_not_on_a_larger_lookalike():
+    """PlaceHead end to end (pixel depths, the lifted mask from them, the table from the median cell):
+    the held one-cell object's goal at (10, 10); a 3 x 3 block of the same features centred at (3, 11)."""
+    grasp_features = torch.zeros(1, 4, CELLS, CELLS)
+    grasp_features[0, :, 4, 4] = E[0]
+    goal_features = torch.zeros(1, 4, CELLS, CELLS)
+    goal_features[0, :, 10, 10] = E[0]
+    goal_features[0, :, 2:5, 10:13] = E[0][:, None, None]
+    grasp_depth, goal_depth, depth = (torch.zeros(1, 1, SIZE, SIZE) for _ in range(3))
+    cell_box(grasp_depth, [(4, 4)])
+    scene = (grasp_features, goal_features, torch.tensor([[0, 22, 22]]), depth, goal_depth, grasp_depth)
+    at = {"own": (52, 52), "block": (17, 57)}  # pixel centres of cells (10, 10) and (3, 11)
+    for template, block_value in (("lifted", 1.0), ("outlined", 1 / 3)):
+        head = PlaceHead(4, crop_cells=3, place_depth_correlation=False, centred=False, template=template)
+        k, row, col, q = best_place(head, scene)
+        assert abs(q[0][at["own"]].item() - 1.0) < 1e-4
+        assert abs(q[0][at["block"]].item() - block_value) < 1e-3, template
+    assert max(abs(row - 52), abs(col - 52)) <= 2  # the outlined head's best PLACE: the own goal

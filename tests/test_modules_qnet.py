@@ -241,6 +241,71 @@ def test_pixel_features_are_the_normalised_heightmaps_averaged_over_cells():
         PixelFeatures(stride=5)
 
 
+def test_colour_kernels_tell_close_colours_apart_where_the_rgb_channels_do_not():
+    """A purple and a magenta 0.22 apart in RGB (a look-alike pair of a failed episode), each a square
+    on a grey table: the cosine of their centred cells (depth included) is above 0.9 in the
+    normalised RGB channels and below 0.8 in the colour kernels, whose raw vectors' cosine is below
+    0.35."""
+    from rearrange.modules import PixelFeatures
+    from rearrange.modules.backbones import colour_kernels
+    from rearrange.modules.correlation import centre
+
+    purple, magenta, grey = (0.65, 0.07, 0.74), (0.87, 0.01, 0.71), (0.5, 0.5, 0.5)
+    color, depth = torch.tensor(grey).view(1, 3, 1, 1).repeat(1, 1, 32, 32), torch.zeros(1, 1, 32, 32)
+    color[0, :, 0:8, 0:8] = torch.tensor(purple).view(3, 1, 1)
+    color[0, :, 16:24, 16:24] = torch.tensor(magenta).view(3, 1, 1)
+    depth[0, :, 0:8, 0:8] = depth[0, :, 16:24, 16:24] = 0.04
+
+    def cosine(levels):
+        cells = centre(PixelFeatures(stride=8, colour_levels=levels)(color, depth))[0]  # [C, 4, 4]
+        a, b = cells[:, 0, 0], cells[:, 2, 2]
+        return float(a @ b / (a.norm() * b.norm()))
+
+    assert cosine(None) > 0.9 and cosine(6) < 0.8
+    pair = colour_kernels(torch.tensor([purple, magenta]).view(2, 3, 1, 1), 6).flatten(1)
+    assert float(pair[0] @ pair[1]) < 0.35
+    kernels = colour_kernels(torch.rand(2, 3, 5, 5), 6)
+    assert kernels.shape == (2, 216, 5, 5)
+    torch.testing.assert_close(kernels.norm(dim=1), torch.ones(2, 5, 5))
+    assert PixelFeatures(stride=8, colour_levels=6)(color, depth).shape == (1, 217, 4, 4)
+    with pytest.raises(ValueError, match=r"colour_levels=7 is not supported: allowed None or \[2, 3, 4, 5, 6\]"):
+        PixelFeatures(stride=8, colour_levels=7)
+
+
+def test_eq4_with_colour_kernels_prefers_the_own_goal_over_a_close_colour():
+    """A held purple square; in the goal its own spot and a magenta square's spot, both free: the
+    PLACE Q at the own goal exceeds the look-alike's by a wider margin with colour kernels."""
+    td = observation(batch=1, grasp_pixel=(16, 16))
+    grey, purple, magenta = (
+        torch.tensor(c).view(3, 1, 1) for c in ((0.5, 0.5, 0.5), (0.65, 0.07, 0.74), (0.87, 0.01, 0.71))
+    )
+    for key in ("color_heightmap", "goal_color_heightmap", "grasp_color_heightmap"):
+        td[key] = grey.expand(3, SIZE, SIZE).clone().expand_as(td[key]).clone()
+    for key in ("depth_heightmap", "goal_depth_heightmap", "grasp_depth_heightmap"):
+        td[key] = torch.zeros_like(td[key])
+    td["grasp_color_heightmap"][..., :, 12:20, 12:20] = purple
+    td["grasp_depth_heightmap"][..., :, 12:20, 12:20] = 0.04
+    own, lookalike = (44, 20), (20, 44)  # centres of the two goal squares (8 x 8 pixels)
+    for (r, c), colour in ((own, purple), (lookalike, magenta)):
+        td["goal_color_heightmap"][..., :, r - 4 : r + 4, c - 4 : c + 4] = colour
+        td["goal_depth_heightmap"][..., :, r - 4 : r + 4, c - 4 : c + 4] = 0.04
+    margins = {}
+    for levels in (None, 6):
+        net = qnet(
+            mode="fast",
+            feature_stride=8,
+            place_features="pixels",
+            place_pixel_stride=4,
+            place_crop_cells=5,
+            place_template="lifted",
+            place_colour_levels=levels,
+        )
+        with torch.no_grad():
+            place = net(td.clone())["action_value"].view(3, 4, SIZE, SIZE)[2].amax(0)
+        margins[levels] = float(place[own] - place[lookalike])
+    assert margins[6] > 0 and margins[6] > margins[None] + 0.1, margins
+
+
 def test_frozen_place_trunks_are_cached_and_untouched_by_training():
     from rearrange.objectives import RearrangementLoss
     from rearrange.testing import random_transition

@@ -135,6 +135,8 @@ def record_from_episode(
                 "longest_repeat",
                 "lookalike_misplaced",
                 "lookalike_objects",
+                "places_at_other_goal",
+                "places_at_lookalike_goal",
             )
         },
         **tally.counts(),
@@ -257,6 +259,13 @@ def summarize(records: list[EpisodeRecord]) -> dict:
         "place_within_threshold_rate": float(np.mean(place_errors < thresholds)) if len(place_errors) else None,
         "place_far_rate": float(np.mean(place_errors > NEAR_FACTOR * thresholds)) if len(place_errors) else None,
         "put_backs_per_episode": float(np.mean(counted)) if counted else None,
+        # the share of PLACEs that took another object's goal, and of those a look-alike's (episode_facts)
+        "place_other_goal_rate": _rate(
+            sum(r.diagnostics.get("places_at_other_goal", 0) for r in records), len(place_errors)
+        ),
+        "place_lookalike_goal_rate": _rate(
+            sum(r.diagnostics.get("places_at_lookalike_goal") or 0 for r in records), len(place_errors)
+        ),
         "out_of_workspace_episodes": sum(r.terminated_reason == "out_of_workspace" for r in records),
         "unreached_motions": sum(r.unreached_motions for r in records),
         # failed episodes that took one action LOOP_REPEATS times in a row or more (stuck in a loop)

@@ -16,7 +16,10 @@ Beside them too, ``lookalike_misplaced``: the misplaced objects that another obj
 looks like (``lookalikes``: colours within ``LOOKALIKE_COLOR_DISTANCE``, from the privileged
 ``object_colors``). It is not a cause (it says what was confused, not what the policy did), but
 the failures it marks are many more than chance gives: the evaluation reports it beside the share
-of all objects that have a look-alike.
+of all objects that have a look-alike. ``places_at_other_goal`` counts the PLACEs that left the held
+object off its own goal and within the completion threshold (x, y) of another object's goal, and
+``places_at_lookalike_goal`` those of them where that other object looks like the held one: what a
+template match that cannot tell the two apart does.
 
 ``FAILURE_CAUSES`` lists the causes in their order of precedence: a failed episode gets the first
 one whose condition holds, so each failure gets exactly one. "Placed" means within the completion
@@ -73,13 +76,15 @@ LOOP_REPEATS = 5  # one action taken this many times in a row: the episode is st
 LOOKALIKE_COLOR_DISTANCE = 0.25
 
 
+def looks_alike(a, b) -> bool:
+    """Whether two RGB colours in [0, 1] are within ``LOOKALIKE_COLOR_DISTANCE`` (Euclidean)."""
+    return math.dist(a, b) < LOOKALIKE_COLOR_DISTANCE
+
+
 def lookalikes(colors) -> list[bool]:
     """For each object, whether another object of the episode looks like it: [N] RGB colours in
-    [0, 1] -> [N] bools (another colour within ``LOOKALIKE_COLOR_DISTANCE``, Euclidean)."""
-    out = []
-    for i, a in enumerate(colors):
-        out.append(any(j != i and math.dist(a, b) < LOOKALIKE_COLOR_DISTANCE for j, b in enumerate(colors)))
-    return out
+    [0, 1] -> [N] bools (``looks_alike`` another colour)."""
+    return [any(j != i and looks_alike(a, b) for j, b in enumerate(colors)) for i, a in enumerate(colors)]
 
 
 def longest_repeat(actions: list[int]) -> int:
@@ -98,7 +103,8 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
     threshold (m). Returns plain Python numbers and lists (JSON-ready)."""
     mask = episode[0]["object_mask"].bool()
     goals = episode[0]["goal_positions"][mask].double()
-    alike = lookalikes(episode[0]["object_colors"][mask].tolist()) if "object_colors" in episode.keys() else None
+    colors = episode[0]["object_colors"][mask].tolist() if "object_colors" in episode.keys() else None
+    alike = None if colors is None else lookalikes(colors)
     before_all = episode["object_positions"][:, mask].double()  # [T, N, 3] before each step
     after_all = episode["next", "object_positions"][:, mask].double()  # [T, N, 3] after each step
     primitives = [int(decode_action(int(a), *action_shape).primitive) for a in episode["action"]]
@@ -110,7 +116,7 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
         return (positions - goals).norm(dim=-1)
 
     n = len(goals)
-    failed_grasps = placed_regrasps = disturbed = put_backs = 0
+    failed_grasps = placed_regrasps = disturbed = put_backs = at_other_goal = at_lookalike_goal = 0
     lifted_from: dict[int, torch.Tensor] = {}  # where each held object lay before its GRASP
     push_progress = 0.0
     lifted = [False] * n
@@ -130,6 +136,17 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
             error = float(d_after[held_before[t]])
             last_place_error[held_before[t]] = error
             place_errors.append(error)
+            # a PLACE that took another object's goal instead of its own (which one: for look-alikes)
+            taken = [
+                j
+                for j in range(n)
+                if j != held_before[t] and float((after_all[t][held_before[t], :2] - goals[j, :2]).norm()) < threshold
+            ]
+            if taken and error >= threshold:
+                at_other_goal += 1
+                at_lookalike_goal += int(
+                    colors is not None and any(looks_alike(colors[held_before[t]], colors[j]) for j in taken)
+                )
             origin = lifted_from.pop(held_before[t], None)
             if origin is not None:
                 put_backs += int((after_all[t][held_before[t], :2] - origin[:2]).norm() < PUT_BACK_RADIUS)
@@ -158,6 +175,9 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
         failed_grasps=failed_grasps,
         placed_regrasps=placed_regrasps,
         put_backs=put_backs,
+        places_at_other_goal=at_other_goal,
+        # ... of them, those where that other object looks like the held one (None: no object_colors)
+        places_at_lookalike_goal=None if colors is None else at_lookalike_goal,
         disturbed_placed=disturbed,
         push_progress_m=push_progress,
         misplaced=misplaced,

@@ -202,12 +202,14 @@ def markdown_report(results: dict, label: str, reference: dict | None = None, re
         "the threshold); "
         f"stuck in a loop = one action taken {LOOP_REPEATS} or more times in a row; "
         f"look-alike = another object's colour within {LOOKALIKE_COLOR_DISTANCE:g} (RGB in [0, 1]); misplaced = "
-        "at the end of a failed episode.",
+        "at the end of a failed episode; a PLACE at another's goal left the held object off its own goal and "
+        "within the threshold of another object's.",
         "",
         "| setting | re-grasps of placed objects | put-backs per episode | median PLACE error | "
-        "PLACEs within threshold | PLACEs far off | motions short of their target | failed episodes stuck in a loop | "
+        "PLACEs within threshold | PLACEs far off | PLACEs at another's goal (a look-alike's) | "
+        "motions short of their target | failed episodes stuck in a loop | "
         "misplaced objects with a look-alike | all objects with a look-alike |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
 
     def percent(value):
@@ -220,6 +222,7 @@ def markdown_report(results: dict, label: str, reference: dict | None = None, re
             f"{'–' if put_backs is None else f'{put_backs:.2f}'} | "
             f"{'–' if error is None else f'{100 * error:.1f} cm'} | "
             f"{percent(r.get('place_within_threshold_rate'))} | {percent(r.get('place_far_rate'))} | "
+            f"{percent(r.get('place_other_goal_rate'))} ({percent(r.get('place_lookalike_goal_rate'))}) | "
             f"{r.get('unreached_motions', 0)} | {r.get('looping_failures', '–')} | {percent(r.get('lookalike_misplaced_rate'))} | "
             f"{percent(r.get('lookalike_object_rate'))} |"
         )

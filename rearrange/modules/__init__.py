@@ -26,6 +26,7 @@ from rearrange.modules.correlation import (
     depth_occupancy_correlation,
     goal_similarity,
     grasp_correlation_subtraction,
+    outlined_template,
     place_value_map,
     template_similarity,
 )
@@ -69,6 +70,7 @@ __all__ = [
     "rotation_angles",
     "goal_similarity",
     "grasp_correlation_subtraction",
+    "outlined_template",
     "template_similarity",
     "depth_occupancy_correlation",
     "place_value_map",

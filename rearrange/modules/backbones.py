@@ -28,7 +28,7 @@ import torch
 import torchvision
 from torch import nn
 
-from rearrange.modules.config import BACKBONES, FEATURE_STRIDES, PIXEL_STRIDES
+from rearrange.modules.config import BACKBONES, COLOUR_LEVELS, FEATURE_STRIDES, PIXEL_STRIDES
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -242,15 +242,30 @@ class PixelFeatures(nn.Module):
     ImageNet mean and std, depth as VPG's ``(d - 0.01) / 0.03``, as ``Trunk`` feeds its backbone).
     ``QNetConfig.place_features="pixels"`` gives these to Eq. 4: without pretrained weights, the raw
     appearance of an object is a better template than random convolutional features.
+
+    ``colour_levels`` L (None: the three normalised channels above) replaces the colour by its
+    Gaussian-kernel responses to L^3 prototype colours on a grid of L levels per RGB axis
+    (``colour_kernels``), as a unit vector: [N, L^3 + 1, H/s, W/s]. The cosine of two colours' vectors
+    then falls off with their distance (sigma is half the grid spacing), where the cosine of the
+    centred RGB channels stays near 1 for two saturated colours of a similar hue. A purple and a
+    magenta 0.22 apart in RGB (a look-alike pair of a failed episode): their kernel vectors' cosine
+    is 0.30 with 6 levels; as centred cells on a grey table, depth included (what Eq. 4 compares),
+    0.76 against 0.94 with the RGB channels (``tests/test_modules_qnet.py``).
     """
 
-    out_channels = 4
-
-    def __init__(self, stride: int = 32, device=None):
+    def __init__(self, stride: int = 32, device=None, colour_levels: int | None = None):
         super().__init__()
         if isinstance(stride, bool) or stride not in PIXEL_STRIDES:
             raise ValueError(f"PixelFeatures stride={stride!r} is not supported: allowed {list(PIXEL_STRIDES)}")
+        if colour_levels is not None and (
+            isinstance(colour_levels, bool) or not isinstance(colour_levels, int) or colour_levels not in COLOUR_LEVELS
+        ):
+            raise ValueError(
+                f"PixelFeatures colour_levels={colour_levels!r} is not supported: allowed None or {list(COLOUR_LEVELS)}"
+            )
         self.stride = stride
+        self.colour_levels = colour_levels
+        self.out_channels = 4 if colour_levels is None else colour_levels**3 + 1
         mean = torch.tensor(IMAGENET_MEAN + (DEPTH_MEAN_M,)).view(1, 4, 1, 1)
         std = torch.tensor(IMAGENET_STD + (DEPTH_STD_M,)).view(1, 4, 1, 1)
         self.register_buffer("mean", mean.to(device), persistent=False)
@@ -260,8 +275,32 @@ class PixelFeatures(nn.Module):
         return True
 
     def forward(self, color: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
-        maps = (torch.cat([color, depth], dim=1) - self.mean) / self.std
-        return nn.functional.avg_pool2d(maps, self.stride)
+        if self.colour_levels is None:
+            maps = (torch.cat([color, depth], dim=1) - self.mean) / self.std
+            return nn.functional.avg_pool2d(maps, self.stride)
+        depth = nn.functional.avg_pool2d((depth - self.mean[:, 3:]) / self.std[:, 3:], self.stride)
+        # a few maps at a time: the kernels hold L^3 channels per pixel before the pooling shrinks them
+        pooled = [
+            nn.functional.avg_pool2d(colour_kernels(part, self.colour_levels), self.stride) for part in color.split(4)
+        ]
+        return torch.cat([torch.cat(pooled), depth], dim=1)
 
     def state_key(self) -> tuple:
-        return ("pixels", self.stride)
+        return ("pixels", self.stride, self.colour_levels)
+
+
+def colour_kernels(color: torch.Tensor, levels: int) -> torch.Tensor:
+    """Colour -> unit vector of Gaussian-kernel responses to a grid of prototype colours.
+
+    Prototypes: every (r, g, b) with each of r, g, b in {0, 1/(L-1), ..., 1}; sigma = 1 / (2 (L - 1)),
+    half the spacing, so that neighbouring prototypes overlap. Shapes: color [N, 3, H, W] in [0, 1]
+    -> [N, L^3, H, W], each pixel's vector of unit length (``PixelFeatures``' doc: why).
+    """
+    grid = torch.linspace(0.0, 1.0, levels, device=color.device, dtype=color.dtype)
+    sigma = 0.5 / (levels - 1)
+    # the kernel is separable: exp(-|c - p|^2 / 2s^2) = prod over r, g, b of a 1-D kernel
+    per_axis = torch.exp(-((color.unsqueeze(2) - grid.view(1, 1, -1, 1, 1)) ** 2) / (2 * sigma**2))  # [N, 3, L, H, W]
+    r, g, b = per_axis.unbind(1)
+    joint = r[:, :, None, None] * g[:, None, :, None] * b[:, None, None, :]  # [N, L, L, L, H, W]
+    joint = joint.flatten(1, 3)
+    return joint / joint.norm(dim=1, keepdim=True).clamp_min(1e-12)

@@ -29,12 +29,13 @@ SIMILARITY_FEATURES = ("shared", "pixels")
 """What Eq. 4 matches in: the shared (trained) trunks' features, a frozen copy of them as initialised, or
 the normalised heightmaps pooled to feature cells (``rearrange.modules.backbones.PixelFeatures``)."""
 
-PLACE_TEMPLATES = ("window", "lifted")
+PLACE_TEMPLATES = ("window", "lifted", "outlined")
 """What Eq. 4's template holds: the whole crop window around the grasp pixel (the paper's), or the
 pixels that the grasp lifted (``rearrange.modules.correlation.lifted_mask``)."""
 
 FEATURE_STRIDES = (8, 16, 32)
 PIXEL_STRIDES = (2, 4, 8, 16, 32)  # what PixelFeatures may pool over (it has no backbone stages)
+COLOUR_LEVELS = (2, 3, 4, 5, 6)  # PixelFeatures' colour kernels per RGB axis: 6 gives 216 prototypes, sigma 0.1
 """Heightmap pixels per trunk feature cell: 32 is the paper's (whole backbone); 16 and 8 cut it earlier."""
 
 Switch = Union[bool, str]
@@ -120,12 +121,20 @@ class QNetConfig:
             heightmaps Eq. 4 matches in (one of ``PIXEL_STRIDES``); None: ``feature_stride``. Finer
             cells place more precisely (this project's lever; docs/ablations.md); ``place_crop_cells``
             counts these cells.
+        place_colour_levels: with ``place_features="pixels"``, None (the normalised RGB channels) or one
+            of ``COLOUR_LEVELS``: Eq. 4 sees each pixel's colour as its Gaussian-kernel responses to a
+            grid of that many prototype levels per RGB axis (``backbones.colour_kernels``), so that two
+            objects of close but different colours no longer match as one (this project's lever;
+            docs/ablations.md). No weights depend on it.
         place_crop_cells: odd side, in feature cells, of the template cropped around grasp_pixel.
         place_template: one of ``PLACE_TEMPLATES``. ``"window"`` (the paper's): Eq. 4 matches the
             whole crop, so neighbours that stood inside the window are part of the template and of
             the footprint. ``"lifted"``: both keep only the pixels that the grasp emptied (the
             pre-grasp depth heightmap above the current one: the held object, seen leaving), so that
-            Eq. 4 compares the object alone (this project's lever; docs/ablations.md).
+            Eq. 4 compares the object alone (this project's lever; docs/ablations.md). ``"outlined"``:
+            ``"lifted"`` with a one-cell ring of bare table around the object
+            (``correlation.outlined_template``), so that a larger object of the same colour does not
+            match as well as the object's own goal (this project's lever; docs/ablations.md).
         place_occupancy_weight: the weight w of Eq. 4's occupancy term, Q = similarity - w * occupancy
             (> 0; 1 is the paper's). Larger, a look-alike's template match no longer outweighs
             landing on an object that is there now or on another object's goal (this project's
@@ -156,6 +165,7 @@ class QNetConfig:
     centre_correlations: bool = True
     place_outside_forbidden: bool = False
     place_pixel_stride: Union[int, None] = None
+    place_colour_levels: Union[int, None] = None
     place_crop_cells: int = 3
     place_template: str = "window"
     place_occupancy_weight: float = 1.0
@@ -217,6 +227,16 @@ class QNetConfig:
             if self.place_features != "pixels":
                 raise ValueError(
                     f"place_pixel_stride={self.place_pixel_stride} is for place_features='pixels', "
+                    f"not {self.place_features!r}"
+                )
+        if self.place_colour_levels is not None:
+            if isinstance(self.place_colour_levels, bool) or self.place_colour_levels not in COLOUR_LEVELS:
+                raise ValueError(
+                    f"place_colour_levels={self.place_colour_levels!r} is not supported: allowed {list(COLOUR_LEVELS)} or None"
+                )
+            if self.place_features != "pixels":
+                raise ValueError(
+                    f"place_colour_levels={self.place_colour_levels} is for place_features='pixels', "
                     f"not {self.place_features!r}"
                 )
         _odd_positive("place_crop_cells", self.place_crop_cells)

@@ -128,6 +128,26 @@ def template_similarity(templates: torch.Tensor, goal: torch.Tensor, masks: torc
     return dots / (template_norm[..., None, None] * window_norm)
 
 
+def outlined_template(templates: torch.Tensor, masks: torch.Tensor, background: torch.Tensor):
+    """A lifted template with a one-cell ring of bare table around the object, so that it matches shapes.
+
+    A template weighed by the lifted cells alone (``lifted_mask``) compares only where the object is:
+    a larger object of the same colour covers those cells too and matches as well as the object's own
+    goal. The ring (cells next to the object that the grasp did not lift) asks for the table there;
+    it is filled with ``background`` rather than what stood beside the object before the grasp.
+    Shapes: templates [N, K, C, c, c], masks [N, K, c, c] in [0, 1], background [N, K, C] -> the
+    templates and masks to give ``template_similarity``, same shapes. A cell's new mask is
+    max(mask, max over its 3 x 3 neighbourhood of mask); where the ring adds weight the template is
+    blended towards the background in proportion.
+    """
+    grown = F.max_pool2d(masks, kernel_size=3, stride=1, padding=1)  # [N, K, c, c]
+    ring = (grown - masks).clamp_min(0.0)
+    total = masks + ring
+    share = torch.where(total > 0, ring / total.clamp_min(_EPS), torch.zeros_like(total)).unsqueeze(2)
+    outlined = templates * (1 - share) + background[..., None, None] * share
+    return outlined, total
+
+
 def lifted_mask(grasp_depth: torch.Tensor, depth: torch.Tensor, height_threshold: float) -> torch.Tensor:
     """Where the GRASP emptied the table: the pre-grasp depth heightmap above the current one.
 

@@ -26,6 +26,7 @@ from rearrange.modules.correlation import (
     grasp_correlation_subtraction,
     lifted_mask,
     occupancy_grid,
+    outlined_template,
     own_goal_footprint,
     place_value_map,
     template_similarity,
@@ -162,7 +163,10 @@ class PlaceHead(nn.Module):
         ``template`` (one of ``PLACE_TEMPLATES``): ``"window"`` (the paper's) matches the whole crop
         window around the grasp pixel, neighbours included; ``"lifted"`` weighs the template and the
         footprint by ``lifted_mask`` (the pixels the grasp emptied: the held object alone), so that
-        Eq. 4 compares the object, not its former surroundings (this project's lever).
+        Eq. 4 compares the object, not its former surroundings (this project's lever); ``"outlined"``
+        is ``"lifted"`` with a one-cell ring of bare table around the object's cells
+        (``outlined_template``: the median cell of the pre-grasp features stands for the table), so
+        that the match also asks for the object's outline (this project's lever).
 
     Rotation semantics: rotating every input (and grasp_pixel) by a frame angle rotates each Q_k in
     the plane and leaves k unchanged (k is a change of yaw, not an absolute angle).
@@ -229,7 +233,7 @@ class PlaceHead(nn.Module):
             )
         held = None  # which pixels of the pre-grasp view are the held object (None: the whole window)
         held_depth = grasp_depth  # what the footprint is cut from
-        if self.template == "lifted":
+        if self.template in ("lifted", "outlined"):
             held = lifted_mask(grasp_depth, depth, self.occupancy_height)
             # a sample where nothing was seen to leave keeps the window's footprint (and, in
             # ``similarity``, the window's template)
@@ -247,8 +251,8 @@ class PlaceHead(nn.Module):
         self, grasp_features, goal_features, grasp_pixel, frames: RotationFrames, held: torch.Tensor | None = None
     ) -> torch.Tensor:
         """phi_similarity of Eq. 4: [N, F, C, h, w] x 2, [N, 3] -> [N, R, H, W] in [-1, 1]. ``held``
-        [N, 1, H, W] in [0, 1] (``template="lifted"``) weighs each template cell by the fraction of
-        its pixels that the grasp lifted; None weighs every cell of the window alike."""
+        [N, 1, H, W] in [0, 1] (``template="lifted"`` or ``"outlined"``) weighs each template cell by
+        the fraction of its pixels that the grasp lifted; None weighs every cell of the window alike."""
         num_frames, cells = grasp_features.shape[1], grasp_features.shape[-2]
         if self.centred:
             grasp_features, goal_features = centre(grasp_features), centre(goal_features)
@@ -278,6 +282,11 @@ class PlaceHead(nn.Module):
             # nothing lifted in a template's window: that template is the whole window, as with "window"
             empty = masks.flatten(2).sum(-1, keepdim=True).unsqueeze(-1) < 1e-3
             masks = torch.where(empty, torch.ones_like(masks), masks)
+            if self.template == "outlined":
+                # the table: each frame's median cell (most of a tabletop view is bare table)
+                table = grasp_features.flatten(-2).median(dim=-1).values  # [N, F, C]
+                table = table.repeat_interleave(frames.steps_per_frame, dim=1)  # [N, R, C], as templates
+                templates, masks = outlined_template(templates, masks, table)
         steps = frames.steps_per_frame
         k = torch.arange(self.num_rotations, device=templates.device)
         total = None

@@ -125,7 +125,9 @@ class RearrangeQNetwork(nn.Module):
             self.place_trunks = FeatureExtractor(config.backbone, None, True, self.device_, config.feature_stride)
             self.place_trunks.load_state_dict(self.features.state_dict())
         elif config.place_features == "pixels":
-            self.place_trunks = PixelFeatures(config.place_pixel_stride or config.feature_stride, self.device_)
+            self.place_trunks = PixelFeatures(
+                config.place_pixel_stride or config.feature_stride, self.device_, config.place_colour_levels
+            )
         self.goal_cache = FeatureCache()
         self.grasp_cache = FeatureCache()
         self.place_goal_cache = FeatureCache()

@@ -27,6 +27,7 @@ DECISION_KEYS = (
     "model.place_template",
     "model.place_occupancy_weight",
     "model.place_pixel_stride",
+    "model.place_colour_levels",
     "model.place_crop_cells",
     "env.tried_put_backs",
 )
