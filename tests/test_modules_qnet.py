@@ -267,6 +267,12 @@ def test_colour_kernels_tell_close_colours_apart_where_the_rgb_channels_do_not()
     kernels = colour_kernels(torch.rand(2, 3, 5, 5), 6)
     assert kernels.shape == (2, 216, 5, 5)
     torch.testing.assert_close(kernels.norm(dim=1), torch.ones(2, 5, 5))
+    # PixelFeatures pools them without building the 216 channels per pixel: the same cells
+    noise = torch.rand(2, 3, 16, 16)
+    pooled = torch.nn.functional.avg_pool2d(colour_kernels(noise, 6), 4)
+    torch.testing.assert_close(
+        PixelFeatures(stride=4, colour_levels=6)(noise, torch.zeros(2, 1, 16, 16))[:, :216], pooled
+    )
     assert PixelFeatures(stride=8, colour_levels=6)(color, depth).shape == (1, 217, 4, 4)
     with pytest.raises(ValueError, match=r"colour_levels=7 is not supported: allowed None or \[2, 3, 4, 5, 6\]"):
         PixelFeatures(stride=8, colour_levels=7)

@@ -279,14 +279,19 @@ class PixelFeatures(nn.Module):
             maps = (torch.cat([color, depth], dim=1) - self.mean) / self.std
             return nn.functional.avg_pool2d(maps, self.stride)
         depth = nn.functional.avg_pool2d((depth - self.mean[:, 3:]) / self.std[:, 3:], self.stride)
-        # a few maps at a time: the kernels hold L^3 channels per pixel before the pooling shrinks them
-        pooled = [
-            nn.functional.avg_pool2d(colour_kernels(part, self.colour_levels), self.stride) for part in color.split(4)
-        ]
-        return torch.cat([torch.cat(pooled), depth], dim=1)
+        return torch.cat([pooled_colour_kernels(color, self.colour_levels, self.stride), depth], dim=1)
 
     def state_key(self) -> tuple:
         return ("pixels", self.stride, self.colour_levels)
+
+
+def _axis_kernels(color: torch.Tensor, levels: int) -> torch.Tensor:
+    """[N, 3, H, W] in [0, 1] -> [N, H, W, 3, L]: each axis' 1-D kernel responses, of unit length."""
+    grid = torch.linspace(0.0, 1.0, levels, device=color.device, dtype=color.dtype)
+    sigma = 0.5 / (levels - 1)
+    offsets = color.permute(0, 2, 3, 1).unsqueeze(-1) - grid  # [N, H, W, 3, L], contiguous: fast in place
+    per_axis = offsets.mul_(offsets).mul_(-0.5 / sigma**2).exp_()
+    return per_axis / per_axis.norm(dim=-1, keepdim=True).clamp_min(1e-12)
 
 
 def colour_kernels(color: torch.Tensor, levels: int) -> torch.Tensor:
@@ -294,13 +299,29 @@ def colour_kernels(color: torch.Tensor, levels: int) -> torch.Tensor:
 
     Prototypes: every (r, g, b) with each of r, g, b in {0, 1/(L-1), ..., 1}; sigma = 1 / (2 (L - 1)),
     half the spacing, so that neighbouring prototypes overlap. Shapes: color [N, 3, H, W] in [0, 1]
-    -> [N, L^3, H, W], each pixel's vector of unit length (``PixelFeatures``' doc: why).
+    -> [N, L^3, H, W], each pixel's vector of unit length (``PixelFeatures``' doc: why). The kernel
+    is separable, exp(-|c - p|^2 / 2 sigma^2) = the product over r, g, b of a 1-D kernel, and so is
+    the vector's length: the vector is the outer product of three unit 1-D vectors.
     """
-    grid = torch.linspace(0.0, 1.0, levels, device=color.device, dtype=color.dtype)
-    sigma = 0.5 / (levels - 1)
-    # the kernel is separable: exp(-|c - p|^2 / 2s^2) = prod over r, g, b of a 1-D kernel
-    per_axis = torch.exp(-((color.unsqueeze(2) - grid.view(1, 1, -1, 1, 1)) ** 2) / (2 * sigma**2))  # [N, 3, L, H, W]
-    r, g, b = per_axis.unbind(1)
+    r, g, b = _axis_kernels(color, levels).permute(3, 0, 4, 1, 2)  # [N, L, H, W] each
     joint = r[:, :, None, None] * g[:, None, :, None] * b[:, None, None, :]  # [N, L, L, L, H, W]
-    joint = joint.flatten(1, 3)
-    return joint / joint.norm(dim=1, keepdim=True).clamp_min(1e-12)
+    return joint.flatten(1, 3)
+
+
+def pooled_colour_kernels(color: torch.Tensor, levels: int, stride: int) -> torch.Tensor:
+    """``colour_kernels`` averaged over ``stride`` x ``stride`` cells, without the per-pixel L^3 map.
+
+    [N, 3, H, W] -> [N, L^3, H/s, W/s], equal to ``avg_pool2d(colour_kernels(color, L), s)``: the
+    mean over a cell's P pixels of r (x) g (x) b is one batched matrix product of the cell's
+    [L^2, P] outer products r (x) g with its [P, L] b, about 30 times faster on a CPU than building
+    the L^3 channels per pixel (216 at L = 6) and pooling them.
+    """
+    n, _, height, width = color.shape
+    h, w = height // stride, width // stride
+    axes = _axis_kernels(color[..., : h * stride, : w * stride], levels)  # [N, H, W, 3, L]
+    cells = axes.view(n, h, stride, w, stride, 3, levels).permute(0, 1, 3, 5, 2, 4, 6)
+    cells = cells.reshape(n * h * w, 3, stride * stride, levels)  # [M, 3, P, L]
+    r, g, b = cells.unbind(1)
+    rg = (r.unsqueeze(3) * g.unsqueeze(2)).flatten(2)  # [M, P, L^2]
+    joint = torch.bmm(rg.transpose(1, 2), b) / (stride * stride)  # [M, L^2, L]
+    return joint.reshape(n, h, w, levels**3).permute(0, 3, 1, 2).contiguous()

@@ -50,6 +50,16 @@ def _switch(name: str, value: Switch) -> bool:
     raise ValueError(f"{name}={value!r} is not a switch: allowed True/False or 'on'/'off'")
 
 
+def _pixels_option(name: str, value, allowed, place_features: str) -> None:
+    """An option of Eq. 4's pooled heightmaps: None, or one of ``allowed`` with place_features='pixels'."""
+    if value is None:
+        return
+    if isinstance(value, bool) or value not in allowed:
+        raise ValueError(f"{name}={value!r} is not supported: allowed {list(allowed)} or None")
+    if place_features != "pixels":
+        raise ValueError(f"{name}={value} is for place_features='pixels', not {place_features!r}")
+
+
 def _odd_positive(name: str, value) -> None:
     if isinstance(value, bool) or not isinstance(value, int) or value < 1 or value % 2 == 0:
         raise ValueError(f"{name}={value!r} must be an odd integer >= 1 (1, 3, 5, ...)")
@@ -219,26 +229,8 @@ class QNetConfig:
         _odd_positive("grasp_similarity_window", self.grasp_similarity_window)
         if not isinstance(self.centre_correlations, bool):
             raise ValueError(f"centre_correlations={self.centre_correlations!r} must be True or False")
-        if self.place_pixel_stride is not None:
-            if isinstance(self.place_pixel_stride, bool) or self.place_pixel_stride not in PIXEL_STRIDES:
-                raise ValueError(
-                    f"place_pixel_stride={self.place_pixel_stride!r} is not supported: allowed {list(PIXEL_STRIDES)} or None"
-                )
-            if self.place_features != "pixels":
-                raise ValueError(
-                    f"place_pixel_stride={self.place_pixel_stride} is for place_features='pixels', "
-                    f"not {self.place_features!r}"
-                )
-        if self.place_colour_levels is not None:
-            if isinstance(self.place_colour_levels, bool) or self.place_colour_levels not in COLOUR_LEVELS:
-                raise ValueError(
-                    f"place_colour_levels={self.place_colour_levels!r} is not supported: allowed {list(COLOUR_LEVELS)} or None"
-                )
-            if self.place_features != "pixels":
-                raise ValueError(
-                    f"place_colour_levels={self.place_colour_levels} is for place_features='pixels', "
-                    f"not {self.place_features!r}"
-                )
+        for name, allowed in (("place_pixel_stride", PIXEL_STRIDES), ("place_colour_levels", COLOUR_LEVELS)):
+            _pixels_option(name, getattr(self, name), allowed, self.place_features)
         _odd_positive("place_crop_cells", self.place_crop_cells)
         if self.place_template not in PLACE_TEMPLATES:
             raise ValueError(
