@@ -376,7 +376,12 @@ def test_a_trained_policy_plays_with_the_place_template_it_is_given(trained_run)
     lifted = PolicySpec(checkpoint=str(trained_run), place_template="lifted").open()
     assert lifted.for_env(None).qnet.place_head.template == "lifted"
     assert "Eq. 4 template 'lifted'" in lifted.identity and "template" not in trained.identity
-    with pytest.raises(ValueError, match=r"allowed \['trained', 'window', 'lifted'\]"):
+    outlined = PolicySpec(checkpoint=str(trained_run), place_template="outlined").open()
+    assert outlined.for_env(None).qnet.place_head.template == "outlined"
+    colours = PolicySpec(checkpoint=str(trained_run), decision_overrides=(("model.place_colour_levels", 6),)).open()
+    assert colours.for_env(None).qnet.network.place_trunks.colour_levels == 6
+    assert trained.for_env(None).qnet.network.place_trunks.colour_levels is None
+    with pytest.raises(ValueError, match=r"allowed \['trained', 'window', 'lifted', 'outlined'\]"):
         PolicySpec(checkpoint=str(trained_run), place_template="object")
     with pytest.raises(ValueError, match="is for a trained policy"):
         PolicySpec("oracle", place_template="lifted")
