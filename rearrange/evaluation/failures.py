@@ -137,11 +137,8 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
             last_place_error[held_before[t]] = error
             place_errors.append(error)
             # a PLACE that took another object's goal instead of its own (which one: for look-alikes)
-            taken = [
-                j
-                for j in range(n)
-                if j != held_before[t] and float((after_all[t][held_before[t], :2] - goals[j, :2]).norm()) < threshold
-            ]
+            near = (goals[:, :2] - after_all[t][held_before[t], :2]).norm(dim=-1) < threshold
+            taken = [j for j in near.nonzero().flatten().tolist() if j != held_before[t]]
             if taken and error >= threshold:
                 at_other_goal += 1
                 at_lookalike_goal += int(

@@ -30,13 +30,14 @@ SIMILARITY_FEATURES = ("shared", "pixels")
 the normalised heightmaps pooled to feature cells (``rearrange.modules.backbones.PixelFeatures``)."""
 
 PLACE_TEMPLATES = ("window", "lifted", "outlined")
-"""What Eq. 4's template holds: the whole crop window around the grasp pixel (the paper's), or the
-pixels that the grasp lifted (``rearrange.modules.correlation.lifted_mask``)."""
+"""What Eq. 4's template holds: the whole crop window around the grasp pixel (the paper's), the
+pixels that the grasp lifted (``rearrange.modules.correlation.lifted_mask``), or those ringed by bare
+table (``rearrange.modules.correlation.outlined_template``)."""
 
 FEATURE_STRIDES = (8, 16, 32)
 PIXEL_STRIDES = (2, 4, 8, 16, 32)  # what PixelFeatures may pool over (it has no backbone stages)
-COLOUR_LEVELS = (2, 3, 4, 5, 6)  # PixelFeatures' colour kernels per RGB axis: 6 gives 216 prototypes, sigma 0.1
 """Heightmap pixels per trunk feature cell: 32 is the paper's (whole backbone); 16 and 8 cut it earlier."""
+COLOUR_LEVELS = (2, 3, 4, 5, 6)  # PixelFeatures' colour kernels per RGB axis: 6 gives 216 prototypes, sigma 0.1
 
 Switch = Union[bool, str]
 

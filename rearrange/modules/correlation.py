@@ -136,16 +136,13 @@ def outlined_template(templates: torch.Tensor, masks: torch.Tensor, background: 
     goal. The ring (cells next to the object that the grasp did not lift) asks for the table there;
     it is filled with ``background`` rather than what stood beside the object before the grasp.
     Shapes: templates [N, K, C, c, c], masks [N, K, c, c] in [0, 1], background [N, K, C] -> the
-    templates and masks to give ``template_similarity``, same shapes. A cell's new mask is
-    max(mask, max over its 3 x 3 neighbourhood of mask); where the ring adds weight the template is
-    blended towards the background in proportion.
+    templates and masks to give ``template_similarity``, same shapes. A cell's new mask is the max
+    of the mask over its 3 x 3 neighbourhood; the template is blended towards the background by the
+    share of that weight the ring added.
     """
-    grown = F.max_pool2d(masks, kernel_size=3, stride=1, padding=1)  # [N, K, c, c]
-    ring = (grown - masks).clamp_min(0.0)
-    total = masks + ring
-    share = torch.where(total > 0, ring / total.clamp_min(_EPS), torch.zeros_like(total)).unsqueeze(2)
-    outlined = templates * (1 - share) + background[..., None, None] * share
-    return outlined, total
+    grown = F.max_pool2d(masks, kernel_size=3, stride=1, padding=1)  # [N, K, c, c], >= masks
+    ring_share = ((grown - masks) / grown.clamp_min(_EPS)).unsqueeze(2)  # 0 where grown is 0
+    return templates * (1 - ring_share) + background[..., None, None] * ring_share, grown
 
 
 def lifted_mask(grasp_depth: torch.Tensor, depth: torch.Tensor, height_threshold: float) -> torch.Tensor:
