@@ -12,7 +12,7 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 
 from rearrange.envs.actions import Primitive, encode_action
-from rearrange.modules import RearrangeQNet
+from rearrange.modules import ExecutedValueNetwork, RearrangeQNet
 from rearrange.objectives import RearrangementLoss
 from rearrange.testing import random_transition
 
@@ -207,9 +207,20 @@ def test_other_value_networks_use_the_full_maps():
         def forward(self, color):
             return color.new_zeros(color.shape[0], 3, 2, *color.shape[-2:])
 
+    class ExecutedMaps(TensorDictModule):  # the protocol is structural: no need to be a RearrangeQNet
+        def action_value_shape(self, tensordict):
+            return torch.Size((3, 2, *tensordict.get("color_heightmap").shape[-2:]))
+
+        def executed_values(self, tensordict, action):
+            return torch.zeros(action.shape)
+
     table = TensorDictModule(Maps(), in_keys=["color_heightmap"], out_keys=["action_value"])
+    assert not isinstance(table, ExecutedValueNetwork)
     assert RearrangementLoss(table).uses_executed_path is False
+    executed_table = ExecutedMaps(Maps(), in_keys=["color_heightmap"], out_keys=["action_value"])
+    assert RearrangementLoss(executed_table).uses_executed_path is True
     net = qnet(4, mode="fast")
+    assert isinstance(net, ExecutedValueNetwork)
     assert RearrangementLoss(net).uses_executed_path is True
     assert RearrangementLoss(net, executed_only=False).uses_executed_path is False
     with pytest.raises(ValueError, match="executed_only='yes' must be True or False"):

@@ -32,7 +32,7 @@ from rearrange.modules.correlation import (
 )
 from rearrange.modules.feature_cache import FeatureCache
 from rearrange.modules.heads import GraspHead, PlaceHead, PushHead
-from rearrange.modules.qnet import DEFAULT_IN_KEYS, RearrangeQNet, RearrangeQNetwork
+from rearrange.modules.qnet import DEFAULT_IN_KEYS, ExecutedValueNetwork, RearrangeQNet, RearrangeQNetwork
 from rearrange.modules.rotations import RotationFrames, rotate, rotation_angles
 
 _MOVED_TO_TESTING = ("random_observation", "random_transition", "random_legal_action")
@@ -81,6 +81,7 @@ __all__ = [
     "DEFAULT_IN_KEYS",
     "RearrangeQNetwork",
     "RearrangeQNet",
+    "ExecutedValueNetwork",
     "GoalMatch",
     "PrimitiveMask",
     "RearrangeActor",

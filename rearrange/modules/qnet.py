@@ -44,7 +44,7 @@ from __future__ import annotations
 
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
-from typing import Mapping
+from typing import Mapping, Protocol, runtime_checkable
 
 import torch
 from tensordict.nn import TensorDictModule
@@ -68,6 +68,20 @@ DEFAULT_IN_KEYS: dict[str, NestedKey] = {
     "grasp_pixel": "grasp_pixel",
 }
 DEFAULT_OUT_KEY: NestedKey = "action_value"
+
+
+@runtime_checkable
+class ExecutedValueNetwork(Protocol):
+    """What ``RearrangementLoss``'s executed-only path needs of a value network (``RearrangeQNet``
+    has both): Q at given flat actions without the full maps, and the shape of those maps."""
+
+    def action_value_shape(self, tensordict) -> torch.Size:
+        """(3, R, H, W): one sample's ``action_value`` shape, without computing it."""
+        ...
+
+    def executed_values(self, tensordict, action: torch.Tensor) -> torch.Tensor:
+        """Q at the flat ``action`` [*B] or [*B, K] only: [*B] or [*B, K], equal to the full maps there."""
+        ...
 
 
 class RearrangeQNetwork(nn.Module):

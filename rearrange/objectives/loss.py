@@ -26,9 +26,10 @@ tensordict (shape [*B]) for ``TensorDictPrioritizedReplayBuffer.update_tensordic
 
 Executed-only evaluation (``executed_only=True``, the default): the loss needs Q at the executed
 element(s) only, so when the value network offers ``executed_values(tensordict, action)`` and
-``action_value_shape(tensordict)`` (``RearrangeQNet`` does) it asks for just those values: per sample
-one rotation (two with the GRASP mirror) of one primitive's head, and only the trunk runs that needs,
-instead of all 3 heads at all R rotations. The values and gradients are those of the full maps at
+``action_value_shape(tensordict)`` (the protocol ``rearrange.modules.qnet.ExecutedValueNetwork``;
+``RearrangeQNet`` has both) it asks for just those values: per sample one rotation (two with the
+GRASP mirror) of one primitive's head, and only the trunk runs that needs, instead of all 3 heads at
+all R rotations. The values and gradients are those of the full maps at
 the same elements (with BatchNorm in train mode, each BatchNorm batch is the executed subset of the
 full path's: see ``RearrangeQNetwork.executed_values``). Any other ``TensorDictModule`` (or
 ``executed_only=False``) goes through the full ``action_value`` maps, so the loss stays usable with
@@ -51,6 +52,7 @@ from torchrl.objectives.value import TD0Estimator
 
 from rearrange.envs.actions import Primitive, decode_action, encode_action
 from rearrange.modules.config import QNetConfig
+from rearrange.modules.qnet import ExecutedValueNetwork
 
 _PRIMITIVE_LOSS_KEYS = {Primitive.PUSH: "loss_push", Primitive.GRASP: "loss_grasp", Primitive.PLACE: "loss_place"}
 
@@ -236,12 +238,7 @@ class RearrangementLoss(LossModule):
     @property
     def uses_executed_path(self) -> bool:
         """Whether ``forward`` evaluates the network at the executed element(s) only (module doc)."""
-        network = self.value_network
-        return (
-            self.executed_only
-            and callable(getattr(network, "executed_values", None))
-            and callable(getattr(network, "action_value_shape", None))
-        )
+        return self.executed_only and isinstance(self.value_network, ExecutedValueNetwork)
 
     def _predicted(self, tensordict: TensorDictBase, td: TensorDictBase):
         """Q at the executed action [*B], Q at its GRASP mirror [*B] (None without it), the primitive [*B]."""
