@@ -101,3 +101,19 @@ def test_the_fake_data_helpers_moved_to_rearrange_testing_with_deprecated_aliase
     assert moved is rearrange.testing.random_transition
     with pytest.raises(AttributeError, match="no attribute 'random_blob'"):
         getattr(rearrange.modules, "random_blob")  # noqa: B009
+
+
+def test_the_package_lists_its_subpackages_and_imports_them_on_first_use():
+    import subprocess
+    import sys
+
+    import rearrange
+
+    light = "import rearrange, sys; print(sorted({'torch', 'torchrl', 'mani_skill'} & set(sys.modules)))"
+    root = Path(__file__).resolve().parents[1]  # this checkout's package, not an installed one
+    loaded = subprocess.run([sys.executable, "-c", light], cwd=root, capture_output=True, text=True, check=True).stdout
+    assert loaded.strip() == "[]"  # import rearrange alone stays light
+    for name in rearrange.__all__:
+        assert getattr(rearrange, name).__name__ == f"rearrange.{name}"
+    with pytest.raises(AttributeError, match="no attribute 'simulator'"):
+        getattr(rearrange, "simulator")  # noqa: B009
