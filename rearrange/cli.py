@@ -254,7 +254,7 @@ def cmd_eval(args) -> int:
     out = Path(args.out) if args.out else None
     group = f"{kwargs['scenario']}-{kwargs['num_objects']}"
     if "scenes" in kwargs:  # one episode per scene file unless --episodes says otherwise
-        from rearrange.envs.torchrl_env import EnvConfig
+        from rearrange.envs.config import EnvConfig
 
         EnvConfig(**kwargs)  # every scene file is checked before anything plays
         group = f"scenes ({len(kwargs['scenes'])} files)"
@@ -378,8 +378,8 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_scene_export(args) -> int:
+    from rearrange.envs.config import EnvConfig
     from rearrange.envs.scene_files import save_scene
-    from rearrange.envs.torchrl_env import EnvConfig
 
     config = EnvConfig(**_env_kwargs(args))
     path = save_scene(config.episode_scenario(args.seed), args.out)

@@ -99,7 +99,7 @@ def test_env_section_is_env_config_without_seed_and_rotations():
     (but the two that come from elsewhere): a field added to one must be added to the other."""
     from dataclasses import MISSING, fields
 
-    from rearrange.envs.torchrl_env import EnvConfig
+    from rearrange.envs.config import EnvConfig
     from rearrange.training.config import EnvSection
 
     def defaults(cls):

@@ -8,6 +8,7 @@ import importlib
 
 _LAZY = {
     "RearrangeEnv": "torchrl_env",
+    "EnvConfig": "config",
     "encode_action": "actions",
     "decode_action": "actions",
     "Primitive": "actions",

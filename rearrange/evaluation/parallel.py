@@ -71,7 +71,7 @@ def resolve_workers(workers: int | str) -> int:
 
 def died_record(job: EpisodeJob, attempts: int) -> EpisodeRecord:
     """The record of an episode that could not be played: its worker died ``attempts`` times."""
-    from rearrange.envs.torchrl_env import EnvConfig
+    from rearrange.envs.config import EnvConfig
 
     kwargs = dict(job.env_kwargs)
     config = EnvConfig(**kwargs)

@@ -254,7 +254,7 @@ class TrainConfig:
 
     def env_config(self, seed: int, **overrides):
         """The ``EnvConfig`` of this run's training env (scenario seed ``seed``)."""
-        from rearrange.envs.torchrl_env import EnvConfig
+        from rearrange.envs.config import EnvConfig
 
         # EnvSection is EnvConfig without the two fields that come from elsewhere in the run's config
         kwargs = {f.name: getattr(self.env, f.name) for f in fields(EnvSection)}
