@@ -31,39 +31,44 @@ def _int_in(minimum: int, maximum: int | None = None):
     return parse
 
 
-def _add_env_arguments(p: argparse.ArgumentParser, num_objects: int = 5):
+def _add_env_arguments(p: argparse.ArgumentParser):
+    from rearrange.envs.config import EnvConfig  # its field defaults are the defaults here: one place
     from rearrange.envs.objects import SHAPE_SETS
     from rearrange.envs.robots import ROBOTS
     from rearrange.envs.scenarios import FIXED_OBJECT_COUNTS, MAX_OBJECTS, SCENARIO_KINDS
 
     fixed = ", ".join(f"{kind} has {n}" for kind, n in FIXED_OBJECT_COUNTS.items())
-    p.add_argument("--robot", default="panda", choices=sorted(ROBOTS))
-    p.add_argument("--scenario", default="general", choices=SCENARIO_KINDS)
+    p.add_argument("--robot", default=EnvConfig.robot, choices=sorted(ROBOTS))
+    p.add_argument("--scenario", default=EnvConfig.scenario, choices=SCENARIO_KINDS)
     p.add_argument(
         "--num-objects",
         type=_int_in(1, MAX_OBJECTS),
-        default=None,
-        help=f"objects per scene (default {num_objects}; {fixed})",
+        default=None,  # _env_kwargs: the scenario's fixed count, else EnvConfig's
+        help=f"objects per scene (default {EnvConfig.num_objects}; {fixed})",
     )
     p.add_argument(
         "--shapes",
-        default="train",
+        default=EnvConfig.shapes,
         choices=sorted(SHAPE_SETS),
         help="shape families: 'train', the novel 'test' families, or 'all'",
     )
-    p.add_argument("--seed", type=_int_in(0), default=0, help="scenario seed of the first episode")
+    p.add_argument("--seed", type=_int_in(0), default=EnvConfig.seed, help="scenario seed of the first episode")
     p.add_argument(
-        "--max-steps", type=_int_in(1), default=None, help="primitives before truncation (default 6 per object)"
+        "--max-steps",
+        type=_int_in(1),
+        default=EnvConfig.max_steps,
+        help="primitives before truncation (default 6 per object)",
     )
 
 
 def _env_kwargs(args) -> dict:
+    from rearrange.envs.config import EnvConfig
     from rearrange.envs.scenarios import FIXED_OBJECT_COUNTS
     from rearrange.envs.scene_files import scene_paths
 
     n = args.num_objects
     if n is None:
-        n = FIXED_OBJECT_COUNTS.get(args.scenario, 5)
+        n = FIXED_OBJECT_COUNTS.get(args.scenario, EnvConfig.num_objects)
     kwargs = dict(
         robot=args.robot,
         scenario=args.scenario,

@@ -1,8 +1,8 @@
 """``rearrange bench env``: primitives executed per second (physics + rendering), and peak memory.
 
-Each repeat plays seeded 5-object ``general`` episodes with the oracle (a realistic mix of GRASP,
-PLACE and PUSH motions) through the one episode loop (``rearrange.evaluation.run_episode``) until at
-least ``--primitives`` have run; the time of every ``env.step`` counts (motion, physics, rendering
+Each repeat plays seeded episodes of ``EnvConfig``'s defaults (5-object ``general`` scenes) with the
+oracle (a realistic mix of GRASP, PLACE and PUSH motions) through the one episode loop
+(``rearrange.evaluation.run_episode``) until at least ``--primitives`` have run; the time of every ``env.step`` counts (motion, physics, rendering
 and heightmaps), resets do not (they are reported separately). The median over repeats is reported.
 """
 
@@ -16,7 +16,9 @@ import time
 
 
 def add_arguments(parser: argparse.ArgumentParser):
-    parser.add_argument("--robot", default="panda")
+    from rearrange.envs.config import EnvConfig
+
+    parser.add_argument("--robot", default=EnvConfig.robot)
     parser.add_argument("--primitives", type=int, default=20, help="primitives per repeat")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
@@ -57,7 +59,7 @@ def run(args) -> int:
     from rearrange.evaluation import run_episode
     from rearrange.policies import OraclePolicy
 
-    env = RearrangeEnv(robot=args.robot, scenario="general", num_objects=5, seed=args.seed)
+    env = RearrangeEnv(robot=args.robot, seed=args.seed)  # EnvConfig's defaults: 5-object general scenes
     policy = OraclePolicy(env)
     rates, reset_times = [], []
     with tqdm(total=args.repeats * args.primitives, desc=f"bench env ({args.robot})", unit="prim") as bar:
