@@ -94,25 +94,53 @@ def test_sweep_runs_trains_every_grid_point_and_summarizes(tmp_path):
     assert again == summary
 
 
-def test_env_section_is_env_config_without_seed_and_rotations():
-    """The training config's env section and the env's own config have the same fields and defaults
-    (but the two that come from elsewhere): a field added to one must be added to the other."""
-    from dataclasses import MISSING, fields
+def test_the_env_section_is_env_config_but_the_two_fields_the_run_sets():
+    """The env section has every ``EnvConfig`` field, with its default, but ``seed`` and
+    ``num_rotations``, which come from the run's ``seed`` and ``model.num_rotations``; a config saved
+    before the section was made from ``EnvConfig`` loads unchanged."""
+    from dataclasses import fields
 
     from rearrange.envs.config import EnvConfig
-    from rearrange.training.config import EnvSection
+    from rearrange.training.config import config_from_dict
 
-    def defaults(cls):
-        return {
-            f.name: f.default if f.default is not MISSING else f.default_factory()
-            for f in fields(cls)
-            if f.name not in ("seed", "num_rotations")
-        }
-
-    assert defaults(EnvSection) == defaults(EnvConfig)
+    assert load_config(None).env_config(seed=0) == EnvConfig()
     cfg = load_config(None, ["env.num_objects=4", "env.rewards.push_idle=0.0", "model.num_rotations=8"])
     env = cfg.env_config(seed=7)
     assert (env.num_objects, env.rewards.push_idle, env.num_rotations, env.seed) == (4, 0.0, 8, 7)
+    assert set(cfg.to_dict()["env"]) == {f.name for f in fields(EnvConfig)} - {"seed", "num_rotations"}
+    for key in ("seed", "num_rotations"):
+        with pytest.raises(ValueError, match=rf"unknown key\(s\) \['{key}'\] in env: allowed \['camera_pixels'"):
+            load_config(None, [f"env.{key}=1"])
+    with pytest.raises(ValueError, match="env.camera_pixels='big' must be an integer"):
+        load_config(None, ["env.camera_pixels=big"])
+    saved_env = {  # the env section of a CPU recipe run's config.json, written before this change
+        "robot": "panda",
+        "scenario": "general",
+        "num_objects": 3,
+        "num_objects_max": 7,
+        "shapes": "train",
+        "heightmap_pixels": 128,
+        "workspace_size": 0.448,
+        "camera_pixels": 320,
+        "max_steps": None,
+        "rewards": {
+            "grasp_success": 1.0,
+            "grasp_placed": 0.0,
+            "push_success": 0.5,
+            "push_harmful": 0.0,
+            "push_idle": 0.0,
+            "clutter_radius": 0.08,
+            "push_min_pixels": 300,
+            "push_min_change": 0.01,
+            "push_max_change": 0.3,
+            "completion_threshold": 0.05,
+        },
+        "scenes": [],
+        "tried_put_backs": False,
+    }
+    saved = {**load_config(None).to_dict(), "env": saved_env}
+    loaded = config_from_dict(saved).to_dict()
+    assert {**loaded["env"], "scenes": list(loaded["env"]["scenes"])} == saved_env
 
 
 def test_env_scenes_in_a_training_config_are_scene_files_checked_up_front(tmp_path):

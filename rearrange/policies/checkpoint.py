@@ -33,6 +33,17 @@ DECISION_KEYS = (
 )
 """The config values a trained policy may play with other than its run's: no weight depends on them
 (Eq. 4 on the pooled heightmaps has none: its cells, template and occupancy weight are free)."""
+TRAINED_ENV_FIELDS = (
+    "num_rotations",
+    "heightmap_pixels",
+    "workspace_size",
+    "camera_pixels",
+    "robot",
+    "tried_put_backs",  # what its skip rule reads in put_back_mask
+)
+"""The ``EnvConfig`` fields that evaluation takes from the run a trained policy comes from: what its
+network's inputs and outputs are (the Q maps' rotations and pixels, the heightmaps' scale and
+camera), the robot it learned with, and whether the env marks what its skip rule reads."""
 
 
 def with_decision(config, decision: dict):
@@ -151,16 +162,10 @@ class TrainedPolicy:
         return path
 
     def env_overrides(self) -> dict:
-        """Env settings the network was trained with, which evaluation must keep."""
-        e = self.config.env
-        return dict(
-            num_rotations=self.config.model.num_rotations,
-            heightmap_pixels=e.heightmap_pixels,
-            workspace_size=e.workspace_size,
-            camera_pixels=e.camera_pixels,
-            robot=e.robot,
-            tried_put_backs=e.tried_put_backs,  # what its skip rule reads in put_back_mask
-        )
+        """Env settings the network was trained with, which evaluation must keep: the
+        ``TRAINED_ENV_FIELDS`` of its run's ``EnvConfig``."""
+        trained = self.config.env_config(seed=0)
+        return {name: getattr(trained, name) for name in TRAINED_ENV_FIELDS}
 
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
         goal = td["goal_depth_heightmap"]

@@ -13,14 +13,14 @@ import math
 import re
 import types
 import typing
-from dataclasses import dataclass, field, fields
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Literal, Union
 
 import torch
 import yaml
 
-from rearrange.envs.rewards import RewardConfig
+from rearrange.envs.config import EnvConfig
 from rearrange.modules.actor import GoalMatch
 from rearrange.modules.config import PIXEL_STRIDES, QNetConfig
 
@@ -41,24 +41,34 @@ def _probability(section: str, obj, *names):
             raise ValueError(f"{section}{name}={value!r} must be in [0, 1]")
 
 
-@dataclass
-class EnvSection:
-    """The training environment: ``EnvConfig``'s fields but ``seed`` (the env's scenario seeds come
-    from the run's ``seed``) and ``num_rotations`` (``model.num_rotations``), with the same defaults
-    (a test checks that the two stay in step). ``TrainConfig.env_config`` builds the ``EnvConfig``."""
+# EnvConfig's fields that a run sets elsewhere: the env's scenario seeds come from the run's ``seed``
+# (per worker and episode), its rotations are the network's (``model.num_rotations``)
+ENV_FIELDS_SET_ELSEWHERE = ("seed", "num_rotations")
 
-    robot: str = "panda"
-    scenario: str = "general"
-    num_objects: int = 5
-    num_objects_max: Union[int, None] = None  # general scenes with num_objects ... num_objects_max objects
-    shapes: str = "train"
-    heightmap_pixels: int = 224
-    workspace_size: float = 0.448
-    camera_pixels: int = 320
-    max_steps: Union[int, None] = None
-    rewards: RewardConfig = field(default_factory=RewardConfig)
-    scenes: tuple[str, ...] = ()  # scene files or directories to train on (docs/scenes.md) instead of generated scenes
-    tried_put_backs: bool = False  # put_back_mask marks the objects put back where they were (RearrangeEnv)
+
+def _env_section() -> type:
+    """``EnvSection``, made from ``EnvConfig``'s fields (names, types, defaults) but
+    ``ENV_FIELDS_SET_ELSEWHERE``, so that the env's knobs are written in one place."""
+    hints = typing.get_type_hints(EnvConfig)
+    specs = [
+        (
+            f.name,
+            hints[f.name],
+            field(default=f.default) if f.default_factory is MISSING else field(default_factory=f.default_factory),
+        )
+        for f in fields(EnvConfig)
+        if f.name not in ENV_FIELDS_SET_ELSEWHERE
+    ]
+    doc = (
+        "The training environment: ``EnvConfig``'s fields, types and defaults but ``seed`` and "
+        "``num_rotations`` (``ENV_FIELDS_SET_ELSEWHERE``). ``TrainConfig.env_config`` builds the ``EnvConfig``."
+    )
+    section = dataclasses.make_dataclass("EnvSection", specs, namespace={"__doc__": doc})
+    section.__module__ = __name__  # pickled and named as rearrange.training.config.EnvSection
+    return section
+
+
+EnvSection = _env_section()
 
 
 @dataclass
@@ -254,8 +264,6 @@ class TrainConfig:
 
     def env_config(self, seed: int, **overrides):
         """The ``EnvConfig`` of this run's training env (scenario seed ``seed``)."""
-        from rearrange.envs.config import EnvConfig
-
         # EnvSection is EnvConfig without the two fields that come from elsewhere in the run's config
         kwargs = {f.name: getattr(self.env, f.name) for f in fields(EnvSection)}
         kwargs.update(seed=seed, num_rotations=self.model.num_rotations)
