@@ -1,4 +1,5 @@
-"""Draw docs/figures/architecture.svg: the data flow from camera to action and from transition to loss.
+"""Draw docs/figures/architecture.svg: the data flow from camera to action, from transition to loss,
+and from the env's TensorDict (observation, outcome and privileged keys) to the evaluation report.
 
 The SVG is committed, so building the docs needs no generation step. After changing this file, run
 ``.venv/bin/python docs/figures/make_architecture.py`` and commit the new SVG. The output is
@@ -24,6 +25,9 @@ TRUNK = "#fef3c7"  # feature extraction
 HEAD = "#dcfce7"  # heads and correlation terms
 ACT = "#fce7f3"  # action selection
 LEARN = "#ede9fe"  # replay and loss
+OUTCOME = "#f1f5f9"  # outcome keys of a step
+PRIV = "#fee2e2"  # privileged keys: the simulator's ground truth
+EVAL = "#ffedd5"  # episodes, records, summaries, the report
 EDGE = "#334155"
 
 
@@ -73,16 +77,17 @@ def polyline(ax, points, label=None, label_xy=None):
 
 
 def draw() -> plt.Figure:
-    fig = plt.figure(figsize=(16, 10))
+    fig = plt.figure(figsize=(16.6, 13.7))
     ax = fig.add_axes([0, 0, 1, 1])
-    ax.set_xlim(0, 160)
-    ax.set_ylim(0, 100)
+    ax.set_xlim(0, 166)
+    ax.set_ylim(0, 137)
     ax.axis("off")
+    A = 37  # the acting lane lies above the learning and evaluation lanes
 
     # ------------------------------------------------------------------ acting: camera -> action
     ax.text(
         1,
-        98.6,
+        A + 98.6,
         "Acting: one decision per primitive  (RearrangeActor on RearrangeEnv's TensorDict)",
         fontsize=11,
         fontweight="bold",
@@ -93,7 +98,7 @@ def draw() -> plt.Figure:
     cam = box(
         ax,
         1,
-        70,
+        A + 70,
         19,
         17,
         "Overhead RGB-D camera",
@@ -103,7 +108,7 @@ def draw() -> plt.Figure:
     hm = box(
         ax,
         24,
-        62,
+        A + 62,
         24,
         29,
         "Heightmaps",
@@ -116,7 +121,7 @@ def draw() -> plt.Figure:
     trunks = box(
         ax,
         52,
-        60,
+        A + 60,
         26,
         31,
         "Two trunks: FeatureExtractor",
@@ -125,11 +130,13 @@ def draw() -> plt.Figure:
         "for o_t, goal o_g, pre-grasp o_t-1,\nin R rotations (RotationFrames:\nfaithful = rotate input R times,\nfast = quarter-turn frames)",
         TRUNK,
     )
-    push = box(ax, 82, 81, 28, 10, "PUSH head: PushHead", "FCN on φ(o_t), bilinear upsample\n→ Q_push [R, H, W]", HEAD)
+    push = box(
+        ax, 82, A + 81, 28, 10, "PUSH head: PushHead", "FCN on φ(o_t), bilinear upsample\n→ Q_push [R, H, W]", HEAD
+    )
     grasp = box(
         ax,
         82,
-        66.5,
+        A + 66.5,
         28,
         12.5,
         "GRASP: Eq. 3 + GraspHead",
@@ -139,7 +146,7 @@ def draw() -> plt.Figure:
     place = box(
         ax,
         82,
-        50,
+        A + 50,
         28,
         14.5,
         "PLACE: Eq. 4, PlaceHead",
@@ -149,7 +156,7 @@ def draw() -> plt.Figure:
     # the Q network: trunks and heads
     ax.add_patch(
         FancyBboxPatch(
-            (50.5, 48),
+            (50.5, A + 48),
             61,
             46.2,
             boxstyle="round,pad=0.2,rounding_size=1.2",
@@ -161,43 +168,50 @@ def draw() -> plt.Figure:
     )
     ax.text(
         51.5,
-        93.4,
+        A + 93.4,
         "RearrangeQNet  (TensorDictModule around RearrangeQNetwork)",
         fontsize=7.4,
         color="#475569",
         fontweight="bold",
         va="top",
     )
-    qnet_bottom_x, qnet_bottom_y = 70.5, 47.8
-    av = box(ax, 114, 80, 19, 11, "action_value", "float32 [3, R, H, W]\n(RearrangeQNet)", ACT)
-    mask = box(ax, 114, 65, 19, 11, "PrimitiveMask", "primitive_mask → −inf\nmasked_action_value [3RHW]", ACT)
+    qnet_bottom_y = A + 47.8
+    av = box(ax, 114, A + 80, 19, 11, "action_value", "float32 [3, R, H, W]\n(RearrangeQNet)", ACT)
+    mask = box(ax, 114, A + 65, 19, 11, "PrimitiveMask", "primitive_mask → −inf\nmasked_action_value [3RHW]", ACT)
     amax = box(
-        ax, 114, 50, 19, 11, "argmax", "QValueModule (+ EGreedy-\nModule over legal actions)\n→ action int64 []", ACT
+        ax,
+        114,
+        A + 50,
+        19,
+        11,
+        "argmax",
+        "QValueModule (+ EGreedy-\nModule over legal actions)\n→ action int64 []",
+        ACT,
     )
     env = box(
         ax,
         137,
-        50,
+        A + 50,
         22,
         41,
         "RearrangeEnv.step",
         "decode_action(action)\n→ (primitive, k, row, col)\n\npixel_to_world: (x, y)\nyaw θ_k = 2πk / R\n\n"
         "Primitives.push / grasp /\nplace: Cartesian waypoints,\npd_ee_pose's IK -> arm\njoint targets,\nphysics, re-render\n\n"
-        "→ next: heightmaps, reward,\ngrasp_success, push_success,\ncompleted, done",
+        "→ next: observation,\noutcome and privileged\nkeys, reward, done",
         SIM,
     )
 
     arrow(ax, (cam["r"], cam["cy"]), (hm["l"], cam["cy"]), "RGB-D")
-    arrow(ax, (hm["r"], 76), (trunks["l"], 76))
-    arrow(ax, (trunks["r"], 87), (push["l"], push["cy"]))
-    arrow(ax, (trunks["r"], 76), (grasp["l"], grasp["cy"]))
-    arrow(ax, (trunks["r"], 65), (place["l"], place["cy"] + 2))
+    arrow(ax, (hm["r"], A + 76), (trunks["l"], A + 76))
+    arrow(ax, (trunks["r"], A + 87), (push["l"], push["cy"]))
+    arrow(ax, (trunks["r"], A + 76), (grasp["l"], grasp["cy"]))
+    arrow(ax, (trunks["r"], A + 65), (place["l"], place["cy"] + 2))
     arrow(
         ax,
         (hm["cx"], hm["b"]),
         (place["l"], place["b"] + 3.5),
         "depth maps, grasp_pixel",
-        label_xy=(66, 52.2),
+        label_xy=(66, A + 52.2),
         connection="angle,angleA=-90,angleB=180,rad=3",
     )
     arrow(ax, (push["r"], push["cy"]), (av["l"], av["cy"] + 2.5))
@@ -209,28 +223,107 @@ def draw() -> plt.Figure:
     # the next observation closes the loop
     polyline(
         ax,
-        [(env["cx"], env["t"]), (env["cx"], 95.5), (cam["cx"], 95.5), (cam["cx"], cam["t"])],
+        [(env["cx"], env["t"]), (env["cx"], A + 95.5), (cam["cx"], A + 95.5), (cam["cx"], cam["t"])],
         "next observation (one primitive per step, until completed or the step limit)",
-        (80, 95.8),
+        (80, A + 95.8),
+    )
+
+    # ------------------------------------------------------------------ the TensorDict both lanes read
+    ax.plot([1, 165], [A + 46.3, A + 46.3], color="#94a3b8", linewidth=0.8, linestyle=":")
+    td_l, td_r, td_b, td_t = 1, 28, 2, 78
+    ax.add_patch(
+        FancyBboxPatch(
+            (td_l, td_b),
+            td_r - td_l,
+            td_t - td_b,
+            boxstyle="round,pad=0.25,rounding_size=0.8",
+            linewidth=1.0,
+            edgecolor=EDGE,
+            facecolor=SIM,
+        )
+    )
+    ax.text(
+        (td_l + td_r) / 2,
+        td_t - 0.9,
+        "RearrangeEnv's TensorDict",
+        ha="center",
+        va="top",
+        fontsize=8.6,
+        fontweight="bold",
+        color="#0f172a",
+    )
+    ax.text(
+        (td_l + td_r) / 2,
+        td_t - 3.1,
+        'reset(): at the root; step(td): under "next"\nevery key has a spec (observation_spec,\nreward_spec, done_spec)',
+        ha="center",
+        va="top",
+        fontsize=7.0,
+        color="#1e293b",
+        linespacing=1.35,
+    )
+    obs = box(
+        ax,
+        2.5,
+        44,
+        24,
+        23,
+        "observation keys",
+        "color_ / depth_heightmap,\ngoal_*, grasp_*, grasp_pixel,\nholding, primitive_mask,\nrotation_mask, tried_actions,\n"
+        "put_back_mask, step_count\n\nthe policy's in_keys read these",
+        PERCEPT,
+        title_size=8.0,
+        body_size=7.0,
+    )
+    outcome = box(
+        ax,
+        2.5,
+        23.5,
+        24,
+        17.5,
+        "outcome keys",
+        "OUTCOME_KEYS: grasp_success,\npush_success, completed,\nmotion_unreached,\nout_of_workspace,\n"
+        "max_ / mean_goal_error;\nreward, done, terminated, truncated",
+        OUTCOME,
+        title_size=8.0,
+        body_size=7.0,
+    )
+    privileged = box(
+        ax,
+        2.5,
+        3.5,
+        24,
+        17.5,
+        "privileged keys",
+        "PRIVILEGED_KEYS: object_positions,\ngoal_positions, object_mask,\nheld_object, object_colors\n\n"
+        "the simulator's ground truth,\nnever given to the policy\n(in no policy's in_keys)",
+        PRIV,
+        title_size=8.0,
+        body_size=7.0,
+    )
+    polyline(
+        ax,
+        [(env["cx"], env["b"]), (env["cx"], 80.5), ((td_l + td_r) / 2, 80.5), ((td_l + td_r) / 2, td_t + 0.3)],
+        "every step's TensorDict: observation, outcome and privileged keys",
+        (124, 80.8),
     )
 
     # ------------------------------------------------------------------ learning: transition -> loss
-    ax.plot([1, 159], [44.5, 44.5], color="#94a3b8", linewidth=0.8, linestyle=":")
+    X = 32  # the learning and evaluation lanes start right of the TensorDict
     ax.text(
-        1,
-        42.8,
+        X,
+        77.8,
         "Learning: one update per iteration  (Trainer.learn, RearrangementLoss)",
         fontsize=11,
         fontweight="bold",
         va="top",
         color="#0f172a",
     )
-
     trans = box(
         ax,
-        1,
-        12,
-        21,
+        X,
+        47,
+        19,
         22,
         "Transition",
         "obs, action,\nnext: reward, done,\nterminated, grasp_success,\npush_success\n(compress: uint8 colour,\nfloat16 depth)",
@@ -238,9 +331,9 @@ def draw() -> plt.Figure:
     )
     replay = box(
         ax,
-        26,
-        12,
-        25,
+        X + 23,
+        47,
+        22,
         22,
         "Prioritized replay",
         "TensorDictPrioritized-\nReplayBuffer, priority =\ntd_error (as VPG)\n\nbatch = the new transition\n+ (batch_size − 1) sampled",
@@ -248,29 +341,29 @@ def draw() -> plt.Figure:
     )
     executed = box(
         ax,
-        55,
-        23,
-        31,
+        X + 49,
+        58,
+        28,
         14,
         "Q at the executed action only",
-        "RearrangeQNet.executed_values(td, action)\n(+ GRASP mirror k + R/2 if symmetric_grasp):\nonly the trunk views and head that need",
+        "RearrangeQNet.executed_values(td, action)\n(+ GRASP mirror k + R/2 if symmetric_grasp):\nonly the trunk views and head it needs",
         HEAD,
     )
     label = box(
         ax,
-        55,
-        5,
-        31,
-        14,
+        X + 49,
+        42,
+        28,
+        13,
         "Label y",
         "γ = 0 (default, the paper): y = reward\nγ > 0: y = r + γ·(1 − terminated)·\nmax over legal a' of Q_target(s', a')",
         LEARN,
     )
     huber = box(
         ax,
-        90,
-        12,
-        32,
+        X + 81,
+        47,
+        24,
         22,
         "Huber TD per primitive (Eq. 2)",
         "huber_loss(Q − y), δ = 1\n× priority_weight\n\nloss_push, loss_grasp, loss_place:\nmean over the samples of\nthat primitive (0 if none)\nloss = their sum",
@@ -278,43 +371,136 @@ def draw() -> plt.Figure:
     )
     step = box(
         ax,
-        126,
-        12,
-        33,
+        X + 109,
+        47,
+        24,
         22,
         "Update",
-        "loss.backward(): gradient only at the\nexecuted (primitive, rotation, pixel)\n\nSGD / Adam step\nSoftUpdate / HardUpdate if γ > 0\n\ntd_error = |Q − y| → new priorities",
+        "loss.backward(): gradient\nonly at the executed\n(primitive, rotation, pixel)\n\nSGD / Adam step\nSoftUpdate / HardUpdate\nif γ > 0\n\ntd_error = |Q − y|\n→ new priorities",
         LEARN,
     )
-
+    arrow(ax, (obs["r"], trans["cy"] + 3), (trans["l"], trans["cy"] + 3), "obs")
     polyline(
         ax,
-        [(env["cx"], env["b"]), (env["cx"], 39.5), (trans["cx"], 39.5), (trans["cx"], trans["t"])],
-        "the executed transition (TensorDict)",
-        (36, 39.8),
+        [(outcome["r"], outcome["t"] - 3), (30, outcome["t"] - 3), (30, trans["b"] + 4), (trans["l"], trans["b"] + 4)],
     )
+    ax.text(30.6, trans["b"] + 1.2, "next", ha="left", va="bottom", fontsize=6.8, color="#475569", style="italic")
     arrow(ax, (trans["r"], trans["cy"]), (replay["l"], replay["cy"]))
-    arrow(ax, (replay["r"], 27), (executed["l"], executed["cy"]), "batch")
-    arrow(ax, (replay["r"], 17), (label["l"], label["cy"]))
-    arrow(ax, (executed["r"], executed["cy"]), (huber["l"], 27), "Q")
-    arrow(ax, (label["r"], label["cy"]), (huber["l"], 17), "y")
+    arrow(ax, (replay["r"], 62), (executed["l"], executed["cy"]), "batch")
+    arrow(ax, (replay["r"], 52), (label["l"], label["cy"]))
+    arrow(ax, (executed["r"], executed["cy"]), (huber["l"], 62), "Q")
+    arrow(ax, (label["r"], label["cy"]), (huber["l"], 52), "y")
     arrow(ax, (huber["r"], huber["cy"]), (step["l"], step["cy"]), "loss")
     polyline(
         ax,
-        [(step["cx"], step["b"]), (step["cx"], 2.2), (replay["cx"], 2.2), (replay["cx"], replay["b"])],
+        [(step["cx"], step["b"]), (step["cx"], 40.2), (replay["cx"], 40.2), (replay["cx"], replay["b"])],
         "update_tensordict_priority(td_error)",
-        (100, 2.5),
+        (X + 93, 40.5),
     )
     # the network is shared between acting and learning
-    arrow(ax, (qnet_bottom_x, qnet_bottom_y), (qnet_bottom_x, executed["t"]), dashed=True, style="-")
+    link_x = executed["cx"] + 6
+    arrow(ax, (link_x, qnet_bottom_y), (link_x, executed["t"] + 0.3), dashed=True, style="-")
     ax.text(
-        qnet_bottom_x + 1,
-        41.0,
+        link_x + 1,
+        executed["t"] + 1.0,
         "the same RearrangeQNet, in train mode",
         fontsize=6.8,
         color="#475569",
         style="italic",
         ha="left",
+    )
+
+    # ------------------------------------------------------------------ evaluation: episode -> report
+    ax.plot([X, 165], [38.5, 38.5], color="#94a3b8", linewidth=0.8, linestyle=":")
+    ax.text(
+        X,
+        36.8,
+        "Evaluating: one episode loop, its records, the report  (rearrange.evaluation)",
+        fontsize=11,
+        fontweight="bold",
+        va="top",
+        color="#0f172a",
+    )
+    loop = box(
+        ax,
+        X + 2,
+        6,
+        27,
+        21,
+        "One episode loop",
+        "run_episode(env, policy)\n≡ env.rollout(policy=...)\n\nreset(), then td = policy(td),\nenv.step(td) until done;\n"
+        "keeps EPISODE_KEYS (no heightmaps):\naction, privileged keys, next:\nprivileged + outcome keys, reward, done\n→ episode TensorDict [T]",
+        EVAL,
+    )
+    record = box(
+        ax,
+        X + 33,
+        6,
+        29,
+        21,
+        "record_from_episode",
+        "→ EpisodeRecord: completed,\nterminated_reason, steps,\nprimitives, grasp successes,\nunreached_motions, goal errors\n\n"
+        "episode_facts → failure_cause:\nfrom the actions, outcome and\nprivileged keys (no observation),\none of FAILURE_CAUSES; None if completed",
+        EVAL,
+    )
+    # parallel workers play seeds through the same loop
+    ax.add_patch(
+        FancyBboxPatch(
+            (X + 0.5, 4.5),
+            63,
+            27,
+            boxstyle="round,pad=0.2,rounding_size=1.2",
+            linewidth=1.0,
+            edgecolor="#64748b",
+            facecolor="none",
+            linestyle="--",
+        )
+    )
+    ax.text(
+        X + 1.5,
+        31.1,
+        "play_jobs: workers=N processes or Ray actors, each plays its\nseeds (play_seed) through this loop: the records of workers=1",
+        fontsize=7.0,
+        color="#475569",
+        fontweight="bold",
+        va="top",
+        linespacing=1.3,
+    )
+    summary = box(
+        ax,
+        X + 68,
+        6,
+        28,
+        21,
+        "summarize(records)",
+        "one setting's summary:\ncompletion_rate ± stderr,\nmean_steps (planning steps),\ngrasp_success_rate,\n"
+        "grasp_after_push_success_rate,\nplace errors, put-backs,\nfailure_causes (count_causes)",
+        EVAL,
+    )
+    report = box(
+        ax,
+        X + 100,
+        6,
+        33,
+        21,
+        "run_protocol → write_report",
+        "PAPER_SETTINGS: general-3, -4, -6, -7,\nswap-3, clutter-5; 50 seeds each\n\n"
+        "protocol.json: summaries + records\nprotocol.md: tables beside the paper\nprotocol.png: completion, steps,\nfailure causes",
+        EVAL,
+    )
+    polyline(
+        ax,
+        [(outcome["r"], outcome["b"] + 2.5), (30, outcome["b"] + 2.5), (30, loop["t"] - 5), (loop["l"], loop["t"] - 5)],
+    )
+    arrow(ax, (privileged["r"], privileged["cy"]), (loop["l"], privileged["cy"]), "steps")
+    arrow(ax, (loop["r"], loop["cy"]), (record["l"], loop["cy"]), "[T]")
+    arrow(ax, (record["r"] + 1.5, record["cy"]), (summary["l"], record["cy"]), "records")
+    arrow(ax, (summary["r"], summary["cy"]), (report["l"], summary["cy"]), "per setting")
+    polyline(
+        ax,
+        [(report["cx"], report["b"]), (report["cx"], 1.6), (X + 32, 1.6), (X + 32, 4.3)],
+        "protocol_jobs: one EpisodeJob per (setting, seed)",
+        (X + 82, 1.9),
     )
     return fig
 
