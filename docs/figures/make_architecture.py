@@ -76,6 +76,23 @@ def polyline(ax, points, label=None, label_xy=None):
         ax.text(*label_xy, label, ha="center", va="bottom", fontsize=6.8, color="#475569", style="italic")
 
 
+def frame(ax, x, y, w, h, label, label_size, **text_kwargs):
+    """A dashed frame around a group of boxes, its label inside the top-left corner."""
+    ax.add_patch(
+        FancyBboxPatch(
+            (x, y),
+            w,
+            h,
+            boxstyle="round,pad=0.2,rounding_size=1.2",
+            linewidth=1.0,
+            edgecolor="#64748b",
+            facecolor="none",
+            linestyle="--",
+        )
+    )
+    ax.text(x + 1, y + h - 0.8, label, fontsize=label_size, color="#475569", fontweight="bold", va="top", **text_kwargs)
+
+
 def draw() -> plt.Figure:
     fig = plt.figure(figsize=(16.6, 13.7))
     ax = fig.add_axes([0, 0, 1, 1])
@@ -154,27 +171,7 @@ def draw() -> plt.Figure:
         HEAD,
     )
     # the Q network: trunks and heads
-    ax.add_patch(
-        FancyBboxPatch(
-            (50.5, A + 48),
-            61,
-            46.2,
-            boxstyle="round,pad=0.2,rounding_size=1.2",
-            linewidth=1.0,
-            edgecolor="#64748b",
-            facecolor="none",
-            linestyle="--",
-        )
-    )
-    ax.text(
-        51.5,
-        A + 93.4,
-        "RearrangeQNet  (TensorDictModule around RearrangeQNetwork)",
-        fontsize=7.4,
-        color="#475569",
-        fontweight="bold",
-        va="top",
-    )
+    frame(ax, 50.5, A + 48, 61, 46.2, "RearrangeQNet  (TensorDictModule around RearrangeQNetwork)", 7.4)
     qnet_bottom_y = A + 47.8
     av = box(ax, 114, A + 80, 19, 11, "action_value", "float32 [3, R, H, W]\n(RearrangeQNet)", ACT)
     mask = box(ax, 114, A + 65, 19, 11, "PrimitiveMask", "primitive_mask → −inf\nmasked_action_value [3RHW]", ACT)
@@ -444,26 +441,14 @@ def draw() -> plt.Figure:
         EVAL,
     )
     # parallel workers play seeds through the same loop
-    ax.add_patch(
-        FancyBboxPatch(
-            (X + 0.5, 4.5),
-            63,
-            27,
-            boxstyle="round,pad=0.2,rounding_size=1.2",
-            linewidth=1.0,
-            edgecolor="#64748b",
-            facecolor="none",
-            linestyle="--",
-        )
-    )
-    ax.text(
-        X + 1.5,
-        31.1,
+    frame(
+        ax,
+        X + 0.5,
+        4.5,
+        63,
+        27,
         "play_jobs: workers=N processes or Ray actors, each plays its\nseeds (play_seed) through this loop: the records of workers=1",
-        fontsize=7.0,
-        color="#475569",
-        fontweight="bold",
-        va="top",
+        7.0,
         linespacing=1.3,
     )
     summary = box(
