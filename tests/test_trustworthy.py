@@ -286,6 +286,9 @@ def test_export_writes_a_small_policy_file_that_eval_and_demo_use(trained_run, t
     for name, value in from_run.qnet.state_dict().items():
         assert torch.equal(value, from_file.qnet.state_dict()[name]), name
     assert from_file.env_overrides() == from_run.env_overrides() and from_file.iteration == 4
+    # a run trained on scene files: its policy opens where those files are not
+    from_file.config.env.scenes = (str(tmp_path / "not_here"),)
+    assert from_file.env_overrides() == from_run.env_overrides()
     runs = {}
     for flag, source in (("--checkpoint", trained_run), ("--policy-file", policy_file)):
         out = tmp_path / f"{flag.strip('-')}.json"

@@ -163,9 +163,10 @@ class TrainedPolicy:
 
     def env_overrides(self) -> dict:
         """Env settings the network was trained with, which evaluation must keep: the
-        ``TRAINED_ENV_FIELDS`` of its run's ``EnvConfig``."""
-        trained = self.config.env_config(seed=0)
-        return {name: getattr(trained, name) for name in TRAINED_ENV_FIELDS}
+        ``TRAINED_ENV_FIELDS`` of its run's env. Read off the saved config, not rebuilt into an
+        ``EnvConfig``, whose checks would open the run's scene files, which a user need not have."""
+        run_env = {**vars(self.config.env), "num_rotations": self.config.model.num_rotations}
+        return {name: run_env[name] for name in TRAINED_ENV_FIELDS}
 
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
         goal = td["goal_depth_heightmap"]
