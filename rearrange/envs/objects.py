@@ -20,11 +20,12 @@ import functools
 import hashlib
 import math
 import os
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from .cache import cache_dir, write_folder_once, write_once
 
 TRAIN_FAMILIES = ("cube", "cuboid", "cylinder", "triangular_prism", "arch", "l_block")
 TEST_FAMILIES = ("half_cylinder", "cross", "t_block", "hexagonal_prism")
@@ -354,17 +355,11 @@ def sample_objects(n: int, rng: np.random.Generator, shapes: str = "train") -> l
 # --------------------------------------------------------------------------------------------- #
 
 
-def _mesh_cache_dir() -> Path:
-    root = Path(os.environ.get("REARRANGE_CACHE", Path.home() / ".cache" / "rearrange")) / "meshes"
-    root.mkdir(parents=True, exist_ok=True)
-    return root
-
-
 def prism_mesh_file(prism: Prism) -> str:
     """Write the prism as a flat-shaded OBJ (once; the name is a hash of its geometry)."""
     verts = prism.vertices()
     key = hashlib.sha1(np.round(verts, 6).tobytes()).hexdigest()[:16]
-    path = _mesh_cache_dir() / f"prism_{key}.obj"
+    path = cache_dir("meshes") / f"prism_{key}.obj"
     if path.exists():
         return str(path)
     n = len(prism.polygon)
@@ -380,10 +375,7 @@ def prism_mesh_file(prism: Prism) -> str:
             face = face[::-1]
         for k in range(1, len(face) - 1):
             lines.append(f"f {face[0] + 1} {face[k] + 1} {face[k + 1] + 1}")
-    tmp = path.with_suffix(f".{os.getpid()}.tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    os.replace(tmp, path)  # atomic: parallel workers never read half a file
-    return str(path)
+    return str(write_once(path, "\n".join(lines) + "\n"))
 
 
 COACD_THRESHOLD = 0.04  # CoACD's concavity threshold: lower keeps more detail in more pieces
@@ -404,7 +396,7 @@ def convex_decomposition_files(mesh: Mesh) -> list[str]:
 
     digest = hashlib.sha256(Path(mesh.path).read_bytes())
     digest.update(f"{mesh.scale!r} {COACD_THRESHOLD} {CONVEX_VOLUME_RATIO} v1".encode())
-    folder = _mesh_cache_dir() / f"convex_{digest.hexdigest()[:24]}"
+    folder = cache_dir("meshes") / f"convex_{digest.hexdigest()[:24]}"
     if folder.is_dir():
         return sorted(str(p) for p in folder.glob("piece_*.obj"))
     geometry = mesh.geometry()
@@ -417,14 +409,7 @@ def convex_decomposition_files(mesh: Mesh) -> list[str]:
         coacd.set_log_level("error")
         result = coacd.run_coacd(coacd.Mesh(geometry.vertices, geometry.faces), threshold=COACD_THRESHOLD, seed=0)
         pieces = [trimesh.Trimesh(v, f) for v, f in result]
-    tmp = folder.with_name(f"{folder.name}.{os.getpid()}.tmp")
-    tmp.mkdir(parents=True, exist_ok=True)
-    for i, piece in enumerate(pieces):
-        (tmp / f"piece_{i:03d}.obj").write_text(piece.export(file_type="obj"))
-    try:
-        os.replace(tmp, folder)  # atomic: parallel workers never read half a decomposition
-    except OSError:  # another process finished first
-        shutil.rmtree(tmp, ignore_errors=True)
+    write_folder_once(folder, {f"piece_{i:03d}.obj": piece.export(file_type="obj") for i, piece in enumerate(pieces)})
     return sorted(str(p) for p in folder.glob("piece_*.obj"))
 
 

@@ -30,6 +30,7 @@ from .heightmaps import rgbd_to_heightmaps
 from .objects import build_object
 from .rewards import goal_distances, is_completed
 from .robots import ROBOTS, get_robot
+from .shaders import camera_shader_config, set_picture_formats
 from .workspace import Workspace
 
 FULL_COLLECT_EVERY = 8  # scene rebuilds (resets) between full garbage collections (``_clear``)
@@ -139,13 +140,17 @@ class TabletopRearrangeEnv(BaseEnv):
         half = self.workspace.size / 2 + 0.03
         fov = 2 * np.arctan(half / CAMERA_HEIGHT)
         n = self.camera_pixels
-        return [CameraConfig("overhead", pose, n, n, fov, 0.05, 3.0)]
+        return [CameraConfig("overhead", pose, n, n, fov, 0.05, 3.0, shader_config=camera_shader_config())]
 
     @property
     def _default_human_render_camera_configs(self):
         cx, cy = self.workspace.center
         pose = sapien_utils.look_at(eye=[cx + 0.55, cy + 0.6, 0.62], target=[cx - 0.2, cy, 0.16])
-        return CameraConfig("render_camera", pose, 384, 384, 1.1, 0.01, 10, shader_pack="minimal")
+        return CameraConfig("render_camera", pose, 384, 384, 1.1, 0.01, 10, shader_config=camera_shader_config())
+
+    def _setup_sensors(self, options: dict):
+        set_picture_formats()  # the lean pack reads its images as ``minimal`` does (``shaders.py``)
+        super()._setup_sensors(options)
 
     def robot_base(self) -> tuple[np.ndarray, float]:
         """Where the robot's fixed base stands: position (world, m) and yaw (rad), from its spec."""

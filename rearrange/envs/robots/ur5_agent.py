@@ -12,7 +12,6 @@ from __future__ import annotations
 import functools
 import hashlib
 import importlib.metadata
-import os
 import xml.etree.ElementTree as ET
 from copy import deepcopy
 from pathlib import Path
@@ -28,6 +27,7 @@ from mani_skill.agents.controllers import (
 from mani_skill.agents.registration import register_agent
 from mani_skill.utils import sapien_utils
 
+from ..cache import cache_dir, write_once
 from .ur5 import ARM_JOINTS, GRIPPER, UR5
 
 DISTRIBUTION = "example-robot-data"
@@ -143,22 +143,13 @@ def ur5_urdf_text() -> str:
     return ET.tostring(robot, encoding="unicode")
 
 
-def _cache_dir() -> Path:
-    root = Path(os.environ.get("REARRANGE_CACHE", Path.home() / ".cache" / "rearrange")) / "robots"
-    root.mkdir(parents=True, exist_ok=True)
-    return root
-
-
 @functools.cache
 def ur5_urdf_path() -> str:
     """Write the merged URDF (once per content: the name is its hash) and return its path."""
     text = ur5_urdf_text()
-    path = _cache_dir() / f"ur5_gripper_{hashlib.sha1(text.encode()).hexdigest()[:12]}.urdf"
-    if not path.exists():
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(text)
-        os.replace(tmp, path)  # atomic: parallel workers never read half a file
-    return str(path)
+    return str(
+        write_once(cache_dir("robots") / f"ur5_gripper_{hashlib.sha1(text.encode()).hexdigest()[:12]}.urdf", text)
+    )
 
 
 @register_agent()
