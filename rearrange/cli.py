@@ -239,8 +239,7 @@ def cmd_export(args) -> int:
 
 
 def cmd_eval(args) -> int:
-    from rearrange.evaluation import summarize
-    from rearrange.evaluation.parallel import EpisodeJob, play_jobs, resolve_workers
+    from rearrange.evaluation.parallel import EpisodeJob, play_jobs, resolve_workers, start_worker_server
 
     if args.video_failures and not (args.out or args.protocol):
         raise ValueError(
@@ -251,6 +250,10 @@ def cmd_eval(args) -> int:
     if args.scenes and args.protocol:
         raise ValueError("--scenes plays the given scene files, --protocol the paper's generated settings: give one")
     workers = resolve_workers(args.workers)
+    if workers > 1 and args.backend == "process":
+        start_worker_server()  # the workers' imports run beside this process's own
+    from rearrange.evaluation import summarize
+
     spec, opened = _open_policy(args)
     if args.protocol:
         return _eval_protocol(args, spec, opened, workers)

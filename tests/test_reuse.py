@@ -114,6 +114,25 @@ def test_the_package_lists_its_subpackages_and_imports_them_on_first_use():
     loaded = subprocess.run([sys.executable, "-c", light], cwd=root, capture_output=True, text=True, check=True).stdout
     assert loaded.strip() == "[]"  # import rearrange alone stays light
     for name in rearrange.__all__:
+        module = getattr(rearrange, name)
+        for public in getattr(module, "__all__", ()):  # every lazily listed name resolves
+            assert getattr(module, public) is not None, f"rearrange.{name}.{public}"
+    for name in rearrange.__all__:
         assert getattr(rearrange, name).__name__ == f"rearrange.{name}"
     with pytest.raises(AttributeError, match="no attribute 'simulator'"):
         getattr(rearrange, "simulator")  # noqa: B009
+
+
+def test_the_cli_parses_and_starts_evaluation_workers_without_importing_torch_or_the_simulator():
+    """The parser (so a bad argument is answered at once) and what a parallel evaluation's main
+    process needs before it starts the workers' server stay light."""
+    import subprocess
+    import sys
+
+    light = (
+        "import sys, rearrange.cli as cli, rearrange.evaluation.parallel, rearrange.policies.spec; cli.build_parser();"
+        "print(sorted({'torch', 'torchrl', 'tensordict', 'mani_skill', 'sapien'} & set(sys.modules)))"
+    )
+    root = Path(__file__).resolve().parents[1]
+    loaded = subprocess.run([sys.executable, "-c", light], cwd=root, capture_output=True, text=True, check=True).stdout
+    assert loaded.strip() == "[]"

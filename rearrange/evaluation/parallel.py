@@ -29,13 +29,39 @@ import traceback
 from dataclasses import dataclass, replace
 from multiprocessing.connection import wait
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 from rearrange.policies.spec import OpenPolicy, PolicySpec
 
-from .episodes import EpisodeRecord, play_seed
+if TYPE_CHECKING:
+    from .episodes import EpisodeRecord
 
 BACKENDS = ("process", "ray")
+# What every worker needs, imported once by multiprocessing's fork server, from which each worker is
+# forked: a worker then starts in a fraction of a second instead of importing torch, TorchRL and the
+# simulator for about 10 s. The server never renders and never runs torch, so it holds nothing that
+# is unsafe to fork (a SAPIEN renderer, a torch thread pool); where there is no fork server (not
+# Linux or macOS), workers are spawned.
+WORKER_PRELOAD = ("rearrange.evaluation.episodes", "rearrange.policies.oracle", "rearrange.policies.checkpoint")
+
+
+def worker_context():
+    """The multiprocessing context the workers start from: the fork server preloading
+    ``WORKER_PRELOAD``, or spawn."""
+    if "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(list(WORKER_PRELOAD))
+    return ctx
+
+
+def start_worker_server() -> None:
+    """Start the workers' fork server now, so that its imports run beside this process's own (call it
+    before importing the simulator); ``play_jobs`` starts it anyway when it is not running."""
+    if worker_context().get_start_method() == "forkserver":
+        from multiprocessing import forkserver
+
+        forkserver.ensure_running()
 
 
 @dataclass(frozen=True)
@@ -73,6 +99,8 @@ def died_record(job: EpisodeJob, attempts: int) -> EpisodeRecord:
     """The record of an episode that could not be played: its worker died ``attempts`` times."""
     from rearrange.envs.config import EnvConfig
 
+    from .episodes import EpisodeRecord
+
     kwargs = dict(job.env_kwargs)
     config = EnvConfig(**kwargs)
     scenario = config.episode_scenario(job.seed)
@@ -102,6 +130,13 @@ def died_record(job: EpisodeJob, attempts: int) -> EpisodeRecord:
     )
 
 
+def record_of(payload: dict) -> EpisodeRecord:
+    """The ``EpisodeRecord`` of a worker's or a journal's ``to_dict()``."""
+    from .episodes import EpisodeRecord
+
+    return EpisodeRecord(**payload)
+
+
 class _Player:
     """Plays jobs in one process: one env per env setting (the last one kept open), the policy
     opened once. ``policy``: a ``PolicySpec``, an ``OpenPolicy``, or a callable ``make_policy(env)``."""
@@ -117,6 +152,8 @@ class _Player:
         self.env_kwargs, self.env, self.policy = None, None, None
 
     def play(self, job: EpisodeJob) -> EpisodeRecord:
+        from .episodes import play_seed
+
         if job.env_kwargs != self.env_kwargs:
             from rearrange.envs import RearrangeEnv
 
@@ -151,12 +188,12 @@ def _worker_main(conn, spec: PolicySpec, num_threads: int):
 
 
 class _ProcessWorkers:
-    """Transport of ``_dispatch``: spawned processes of this machine, one Pipe each."""
+    """Transport of ``_dispatch``: processes of this machine (``worker_context``), one Pipe each."""
 
     label = "a worker"
 
     def __init__(self, spec: PolicySpec, workers: int, ray_address=None):
-        self.ctx = mp.get_context("spawn")  # a forked SAPIEN renderer or torch thread pool is not safe
+        self.ctx = worker_context()
         self.spec, self.threads = spec, max(1, (os.cpu_count() or 1) // workers)
         self.running = []  # (process, conn)
 
@@ -301,7 +338,7 @@ def _dispatch(transport, jobs, workers, finished, max_attempts, on_dispatch):
                 raise RuntimeError(
                     f"episode {jobs[i].group} seed {jobs[i].seed} failed in {transport.label}:\n{payload}"
                 )
-            finished(i, EpisodeRecord(**payload))
+            finished(i, record_of(payload))
             dispatch(worker)
     finally:
         transport.close()
@@ -407,7 +444,7 @@ class EpisodeJournal:
                     entry = json.loads(line)
                 except json.JSONDecodeError:
                     break  # cut off by a kill: that episode is played again
-                self.done[(entry["group"], int(entry["seed"]))] = EpisodeRecord(**entry["record"])
+                self.done[(entry["group"], int(entry["seed"]))] = record_of(entry["record"])
             self._rewrite(header)  # drops a cut-off line
         else:
             self.path.parent.mkdir(parents=True, exist_ok=True)

@@ -1,45 +1,59 @@
 """Learning modules: trunks, rotations, the correlation terms (Eq. 3, Eq. 4), heads, Q network, actor.
 
-Everything here works on TensorDicts or tensors alone; nothing imports the simulator.
+Everything here works on TensorDicts or tensors alone; nothing imports the simulator. The names are
+imported lazily, so that ``rearrange.modules.config`` (the CLI's choices) loads no torch.
 """
 
-from rearrange.modules.actor import (
-    GoalMatch,
-    PrimitiveMask,
-    RearrangeActor,
-    action_spec,
-    add_exploration,
-    mask_action_values,
-    put_back_grasps,
-    tried_repeats,
-)
-from rearrange.modules.backbones import (
-    FeatureExtractor,
-    PixelFeatures,
-    Trunk,
-    backbone_channels,
-    build_backbone,
-    imagenet_weights_file,
-)
-from rearrange.modules.config import BACKBONES, FEATURE_STRIDES, MODES, QNetConfig
-from rearrange.modules.correlation import (
-    depth_occupancy_correlation,
-    goal_similarity,
-    grasp_correlation_subtraction,
-    outlined_template,
-    place_value_map,
-    template_similarity,
-)
-from rearrange.modules.feature_cache import FeatureCache
-from rearrange.modules.heads import GraspHead, PlaceHead, PushHead
-from rearrange.modules.qnet import DEFAULT_IN_KEYS, ExecutedValueNetwork, RearrangeQNet, RearrangeQNetwork
-from rearrange.modules.rotations import RotationFrames, rotate, rotation_angles
+from __future__ import annotations
+
+import importlib
+
+_LAZY = {
+    "GoalMatch": "actor",
+    "PrimitiveMask": "actor",
+    "RearrangeActor": "actor",
+    "action_spec": "actor",
+    "add_exploration": "actor",
+    "mask_action_values": "actor",
+    "put_back_grasps": "actor",
+    "tried_repeats": "actor",
+    "FeatureExtractor": "backbones",
+    "PixelFeatures": "backbones",
+    "Trunk": "backbones",
+    "backbone_channels": "backbones",
+    "build_backbone": "backbones",
+    "imagenet_weights_file": "backbones",
+    "BACKBONES": "config",
+    "FEATURE_STRIDES": "config",
+    "MODES": "config",
+    "QNetConfig": "config",
+    "depth_occupancy_correlation": "correlation",
+    "goal_similarity": "correlation",
+    "grasp_correlation_subtraction": "correlation",
+    "outlined_template": "correlation",
+    "place_value_map": "correlation",
+    "template_similarity": "correlation",
+    "FeatureCache": "feature_cache",
+    "GraspHead": "heads",
+    "PlaceHead": "heads",
+    "PushHead": "heads",
+    "DEFAULT_IN_KEYS": "qnet",
+    "ExecutedValueNetwork": "qnet",
+    "RearrangeQNet": "qnet",
+    "RearrangeQNetwork": "qnet",
+    "RotationFrames": "rotations",
+    "rotate": "rotations",
+    "rotation_angles": "rotations",
+}
 
 _MOVED_TO_TESTING = ("random_observation", "random_transition", "random_legal_action")
 
 
 def __getattr__(name):
-    """The fake-data helpers moved to ``rearrange.testing``; the old names keep working for one release."""
+    """The names above, imported on first use; the fake-data helpers moved to ``rearrange.testing``
+    (the old names keep working for one release)."""
+    if name in _LAZY:
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
     if name in _MOVED_TO_TESTING:
         import warnings
 
@@ -54,40 +68,4 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = [
-    "BACKBONES",
-    "FEATURE_STRIDES",
-    "MODES",
-    "QNetConfig",
-    "FeatureExtractor",
-    "PixelFeatures",
-    "Trunk",
-    "backbone_channels",
-    "build_backbone",
-    "imagenet_weights_file",
-    "RotationFrames",
-    "rotate",
-    "rotation_angles",
-    "goal_similarity",
-    "grasp_correlation_subtraction",
-    "outlined_template",
-    "template_similarity",
-    "depth_occupancy_correlation",
-    "place_value_map",
-    "FeatureCache",
-    "PushHead",
-    "GraspHead",
-    "PlaceHead",
-    "DEFAULT_IN_KEYS",
-    "RearrangeQNetwork",
-    "RearrangeQNet",
-    "ExecutedValueNetwork",
-    "GoalMatch",
-    "PrimitiveMask",
-    "RearrangeActor",
-    "action_spec",
-    "add_exploration",
-    "mask_action_values",
-    "put_back_grasps",
-    "tried_repeats",
-]
+__all__ = list(_LAZY)

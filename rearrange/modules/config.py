@@ -11,9 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Union
+from typing import TYPE_CHECKING, Union
 
-import torch
+if TYPE_CHECKING:  # torch is imported where a device is checked, so the CLI's choices load without it
+    import torch
 
 BACKBONES = ("densenet121", "resnet50", "vgg16", "resnet18")
 """densenet121 is the paper's; resnet50 and vgg16 are its ablations; resnet18 is the small CPU one."""
@@ -252,6 +253,8 @@ class QNetConfig:
             or self.goal_match_dilation < 0
         ):
             raise ValueError(f"goal_match_dilation={self.goal_match_dilation!r} must be an integer >= 0")
+        import torch
+
         try:
             torch.device(self.device)
         except (RuntimeError, TypeError) as err:
