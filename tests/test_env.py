@@ -391,6 +391,14 @@ def test_object_leaving_the_table_terminates_without_exception(env):
     assert not out["completed"].item()
 
 
+def test_the_task_decides_completion_and_an_object_in_the_gripper_is_not_done(env):
+    env.reset()
+    env.task.set_object_poses(env.scenario.goal_poses)  # test setup: every object at its goal
+    assert env.task.evaluate()["success"].item()
+    assert not env.task.evaluate(holding=True)["success"].item()  # held objects are not placed
+    assert not env.task.evaluate()["fail"].item()
+
+
 def test_step_limit_truncates():
     e = RearrangeEnv(num_objects=1, seed=2, max_steps=1)
     td = e.reset()

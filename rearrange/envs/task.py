@@ -209,14 +209,15 @@ class TabletopRearrangeEnv(BaseEnv):
         self.set_object_poses(self.scenario.initial_poses)
         self.settle()
 
-    def evaluate(self) -> dict:
+    def evaluate(self, holding: bool = False) -> dict:
         """ManiSkill's success/fail info, the one place that decides both (``RearrangeEnv.step`` reads
         it): ``success`` when every object is within ``completion_threshold`` of its goal (Sec. IV-B;
-        a scene without objects counts as done), ``fail`` when one left the workspace; and the
-        privileged ``goal_distances`` [N] (m) they come from."""
+        a scene without objects counts as done) and the gripper holds none (``holding``: whether the
+        env's last GRASP holds an object, which the task cannot tell from the scene alone); ``fail``
+        when one left the workspace; and the privileged ``goal_distances`` [N] (m) they come from."""
         distances = goal_distances(self.object_positions(), self.goal_positions)
         return dict(
-            success=torch.tensor([is_completed(distances, self.completion_threshold)]),
+            success=torch.tensor([is_completed(distances, self.completion_threshold) and not holding]),
             fail=torch.tensor([bool(self.objects_out_of_workspace().any())]),
             goal_distances=torch.as_tensor(distances),
         )

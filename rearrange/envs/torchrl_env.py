@@ -309,9 +309,9 @@ class RearrangeEnv(EnvBase):
         self.task.settle(3)
 
         color, depth = self.task.heightmaps()
-        evaluation = self.task.evaluate()  # the task decides success and failure (ManiSkill's pattern)
+        holding = grasp_success  # PUSH and GRASP start with an empty gripper, PLACE empties it
+        evaluation = self.task.evaluate(holding=holding)  # the task decides success and failure (ManiSkill's)
         distances = evaluation["goal_distances"].numpy()
-        holding = bool(self._obs["holding"][0])
         out_of_workspace = bool(evaluation["fail"])
         if primitive == Primitive.PUSH:
             push_success = depth_changed(before["depth_heightmap"], depth, cfg.rewards, self.workspace.resolution)
@@ -331,10 +331,8 @@ class RearrangeEnv(EnvBase):
                     self.held_object is not None and distances_before[self.held_object] < self.completion_threshold
                 )
                 reward = cfg.rewards.grasp_placed if self.grasped_placed_object else cfg.rewards.grasp_success
-            holding = grasp_success
         else:
             reward = place_reward(self._pre_grasp_distances, distances)
-            holding = False
             self.held_object = None
 
         previous_action = self._visited[-1][2] if self._visited else None  # the step before this one
@@ -364,7 +362,7 @@ class RearrangeEnv(EnvBase):
         obs["step_count"] = np.array([self.steps], np.int64)
         self._obs = obs
 
-        completed = (not holding) and bool(evaluation["success"])
+        completed = bool(evaluation["success"])
         terminated = completed or out_of_workspace
         truncated = (not terminated) and self.steps >= cfg.episode_step_limit(self.scenario.seed)
         outcome = dict(
