@@ -8,6 +8,7 @@ is written.
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import json
 import sys
@@ -578,5 +579,14 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
+def run() -> None:
+    """The ``rearrange`` command: ``main``, then exit with its status."""
+    status = main()
+    # Nothing is collected after this: the interpreter's teardown would otherwise run full collections
+    # over the million objects that torch, TorchRL and the simulator hold, about 1 s of every command.
+    gc.freeze()
+    sys.exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

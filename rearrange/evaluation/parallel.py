@@ -42,7 +42,12 @@ BACKENDS = ("process", "ray")
 # simulator for about 10 s. The server never renders and never runs torch, so it holds nothing that
 # is unsafe to fork (a SAPIEN renderer, a torch thread pool); where there is no fork server (not
 # Linux or macOS), workers are spawned.
-WORKER_PRELOAD = ("rearrange.evaluation.episodes", "rearrange.policies.oracle", "rearrange.policies.checkpoint")
+WORKER_PRELOAD = (
+    "rearrange.evaluation.episodes",
+    "rearrange.policies.oracle",
+    "rearrange.policies.checkpoint",
+    "rearrange.evaluation.fork_ready",  # last: freezes what the others imported
+)
 
 
 def worker_context():
@@ -227,12 +232,17 @@ class _ProcessWorkers:
         worker[0].join()
         self.running.remove(worker)
 
+    def retire(self, worker):
+        """Tell an idle worker to stop (it is joined by ``close``)."""
+        try:
+            worker[1].send(None)
+        except (BrokenPipeError, OSError):
+            pass
+
     def close(self):
-        for process, conn in self.running:
-            try:
-                conn.send(None)
-            except (BrokenPipeError, OSError):
-                pass
+        for worker in self.running:  # all stop at once, then each is joined
+            self.retire(worker)
+        for process, _ in self.running:
             process.join(timeout=10)
             if process.is_alive():
                 process.kill()
@@ -310,7 +320,9 @@ def _dispatch(transport, jobs, workers, finished, max_attempts, on_dispatch):
     job_of = {}  # busy worker -> job index
 
     def dispatch(worker):
-        if pending:
+        if not pending:  # nothing left for it: it shuts down while the others finish
+            transport.retire(worker)
+        else:
             i = pending.pop()
             attempts[i] += 1
             job_of[worker] = i
@@ -399,6 +411,10 @@ class _RayActors:
             return actor, ("error", str(err))
 
     def discard(self, actor):
+        self.running.pop(actor)
+
+    def retire(self, actor):
+        self.ray.kill(actor)
         self.running.pop(actor)
 
     def close(self):
