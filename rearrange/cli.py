@@ -484,7 +484,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--backend",
         default="process",
         choices=["process", "ray"],
-        help="with --workers N: spawned processes on this machine, or Ray actors on a Ray cluster",
+        help="with --workers N: processes on this machine, or Ray actors on a Ray cluster",
     )
     ev.add_argument(
         "--ray-address",

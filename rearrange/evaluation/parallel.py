@@ -8,7 +8,8 @@ scene at every reset; the policies reset their per-episode state), so ``workers=
 the records of ``workers=1`` (wall times aside), in whatever order the workers finish.
 
 With ``workers > 1`` each worker keeps one env per env setting and plays one job at a time: a
-spawned process of this machine (``backend="process"``), or a Ray actor anywhere on a Ray cluster
+process of this machine forked from a fork server that imported the simulator once
+(``backend="process"``, ``worker_context``), or a Ray actor anywhere on a Ray cluster
 (``backend="ray"``, ``pip install -e ".[ray]"``; ``ray_address`` None starts a local one), so that
 one command evaluates on many machines. A worker that dies (killed, out of memory, a crash in the simulator) is
 replaced, and its job is played again on another worker; a job whose worker died ``max_attempts``
@@ -262,7 +263,7 @@ def play_jobs(
     ray_address: str | None = None,
 ) -> list[EpisodeRecord]:
     """Play every job on ``workers`` simulator processes (1: in this process) and return the records
-    in job order. ``backend``: 'process' (spawned processes here) or 'ray' (Ray actors on the
+    in job order. ``backend``: 'process' (processes of this machine) or 'ray' (Ray actors on the
     cluster at ``ray_address``; None: a local one, started for this call).
 
     ``policy`` is a ``PolicySpec`` (which each worker opens), or for ``workers=1`` also a callable
