@@ -4,7 +4,7 @@ TorchRL env. Submodules import ManiSkill lazily, so ``rearrange.envs.actions`` a
 
 from __future__ import annotations
 
-import importlib
+from rearrange.lazy import lazy_getattr
 
 _LAZY = {
     "RearrangeEnv": "torchrl_env",
@@ -22,11 +22,5 @@ _LAZY = {
     "SceneError": "scene_files",
 }
 
-
-def __getattr__(name):
-    if name in _LAZY:
-        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
+__getattr__ = lazy_getattr(__name__, _LAZY)
 __all__ = list(_LAZY)

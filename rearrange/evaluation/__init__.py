@@ -4,7 +4,7 @@ simulator."""
 
 from __future__ import annotations
 
-import importlib
+from rearrange.lazy import lazy_getattr
 
 _LAZY = {
     "EpisodeRecord": "episodes",
@@ -17,11 +17,5 @@ _LAZY = {
     "failure_cause": "failures",
 }
 
-
-def __getattr__(name):
-    if name in _LAZY:
-        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
+__getattr__ = lazy_getattr(__name__, _LAZY)
 __all__ = list(_LAZY)

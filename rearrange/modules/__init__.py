@@ -6,7 +6,7 @@ imported lazily, so that ``rearrange.modules.config`` (the CLI's choices) loads 
 
 from __future__ import annotations
 
-import importlib
+from rearrange.lazy import lazy_getattr
 
 _LAZY = {
     "GoalMatch": "actor",
@@ -49,11 +49,8 @@ _LAZY = {
 _MOVED_TO_TESTING = ("random_observation", "random_transition", "random_legal_action")
 
 
-def __getattr__(name):
-    """The names above, imported on first use; the fake-data helpers moved to ``rearrange.testing``
-    (the old names keep working for one release)."""
-    if name in _LAZY:
-        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+def _moved_to_testing(name):
+    """The fake-data helpers moved to ``rearrange.testing`` (the old names keep working for one release)."""
     if name in _MOVED_TO_TESTING:
         import warnings
 
@@ -68,4 +65,5 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+__getattr__ = lazy_getattr(__name__, _LAZY, fallback=_moved_to_testing)
 __all__ = list(_LAZY)

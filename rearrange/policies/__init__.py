@@ -4,15 +4,9 @@ no torch or simulator."""
 
 from __future__ import annotations
 
-import importlib
+from rearrange.lazy import lazy_getattr
 
 _LAZY = {"TrainedPolicy": "checkpoint", "OraclePolicy": "oracle", "RandomLegalPolicy": "oracle"}
 
-
-def __getattr__(name):
-    if name in _LAZY:
-        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
+__getattr__ = lazy_getattr(__name__, _LAZY)
 __all__ = list(_LAZY)
