@@ -583,7 +583,7 @@ def run() -> None:
     """The ``rearrange`` command: ``main``, then exit with its status."""
     status = main()
     # Nothing is collected after this: the interpreter's teardown would otherwise run full collections
-    # over the million objects that torch, TorchRL and the simulator hold, about 1 s of every command.
+    # over the half a million objects that torch, TorchRL and the simulator hold, about 1 s of every command.
     gc.freeze()
     sys.exit(status)
 
