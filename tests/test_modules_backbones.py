@@ -91,3 +91,38 @@ def test_frozen_trunks_have_no_gradient_and_stay_in_eval_mode():
     assert not extractor.color_trunk.training and not extractor.depth_trunk.training
     tuned = FeatureExtractor("resnet18").train()
     assert all(p.requires_grad for p in tuned.parameters()) and tuned.color_trunk.training
+
+
+def test_eval_features_without_gradient_follow_the_trained_weights():
+    """Eval-mode calls without gradient run a channels-last copy of the trunks: the same features as
+    the trunks' own layout up to float rounding, before and after a training step changes the
+    weights (the copy follows them), and the copy is no parameter of the module."""
+    from rearrange.modules.backbones import Trunk
+
+    torch.manual_seed(0)
+    extractor = FeatureExtractor("resnet18", stride=8)
+    parameters = len(list(extractor.parameters()))
+    color, depth = torch.rand(2, 3, 64, 64), torch.rand(2, 1, 64, 64) * 0.05
+    optimizer = torch.optim.SGD(extractor.parameters(), lr=0.5)
+
+    def both_layouts():
+        extractor.eval()
+        with torch.no_grad():
+            fast = extractor(color, depth)
+        with torch.enable_grad():
+            reference = extractor(color, depth)  # gradient needed: the trunks' own layout
+        assert reference.requires_grad and not fast.requires_grad
+        return fast, reference.detach()
+
+    before, reference = both_layouts()
+    torch.testing.assert_close(before, reference, rtol=1e-4, atol=1e-5 * float(reference.abs().max()))
+    extractor.train()
+    optimizer.zero_grad()
+    extractor(color, depth).square().mean().backward()
+    optimizer.step()
+    after, reference = both_layouts()
+    assert (after - before).abs().max() > 1e-3  # the step changed the features
+    torch.testing.assert_close(after, reference, rtol=1e-4, atol=1e-5 * float(reference.abs().max()))
+    assert len(list(extractor.parameters())) == parameters
+    assert not any("inference" in key for key in extractor.state_dict())
+    assert isinstance(extractor.color_trunk, Trunk)

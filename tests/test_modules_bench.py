@@ -84,3 +84,18 @@ def test_decide_config_measures_the_network_a_config_trains(capsys):
     assert (row["backbone"], row["mode"], row["size"], row["rotations"]) == ("resnet18", "fast", 128, 8)
     assert row["config"] == config and row["median_ms"] > 0
     assert decide.run(parser.parse_args(["--config", config, "--train-step"])) == 2
+
+
+def test_decide_compare_layouts_times_both_trunk_layouts_on_the_same_network(capsys):
+    parser = decide.add_arguments(argparse.ArgumentParser())
+    args = parser.parse_args(
+        ["--backbones", "resnet18", "--modes", "fast", "--size", "32", "--rotations", "4", "--repeats", "2"]
+        + ["--threads", "1", "--compare-layouts", "--json"]
+    )
+    assert decide.run(args) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    (row,) = json.loads(lines[-1])
+    assert row["default_layout_median_ms"] > 0 and row["median_ms"] > 0
+    assert row["default_layout_min_ms"] <= row["default_layout_median_ms"]
+    assert any("the trunks' own layout" in line and "paired" in line for line in lines)
+    assert decide.run(parser.parse_args(["--train-step", "--compare-layouts"])) == 2

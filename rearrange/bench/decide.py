@@ -11,6 +11,11 @@ Usage: ``python -m rearrange.bench.decide [--backbones densenet121,resnet18] [--
 With ``--json`` the last line of stdout is one JSON list of rows such as
 ``{"backbone": "densenet121", "mode": "fast", "median_ms": 240.0, "peak_rss_mb": 2100, ...}``.
 
+``--compare-layouts`` alternates every timed decision between the trunks' channels-last inference
+copy (what every eval-mode decision without gradient uses) and their own layout, on the same network,
+and adds ``default_layout_median_ms`` / ``default_layout_min_ms`` to the row: a paired measurement,
+since identical runs on a shared machine differ by more than the layouts do.
+
 ``--train-step`` times one training step instead: ``RearrangementLoss`` forward + backward on a batch
 of ``--batch`` transitions (default 4; the executed primitives cycle GRASP, PUSH, PLACE), network in
 train mode, GRASP mirror on (``symmetric_grasp``, as the trainer's default) when R is even, label =
@@ -83,6 +88,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     )
     parser.add_argument("--batch", type=int, default=4, help="transitions per training step (--train-step)")
     parser.add_argument(
+        "--compare-layouts",
+        action="store_true",
+        help="alternate each timed decision between the trunks' channels-last inference copy (the "
+        "default) and their own layout, on the same network: a paired measurement (default_layout_* fields)",
+    )
+    parser.add_argument(
         "--config",
         default=None,
         help="a training config YAML: measure exactly the network it trains (backbone, stride, place "
@@ -126,6 +137,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"--batch={batch} must be >= 1", file=sys.stderr)
         return 2
     config_path = getattr(args, "config", None)
+    compare_layouts = getattr(args, "compare_layouts", False)
+    if train_step and compare_layouts:
+        print(
+            "--compare-layouts times decisions; the learning step always uses the trunks' own layout", file=sys.stderr
+        )
+        return 2
     if train_step and config_path is not None:
         print(
             "--config times a decision; a config's training iterations: rearrange bench train --config", file=sys.stderr
@@ -152,6 +169,8 @@ def run(args: argparse.Namespace) -> int:
     for job in jobs:
         if train_step:
             job.update(train_step=True, batch=batch)
+        elif compare_layouts:
+            job.update(compare_layouts=True)
         row = _in_fresh_process(context, job)
         if config_path is not None:
             row["config"] = config_path
@@ -186,10 +205,13 @@ def _measure_into(sender, job: dict) -> None:
         sender.close()
 
 
-def _measure(backbone, mode, size, rotations, fast_frames, device, repeats, warmup, threads, model=None) -> dict:
+def _measure(
+    backbone, mode, size, rotations, fast_frames, device, repeats, warmup, threads, model=None, compare_layouts=False
+) -> dict:
     import torch
     from tqdm import tqdm
 
+    from rearrange.modules.backbones import Trunk
     from rearrange.modules.config import QNetConfig
     from rearrange.modules.qnet import RearrangeQNetwork
 
@@ -206,25 +228,32 @@ def _measure(backbone, mode, size, rotations, fast_frames, device, repeats, warm
     network = RearrangeQNetwork(config).eval()
     goal = _scene(size, device)
     calls = warmup + repeats
-    scenes = [(_scene(size, device), _scene(size, device)) for _ in range(calls)]
+    # channels-last inference copy (the default), and with --compare-layouts the trunks' own layout
+    layouts = (True, False) if compare_layouts else (True,)
+    trunks = [m for m in network.modules() if isinstance(m, Trunk)]
+    scenes = [(_scene(size, device), _scene(size, device)) for _ in range(calls * len(layouts))]
     grasp_pixel = torch.tensor([[0, size // 2, size // 2]], device=device)
-    timings = []
+    timings = {layout: [] for layout in layouts}
     with torch.no_grad():
         for i in tqdm(range(calls), desc=f"{backbone}/{mode}", file=sys.stderr, leave=False):
-            (color, depth), (grasp_color, grasp_depth) = scenes[i]
-            _sync(device)
-            start = time.perf_counter()
-            network(color, depth, goal[0], goal[1], grasp_color, grasp_depth, grasp_pixel)
-            _sync(device)
-            if i >= warmup:
-                timings.append((time.perf_counter() - start) * 1000.0)
+            for j, layout in enumerate(layouts):  # back to back: contention slows both alike
+                for trunk in trunks:
+                    trunk.channels_last_inference = layout
+                # new current and pre-grasp views at every call, also between the layouts
+                (color, depth), (grasp_color, grasp_depth) = scenes[i * len(layouts) + j]
+                _sync(device)
+                start = time.perf_counter()
+                network(color, depth, goal[0], goal[1], grasp_color, grasp_depth, grasp_pixel)
+                _sync(device)
+                if i >= warmup:
+                    timings[layout].append((time.perf_counter() - start) * 1000.0)
     frames = rotations if mode == "faithful" else fast_frames
     observations = 3 if mode == "faithful" else 2  # fast: the goal's features come from the cache
     row = {
         "backbone": backbone,
         "mode": mode,
-        "median_ms": round(statistics.median(timings), 1),
-        "min_ms": round(min(timings), 1),
+        "median_ms": round(statistics.median(timings[True]), 1),
+        "min_ms": round(min(timings[True]), 1),
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0),
         "base_rss_mb": round(base_rss_mb),
         "trunk_images": observations * frames,  # per trunk (colour and depth each) per decision
@@ -234,6 +263,9 @@ def _measure(backbone, mode, size, rotations, fast_frames, device, repeats, warm
         "device": str(device),
         "threads": torch.get_num_threads(),
     }
+    if compare_layouts:
+        row["default_layout_median_ms"] = round(statistics.median(timings[False]), 1)
+        row["default_layout_min_ms"] = round(min(timings[False]), 1)
     if str(device).startswith("cuda"):
         row["peak_cuda_mb"] = round(torch.cuda.max_memory_allocated() / 2**20)
     return row
@@ -354,6 +386,13 @@ def _print_table(rows: list[dict]) -> None:
     for backbone, modes in by_backbone.items():
         if "faithful" in modes and "fast" in modes:
             print(f"{backbone}: fast is {modes['faithful'] / modes['fast']:.1f}x faster than faithful")
+    for row in rows:
+        if "default_layout_median_ms" in row:
+            print(
+                f"{row['backbone']}/{row['mode']}: the trunks' own layout {row['default_layout_median_ms']:.1f} ms, "
+                f"channels-last inference {row['median_ms']:.1f} ms "
+                f"({row['default_layout_median_ms'] / row['median_ms']:.2f}x, paired)"
+            )
 
 
 def _print_train_table(rows: list[dict]) -> None:

@@ -18,6 +18,7 @@ loads that state dict of the torchvision classification model. A missing file ra
 
 from __future__ import annotations
 
+import copy
 import os
 import re
 from dataclasses import dataclass
@@ -185,6 +186,9 @@ class Trunk(nn.Module):
         self.body = build_backbone(backbone, weights, stride)
         self.stride = stride
         self.out_channels = backbone_channels(backbone, stride)
+        # eval-mode calls without gradient run a channels-last copy (``_inference_body``); False:
+        # ``body`` itself, as ``rearrange bench decide --compare-layouts`` does to time both
+        self.channels_last_inference = True
         if frozen:
             self.body.requires_grad_(False)
         self.to(device)
@@ -198,7 +202,59 @@ class Trunk(nn.Module):
     def forward(self, image: torch.Tensor) -> torch.Tensor:
         if self.modality == "depth":
             image = image.expand(-1, 3, -1, -1)
-        return self.body((image - self.mean) / self.std)
+        normalised = (image - self.mean) / self.std
+        if self.training or not self.channels_last_inference or self._needs_autograd(normalised):
+            return self.body(normalised)
+        return self._inference_body()(normalised.contiguous(memory_format=torch.channels_last)).contiguous()
+
+    def _needs_autograd(self, image: torch.Tensor) -> bool:
+        if not torch.is_grad_enabled():
+            return False
+        return image.requires_grad or any(p.requires_grad for p in self.body.parameters())
+
+    def _inference_body(self) -> nn.Module:
+        """The body with channels-last weights, for eval-mode calls that need no gradient.
+
+        Channels-last convolutions run 1.4-1.5x faster on a CPU (ResNet18, one thread) and give the
+        same features up to float rounding (about 4e-6 relative). Their backward pass does not:
+        its weight gradients are about 1e-3 away from a float64 reference, against 2e-6 for the
+        default layout, so training keeps ``body`` and its layout. The copy lives outside the
+        module tree (no parameters, state dict or optimizer see it) and follows ``body``: it is
+        refreshed whenever a weight or buffer of ``body`` changed (``_body_key``: an optimizer step,
+        ``load_state_dict``, swapped-in target parameters) or ``weights_changed`` was called, and
+        rebuilt when they moved to another device or dtype.
+        """
+        key = self._body_key()
+        cached = self.__dict__.get("_inference_copy")
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        source = list(self.body.parameters()) + list(self.body.buffers())
+        # normal tensors even under torch.inference_mode, so that a later refresh may write them
+        with torch.inference_mode(False), torch.no_grad():
+            if cached is not None and all(
+                a.device == b.device and a.dtype == b.dtype and a.shape == b.shape
+                for a, b in zip(cached[2], source, strict=True)
+            ):
+                body, tensors = cached[1], cached[2]
+                for target, tensor in zip(tensors, source):
+                    target.copy_(tensor)
+            else:
+                body = copy.deepcopy(self.body).requires_grad_(False).to(memory_format=torch.channels_last).eval()
+                tensors = list(body.parameters()) + list(body.buffers())
+        self.__dict__["_inference_copy"] = (key, body, tensors)
+        return body
+
+    def weights_changed(self) -> None:
+        """Say that the weights changed where torch's version counters do not see it (a copy in
+        through ``.data``, as TorchRL's weight sync does): the inference copy re-reads them at its
+        next use."""
+        cached = self.__dict__.get("_inference_copy")
+        if cached is not None:
+            self.__dict__["_inference_copy"] = (None,) + cached[1:]
+
+    def _body_key(self) -> tuple:
+        tensors = list(self.body.parameters()) + list(self.body.buffers())
+        return tuple((t.data_ptr(), t._version, t.device, t.dtype) for t in tensors)
 
 
 class FeatureExtractor(nn.Module):
@@ -224,6 +280,11 @@ class FeatureExtractor(nn.Module):
 
     def forward(self, color: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
         return torch.cat([self.color_trunk(color), self.depth_trunk(depth)], dim=1)
+
+    def weights_changed(self) -> None:
+        """``Trunk.weights_changed`` of both trunks."""
+        self.color_trunk.weights_changed()
+        self.depth_trunk.weights_changed()
 
     def is_deterministic(self) -> bool:
         """Same input, same features: no BatchNorm in train mode (frozen trunks, or eval mode)."""

@@ -204,7 +204,12 @@ class RearrangeQNetwork(nn.Module):
         return self.config.num_rotations
 
     def reset_goal_cache(self) -> None:
-        """Forget cached goal and pre-grasp features (they are also invalidated by content; see FeatureCache)."""
+        """Forget cached goal and pre-grasp features (they are also invalidated by content; see
+        FeatureCache), and make the trunks' inference copies re-read the weights
+        (``Trunk.weights_changed``): a weight sync through ``.data`` ends in this call."""
+        for extractor in (self.features, self.place_trunks):
+            if isinstance(extractor, FeatureExtractor):
+                extractor.weights_changed()
         self.goal_cache.clear()
         self.grasp_cache.clear()
         self.place_goal_cache.clear()
