@@ -597,3 +597,34 @@ def test_an_episode_depends_on_its_seed_alone_not_on_the_episodes_before_it():
     finally:
         fresh.close()
         used.close()
+
+
+def test_play_stops_at_an_episode_end_unless_it_continues():
+    """``play`` (the one stepping loop) ends with the step that ends an episode, or with
+    ``continuing=True`` resets and goes on from the next seed's first observation."""
+    from rearrange.envs.play import play
+
+    env = RearrangeEnv(num_objects=1, seed=40)
+    try:
+        policy = OraclePolicy(env)
+        items = list(play(env, policy))
+        dones = [bool(step["next", "done"]) for step, _ in items]
+        assert dones[-1] and not any(dones[:-1]) and items[-1][1] is None
+        assert all(following is not None for _, following in items[:-1])
+        first_seed = env.scenario.seed
+        steps = play(env, policy, continuing=True)
+        step, following = next(steps)
+        while not bool(step["next", "done"]):
+            step, following = next(steps)
+        assert env.scenario.seed == first_seed + 2  # the played episode's seed was first_seed + 1
+        assert not bool(following["done"]) and following["step_count"].item() == 0
+        fresh = RearrangeEnv(num_objects=1, seed=first_seed + 2)
+        try:
+            expected = fresh.reset()
+        finally:
+            fresh.close()
+        assert torch.equal(following["goal_depth_heightmap"], expected["goal_depth_heightmap"])
+        step, _ = next(steps)  # and the loop goes on in the new episode
+        assert step["step_count"].item() == 0
+    finally:
+        env.close()

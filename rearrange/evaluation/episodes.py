@@ -25,6 +25,7 @@ import torch
 from tensordict import TensorDictBase
 
 from rearrange.envs.actions import decode_action
+from rearrange.envs.play import play
 from rearrange.envs.tally import PrimitiveTally
 from rearrange.envs.torchrl_env import OUTCOME_KEYS, PRIVILEGED_KEYS
 
@@ -144,31 +145,15 @@ def record_from_episode(
 
 
 def run_episode(env, policy: Callable, observer=None) -> EpisodeRecord:
-    """Reset ``env`` (the next seeded scenario) and play ``policy`` until done: the one episode loop
-    of evaluation, the protocol and the demo.
+    """Reset ``env`` (the next seeded scenario) and play ``policy`` until done (``rearrange.envs.play``,
+    the one stepping loop): the episode loop of evaluation, the protocol and the demo.
 
     ``observer`` (e.g. ``rearrange.visualization.EpisodeVideo``) may have ``on_reset(td)`` (the
     first observation), ``on_action(td)`` (the chosen ``action``, before the primitive runs) and
     ``on_step(td)`` (the step's TensorDict with its ``next``)."""
-
-    def notify(name, td):
-        hook = getattr(observer, name, None)
-        if hook is not None:
-            hook(td)
-
     start = time.perf_counter()
-    td = env.reset()
-    notify("on_reset", td)
-    steps = []
-    while True:
-        td = policy(td)
-        notify("on_action", td)
-        td = env.step(td)
-        steps.append(td.select(*EPISODE_KEYS))  # no heightmaps: an episode stays small
-        notify("on_step", td)
-        if bool(td["next", "done"].item()):
-            break
-        td = td["next"]
+    # no heightmaps: an episode stays small
+    steps = [step.select(*EPISODE_KEYS) for step, _ in play(env, policy, observer=observer)]
     return record_from_episode(
         torch.stack(steps, 0),
         tuple(env.action_shape[1:]),

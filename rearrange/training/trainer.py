@@ -30,6 +30,7 @@ from torchrl.objectives.utils import ValueEstimators
 
 from rearrange.envs import RearrangeEnv
 from rearrange.envs.actions import decode_action
+from rearrange.envs.play import play
 from rearrange.envs.tally import PrimitiveTally
 from rearrange.modules import QNetConfig, RearrangeActor, RearrangeQNet, action_spec, add_exploration
 from rearrange.objectives import RearrangementLoss
@@ -329,30 +330,32 @@ class Trainer:
 
     def _iterations_here(self, target: int):
         """One worker, in this process: act, step, learn; yields (losses, reward) per iteration with
-        ``self.td`` the observation to continue from (what a checkpoint saves)."""
-        if self.td is None:
-            self.td = self.env.reset()
-            self.qnet.reset_goal_cache()
+        ``self.td`` the observation to continue from (what a checkpoint saves). The steps come from
+        ``rearrange.envs.play``, the loop every episode of the library is played with, which resets
+        the env at an episode's end (``continuing=True``) before the step is learned from."""
+        steps = play(self.env, self._act_and_time, td=self.td, observer=self, continuing=True)
         while self.iteration < target:
-            td = self.td
+            clock, deciding = time.perf_counter(), self.seconds["decision"]
+            transition, self.td = next(steps)
+            # the step's time apart from its decision: the primitive, and a reset at an episode's end
+            self.seconds["env"] += time.perf_counter() - clock - (self.seconds["decision"] - deciding)
             clock = time.perf_counter()
-            self.act(td)
-            clock = self._lap("decision", clock)
-            transition = self.env.step(td)
-            nxt = transition["next"]
-            clock = self._lap("env", clock)
             losses, primitive = self.absorb(transition, self.previous_primitive)
             self._lap("learn", clock)
-            self.previous_primitive = primitive
-            if bool(nxt["done"]):
-                clock = time.perf_counter()
-                self.td = self.env.reset()
-                self._lap("env", clock)
-                self.qnet.reset_goal_cache()
-                self.previous_primitive = None
-            else:
-                self.td = nxt
+            nxt = transition["next"]
+            self.previous_primitive = None if bool(nxt["done"]) else primitive
             yield losses, float(nxt["reward"])
+
+    def _act_and_time(self, td) -> TensorDict:
+        """``play``'s policy: ``act`` (which writes the action into ``td``), timed as the decision."""
+        clock = time.perf_counter()
+        self.act(td)
+        self._lap("decision", clock)
+        return td
+
+    def on_reset(self, td) -> None:
+        """``play``'s hook at every new episode: the cached goal features belong to the last one."""
+        self.qnet.reset_goal_cache()
 
     def _iterations_from_workers(self, target: int):
         """``collection.workers`` simulators in a TorchRL collector: yields (losses, reward) per
