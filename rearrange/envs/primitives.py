@@ -99,7 +99,9 @@ class RobotMotion:
         """Yaw of the closing axis (TCP y axis) about world z."""
         self._bind()
         q = np.asarray(self._tcp.entity_pose.q, dtype=np.float64)
-        # the TCP y axis is R[:, 1]; its yaw is atan2 of its xy components
+        # the TCP y axis is R[:, 1]; its yaw is atan2 of its xy components. Written out rather than
+        # ManiSkill's rotation_conversions.quaternion_to_matrix, which divides by |q|^2 first: that
+        # changes the last bits, and contact grows them to ~1e-6 m in the oracle's trajectories
         w, x, y, z = q
         ry = np.array([2 * (x * y - w * z), 1 - 2 * (x * x + z * z)])
         return float(np.arctan2(ry[1], ry[0]))
