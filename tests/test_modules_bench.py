@@ -20,6 +20,11 @@ def test_decide_prints_a_table_and_a_json_last_line(capsys):
     for row in rows:
         assert row["median_ms"] > 0 and row["peak_rss_mb"] >= row["base_rss_mb"] > 0
     assert rows[0]["trunk_images"] == 3 * 4 and rows[1]["trunk_images"] == 2 * 4  # fast: goal cached
+    for row in rows:
+        assert 0 < row["trunk_median_ms"] < row["median_ms"]
+        assert row["trunk_gflop_per_s"] > 0 and row["conv_gflop_per_s"] > 0
+    # the FLOPs follow the trunk images: faithful runs 12 per trunk on padded canvases, fast 8 unpadded
+    assert rows[0]["trunk_gflop"] > 1.5 * rows[1]["trunk_gflop"] > 0
     assert any("fast is" in line and "faster than faithful" in line for line in lines)
 
 

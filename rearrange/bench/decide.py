@@ -13,8 +13,12 @@ With ``--json`` the last line of stdout is one JSON list of rows such as
 
 ``--compare-layouts`` alternates every timed decision between the trunks' channels-last inference
 copy (what every eval-mode decision without gradient uses) and their own layout, on the same network,
-and adds ``default_layout_median_ms`` / ``default_layout_min_ms`` to the row: a paired measurement,
-since identical runs on a shared machine differ by more than the layouts do.
+and adds ``default_layout_median_ms`` / ``default_layout_min_ms`` / ``default_layout_trunk_median_ms``
+to the row: a paired measurement, since identical runs on a shared machine differ by more than the
+layouts do. Every row also has ``trunk_median_ms`` (the feature extractors' calls within a decision),
+``trunk_gflop`` (their FLOPs per decision, as ``torch.utils.flop_counter`` counts them) and
+``trunk_gflop_per_s``, beside ``conv_gflop_per_s``, the rate of one channels-last 3 x 3 convolution of
+a trunk's middle layer in the same process: how close the trunks run to what the hardware does.
 
 ``--train-step`` times one training step instead: ``RearrangementLoss`` forward + backward on a batch
 of ``--batch`` transitions (default 4; the executed primitives cycle GRASP, PUSH, PLACE), network in
@@ -234,6 +238,8 @@ def _measure(
     scenes = [(_scene(size, device), _scene(size, device)) for _ in range(calls * len(layouts))]
     grasp_pixel = torch.tensor([[0, size // 2, size // 2]], device=device)
     timings = {layout: [] for layout in layouts}
+    trunk_timings = {layout: [] for layout in layouts}
+    trunk_calls = _TrunkClock(network, device)
     with torch.no_grad():
         for i in tqdm(range(calls), desc=f"{backbone}/{mode}", file=sys.stderr, leave=False):
             for j, layout in enumerate(layouts):  # back to back: contention slows both alike
@@ -241,12 +247,16 @@ def _measure(
                     trunk.channels_last_inference = layout
                 # new current and pre-grasp views at every call, also between the layouts
                 (color, depth), (grasp_color, grasp_depth) = scenes[i * len(layouts) + j]
+                trunk_calls.restart()
                 _sync(device)
                 start = time.perf_counter()
                 network(color, depth, goal[0], goal[1], grasp_color, grasp_depth, grasp_pixel)
                 _sync(device)
                 if i >= warmup:
                     timings[layout].append((time.perf_counter() - start) * 1000.0)
+                    trunk_timings[layout].append(trunk_calls.seconds * 1000.0)
+    trunk_calls.remove()
+    trunk_gflop = trunk_calls.gflop()  # of the last decision's trunk calls, as every timed one makes
     frames = rotations if mode == "faithful" else fast_frames
     observations = 3 if mode == "faithful" else 2  # fast: the goal's features come from the cache
     row = {
@@ -257,6 +267,11 @@ def _measure(
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0),
         "base_rss_mb": round(base_rss_mb),
         "trunk_images": observations * frames,  # per trunk (colour and depth each) per decision
+        # the trunks' share of a decision, and the rate of their arithmetic (FLOPs as torch counts them)
+        "trunk_median_ms": round(statistics.median(trunk_timings[True]), 1),
+        "trunk_gflop": round(trunk_gflop, 2),
+        "trunk_gflop_per_s": round(trunk_gflop / (statistics.median(trunk_timings[True]) / 1000.0), 1),
+        "conv_gflop_per_s": round(_convolution_rate(device), 1),
         "rotations": rotations,
         "size": size,
         "repeats": repeats,
@@ -266,6 +281,7 @@ def _measure(
     if compare_layouts:
         row["default_layout_median_ms"] = round(statistics.median(timings[False]), 1)
         row["default_layout_min_ms"] = round(min(timings[False]), 1)
+        row["default_layout_trunk_median_ms"] = round(statistics.median(trunk_timings[False]), 1)
     if str(device).startswith("cuda"):
         row["peak_cuda_mb"] = round(torch.cuda.max_memory_allocated() / 2**20)
     return row
@@ -361,6 +377,69 @@ def _scene(size: int, device):
     return color, depth
 
 
+class _TrunkClock:
+    """Times the feature extractors' calls within one decision (forward hooks) and counts their FLOPs."""
+
+    def __init__(self, network, device):
+        from rearrange.modules.backbones import FeatureExtractor
+
+        self.device = device
+        self.extractors = [m for m in network.modules() if isinstance(m, FeatureExtractor)]
+        self.handles = []
+        for extractor in self.extractors:
+            self.handles.append(extractor.register_forward_pre_hook(self._before))
+            self.handles.append(extractor.register_forward_hook(self._after))
+        self.restart()
+
+    def restart(self) -> None:
+        self.seconds, self.calls = 0.0, []
+
+    def _before(self, module, args) -> None:
+        _sync(self.device)
+        self.calls.append((module, args[0].shape, args[1].shape))
+        self._start = time.perf_counter()
+
+    def _after(self, module, args, output) -> None:
+        _sync(self.device)
+        self.seconds += time.perf_counter() - self._start
+
+    def remove(self) -> None:
+        for handle in self.handles:
+            handle.remove()
+
+    def gflop(self) -> float:
+        """FLOPs of the recorded calls, replayed on zeros under torch's ``FlopCounterMode``."""
+        import torch
+        from torch.utils.flop_counter import FlopCounterMode
+
+        counter = FlopCounterMode(display=False)
+        with torch.no_grad(), counter:
+            for module, color_shape, depth_shape in self.calls:
+                device = next(module.parameters()).device
+                module(torch.zeros(color_shape, device=device), torch.zeros(depth_shape, device=device))
+        return counter.get_total_flops() / 1e9
+
+
+def _convolution_rate(device, repeats: int = 10) -> float:
+    """GFLOP/s of one channels-last 3 x 3 convolution, 256 -> 256 channels on 4 x 28 x 28 (a trunk's
+    middle layer), with this process's threads: about the best the trunks' arithmetic can do here."""
+    import torch
+
+    conv = torch.nn.Conv2d(256, 256, 3, padding=1, bias=False, device=device).eval()
+    conv = conv.to(memory_format=torch.channels_last)
+    x = torch.randn(4, 256, 28, 28, device=device).contiguous(memory_format=torch.channels_last)
+    seconds = []
+    with torch.no_grad():
+        for i in range(repeats + 2):
+            _sync(device)
+            start = time.perf_counter()
+            conv(x)
+            _sync(device)
+            if i >= 2:
+                seconds.append(time.perf_counter() - start)
+    return 2 * 4 * 256 * 256 * 9 * 28 * 28 / statistics.median(seconds) / 1e9
+
+
 def _sync(device) -> None:
     import torch
 
@@ -371,14 +450,15 @@ def _sync(device) -> None:
 def _print_table(rows: list[dict]) -> None:
     header = (
         f"{'backbone':<12} {'mode':<9} {'median ms':>10} {'min ms':>9} {'peak RSS MB':>12} "
-        f"{'of which runtime':>17} {'trunk imgs':>11}"
+        f"{'of which runtime':>17} {'trunk imgs':>11} {'trunk ms':>9} {'GFLOP/s':>8}"
     )
     print(header)
     print("-" * len(header))
     for row in rows:
         print(
             f"{row['backbone']:<12} {row['mode']:<9} {row['median_ms']:>10.1f} {row['min_ms']:>9.1f} "
-            f"{row['peak_rss_mb']:>12} {row['base_rss_mb']:>17} {row['trunk_images']:>11}"
+            f"{row['peak_rss_mb']:>12} {row['base_rss_mb']:>17} {row['trunk_images']:>11} "
+            f"{row['trunk_median_ms']:>9.1f} {row['trunk_gflop_per_s']:>8.1f}"
         )
     by_backbone = {}
     for row in rows:
