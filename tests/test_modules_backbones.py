@@ -126,3 +126,62 @@ def test_eval_features_without_gradient_follow_the_trained_weights():
     assert len(list(extractor.parameters())) == parameters
     assert not any("inference" in key for key in extractor.state_dict())
     assert isinstance(extractor.color_trunk, Trunk)
+
+
+def _randomise_batch_norms(module):
+    """Running statistics and affine weights away from their initial 0 / 1, as after training."""
+    generator = torch.Generator().manual_seed(0)
+    for norm in module.modules():
+        if isinstance(norm, torch.nn.BatchNorm2d):
+            for tensor, low, high in (
+                (norm.running_mean, -0.5, 0.5),
+                (norm.running_var, 0.5, 2.0),
+                (norm.weight.data, 0.5, 1.5),
+                (norm.bias.data, -0.2, 0.2),
+            ):
+                tensor.copy_(low + (high - low) * torch.rand(tensor.shape, generator=generator))
+
+
+@pytest.mark.parametrize("name, folds_all", [("resnet18", True), ("densenet121", False)])
+def test_the_inference_copy_folds_batch_norms_into_their_convolutions(name, folds_all):
+    """Every BatchNorm that follows a convolution is folded into it (all of ResNet18's; DenseNet's
+    BatchNorms after a concatenation stay), and the copy gives the body's eval features."""
+    from rearrange.modules.inference_copy import InferenceCopy
+
+    torch.manual_seed(0)
+    body = build_backbone(name, None, 32).eval()
+    _randomise_batch_norms(body)
+    norms = [n for n, m in body.named_modules() if isinstance(m, torch.nn.BatchNorm2d)]
+    inference = InferenceCopy(body)
+    folded = [norm for _, norm in inference.folded]
+    assert folded and set(folded) <= set(norms)
+    assert (set(folded) == set(norms)) == folds_all
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) and n in folded for n, m in inference.module.named_modules())
+    image = torch.rand(2, 3, 96, 96)
+    with torch.no_grad():
+        expected = body(image)
+        got = inference.module(image.contiguous(memory_format=torch.channels_last))
+    torch.testing.assert_close(got, expected, rtol=1e-4, atol=1e-5 * float(expected.abs().max()))
+
+
+def test_a_body_that_fx_cannot_trace_keeps_its_batch_norms():
+    """Data-dependent control flow: no folding, and still the body's features."""
+    from rearrange.modules.inference_copy import InferenceCopy
+
+    class Branching(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.conv, self.norm = torch.nn.Conv2d(3, 4, 3, padding=1), torch.nn.BatchNorm2d(4)
+
+        def forward(self, x):
+            y = self.norm(self.conv(x))
+            return y if y.sum() > 0 else -y  # fx cannot trace a branch on a tensor's value
+
+    torch.manual_seed(0)
+    body = Branching().eval()
+    _randomise_batch_norms(body)
+    inference = InferenceCopy(body)
+    assert inference.folded == []
+    image = torch.rand(1, 3, 16, 16)
+    with torch.no_grad():
+        torch.testing.assert_close(inference.module(image), body(image))

@@ -91,16 +91,26 @@ def test_decide_config_measures_the_network_a_config_trains(capsys):
     assert decide.run(parser.parse_args(["--config", config, "--train-step"])) == 2
 
 
-def test_decide_compare_layouts_times_both_trunk_layouts_on_the_same_network(capsys):
+@pytest.mark.parametrize(
+    "flag, prefix, other, printed",
+    [
+        ("--compare-layouts", "default_layout", "unfolded", "the trunks' own layout"),
+        ("--compare-folding", "unfolded", "default_layout", "BatchNorms unfolded"),
+    ],
+)
+def test_decide_compares_the_inference_copy_with_a_variant_on_the_same_network(capsys, flag, prefix, other, printed):
+    """--compare-layouts: against the trunks' own layout; --compare-folding: against the copy without
+    folded BatchNorms. Both paired, both refused for the learning step."""
     parser = decide.add_arguments(argparse.ArgumentParser())
     args = parser.parse_args(
         ["--backbones", "resnet18", "--modes", "fast", "--size", "32", "--rotations", "4", "--repeats", "2"]
-        + ["--threads", "1", "--compare-layouts", "--json"]
+        + ["--threads", "1", flag, "--json"]
     )
     assert decide.run(args) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     (row,) = json.loads(lines[-1])
-    assert row["default_layout_median_ms"] > 0 and row["median_ms"] > 0
-    assert row["default_layout_min_ms"] <= row["default_layout_median_ms"]
-    assert any("the trunks' own layout" in line and "paired" in line for line in lines)
-    assert decide.run(parser.parse_args(["--train-step", "--compare-layouts"])) == 2
+    assert row[f"{prefix}_median_ms"] > 0 and row["median_ms"] > 0
+    assert row[f"{prefix}_min_ms"] <= row[f"{prefix}_median_ms"]
+    assert f"{other}_median_ms" not in row
+    assert any(printed in line and "paired" in line for line in lines)
+    assert decide.run(parser.parse_args(["--train-step", flag])) == 2

@@ -11,11 +11,12 @@ Usage: ``python -m rearrange.bench.decide [--backbones densenet121,resnet18] [--
 With ``--json`` the last line of stdout is one JSON list of rows such as
 ``{"backbone": "densenet121", "mode": "fast", "median_ms": 240.0, "peak_rss_mb": 2100, ...}``.
 
-``--compare-layouts`` alternates every timed decision between the trunks' channels-last inference
-copy (what every eval-mode decision without gradient uses) and their own layout, on the same network,
-and adds ``default_layout_median_ms`` / ``default_layout_min_ms`` / ``default_layout_trunk_median_ms``
-to the row: a paired measurement, since identical runs on a shared machine differ by more than the
-layouts do. Every row also has ``trunk_median_ms`` (the feature extractors' calls within a decision),
+``--compare-layouts`` alternates every timed decision between the trunks' inference copy (what every
+eval-mode decision without gradient uses: channels-last, BatchNorms folded into their convolutions,
+``rearrange.modules.inference_copy``) and their own layout, on the same network, and adds
+``default_layout_median_ms`` / ``default_layout_min_ms`` / ``default_layout_trunk_median_ms`` to the
+row: a paired measurement, since identical runs on a shared machine differ by more than the layouts
+do. ``--compare-folding`` does the same against the inference copy without folding (``unfolded_*``). Every row also has ``trunk_median_ms`` (the feature extractors' calls within a decision),
 ``trunk_gflop`` (their FLOPs per decision, as ``torch.utils.flop_counter`` counts them) and
 ``trunk_gflop_per_s``, beside ``conv_gflop_per_s``, the rate of one channels-last 3 x 3 convolution of
 a trunk's middle layer in the same process: how close the trunks run to what the hardware does.
@@ -98,6 +99,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
         "default) and their own layout, on the same network: a paired measurement (default_layout_* fields)",
     )
     parser.add_argument(
+        "--compare-folding",
+        action="store_true",
+        help="alternate each timed decision between the inference copy with BatchNorms folded into "
+        "their convolutions (the default) and without, on the same network: a paired measurement "
+        "(unfolded_* fields)",
+    )
+    parser.add_argument(
         "--config",
         default=None,
         help="a training config YAML: measure exactly the network it trains (backbone, stride, place "
@@ -142,9 +150,12 @@ def run(args: argparse.Namespace) -> int:
         return 2
     config_path = getattr(args, "config", None)
     compare_layouts = getattr(args, "compare_layouts", False)
-    if train_step and compare_layouts:
+    compare_folding = getattr(args, "compare_folding", False)
+    if train_step and (compare_layouts or compare_folding):
         print(
-            "--compare-layouts times decisions; the learning step always uses the trunks' own layout", file=sys.stderr
+            "--compare-layouts and --compare-folding time decisions; the learning step always uses the "
+            "trunks themselves (own layout, BatchNorms unfolded)",
+            file=sys.stderr,
         )
         return 2
     if train_step and config_path is not None:
@@ -173,8 +184,8 @@ def run(args: argparse.Namespace) -> int:
     for job in jobs:
         if train_step:
             job.update(train_step=True, batch=batch)
-        elif compare_layouts:
-            job.update(compare_layouts=True)
+        else:
+            job.update(compare_layouts=compare_layouts, compare_folding=compare_folding)
         row = _in_fresh_process(context, job)
         if config_path is not None:
             row["config"] = config_path
@@ -210,7 +221,18 @@ def _measure_into(sender, job: dict) -> None:
 
 
 def _measure(
-    backbone, mode, size, rotations, fast_frames, device, repeats, warmup, threads, model=None, compare_layouts=False
+    backbone,
+    mode,
+    size,
+    rotations,
+    fast_frames,
+    device,
+    repeats,
+    warmup,
+    threads,
+    model=None,
+    compare_layouts=False,
+    compare_folding=False,
 ) -> dict:
     import torch
     from tqdm import tqdm
@@ -232,29 +254,36 @@ def _measure(
     network = RearrangeQNetwork(config).eval()
     goal = _scene(size, device)
     calls = warmup + repeats
-    # channels-last inference copy (the default), and with --compare-layouts the trunks' own layout
-    layouts = (True, False) if compare_layouts else (True,)
+    # the trunks' inference copy (the default); with --compare-layouts also the trunks' own layout,
+    # with --compare-folding also the copy without folded BatchNorms: (channels_last_inference, fold)
+    variants = {"inference": (True, True)}
+    if compare_layouts:
+        variants["default_layout"] = (False, True)
+    if compare_folding:
+        variants["unfolded"] = (True, False)
     trunks = [m for m in network.modules() if isinstance(m, Trunk)]
-    scenes = [(_scene(size, device), _scene(size, device)) for _ in range(calls * len(layouts))]
+    scenes = [(_scene(size, device), _scene(size, device)) for _ in range(calls * len(variants))]
     grasp_pixel = torch.tensor([[0, size // 2, size // 2]], device=device)
-    timings = {layout: [] for layout in layouts}
-    trunk_timings = {layout: [] for layout in layouts}
+    timings = {name: [] for name in variants}
+    trunk_timings = {name: [] for name in variants}
     trunk_calls = _TrunkClock(network, device)
     with torch.no_grad():
         for i in tqdm(range(calls), desc=f"{backbone}/{mode}", file=sys.stderr, leave=False):
-            for j, layout in enumerate(layouts):  # back to back: contention slows both alike
+            for j, (name, (channels_last, fold)) in enumerate(
+                variants.items()
+            ):  # back to back: contention slows all alike
                 for trunk in trunks:
-                    trunk.channels_last_inference = layout
-                # new current and pre-grasp views at every call, also between the layouts
-                (color, depth), (grasp_color, grasp_depth) = scenes[i * len(layouts) + j]
+                    trunk.channels_last_inference, trunk.fold_batch_norms = channels_last, fold
+                # new current and pre-grasp views at every call, also between the variants
+                (color, depth), (grasp_color, grasp_depth) = scenes[i * len(variants) + j]
                 trunk_calls.restart()
                 _sync(device)
                 start = time.perf_counter()
                 network(color, depth, goal[0], goal[1], grasp_color, grasp_depth, grasp_pixel)
                 _sync(device)
                 if i >= warmup:
-                    timings[layout].append((time.perf_counter() - start) * 1000.0)
-                    trunk_timings[layout].append(trunk_calls.seconds * 1000.0)
+                    timings[name].append((time.perf_counter() - start) * 1000.0)
+                    trunk_timings[name].append(trunk_calls.seconds * 1000.0)
     trunk_calls.remove()
     trunk_gflop = trunk_calls.gflop()  # of the last decision's trunk calls, as every timed one makes
     frames = rotations if mode == "faithful" else fast_frames
@@ -262,15 +291,15 @@ def _measure(
     row = {
         "backbone": backbone,
         "mode": mode,
-        "median_ms": round(statistics.median(timings[True]), 1),
-        "min_ms": round(min(timings[True]), 1),
+        "median_ms": round(statistics.median(timings["inference"]), 1),
+        "min_ms": round(min(timings["inference"]), 1),
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0),
         "base_rss_mb": round(base_rss_mb),
         "trunk_images": observations * frames,  # per trunk (colour and depth each) per decision
         # the trunks' share of a decision, and the rate of their arithmetic (FLOPs as torch counts them)
-        "trunk_median_ms": round(statistics.median(trunk_timings[True]), 1),
+        "trunk_median_ms": round(statistics.median(trunk_timings["inference"]), 1),
         "trunk_gflop": round(trunk_gflop, 2),
-        "trunk_gflop_per_s": round(trunk_gflop / (statistics.median(trunk_timings[True]) / 1000.0), 1),
+        "trunk_gflop_per_s": round(trunk_gflop / (statistics.median(trunk_timings["inference"]) / 1000.0), 1),
         "conv_gflop_per_s": round(_convolution_rate(device), 1),
         "rotations": rotations,
         "size": size,
@@ -278,10 +307,11 @@ def _measure(
         "device": str(device),
         "threads": torch.get_num_threads(),
     }
-    if compare_layouts:
-        row["default_layout_median_ms"] = round(statistics.median(timings[False]), 1)
-        row["default_layout_min_ms"] = round(min(timings[False]), 1)
-        row["default_layout_trunk_median_ms"] = round(statistics.median(trunk_timings[False]), 1)
+    for name in variants:
+        if name != "inference":
+            row[f"{name}_median_ms"] = round(statistics.median(timings[name]), 1)
+            row[f"{name}_min_ms"] = round(min(timings[name]), 1)
+            row[f"{name}_trunk_median_ms"] = round(statistics.median(trunk_timings[name]), 1)
     if str(device).startswith("cuda"):
         row["peak_cuda_mb"] = round(torch.cuda.max_memory_allocated() / 2**20)
     return row
@@ -472,6 +502,11 @@ def _print_table(rows: list[dict]) -> None:
                 f"{row['backbone']}/{row['mode']}: the trunks' own layout {row['default_layout_median_ms']:.1f} ms, "
                 f"channels-last inference {row['median_ms']:.1f} ms "
                 f"({row['default_layout_median_ms'] / row['median_ms']:.2f}x, paired)"
+            )
+        if "unfolded_median_ms" in row:
+            print(
+                f"{row['backbone']}/{row['mode']}: BatchNorms unfolded {row['unfolded_median_ms']:.1f} ms, "
+                f"folded {row['median_ms']:.1f} ms ({row['unfolded_median_ms'] / row['median_ms']:.2f}x, paired)"
             )
 
 

@@ -18,7 +18,6 @@ loads that state dict of the torchvision classification model. A missing file ra
 
 from __future__ import annotations
 
-import copy
 import os
 import re
 from dataclasses import dataclass
@@ -30,6 +29,8 @@ import torchvision
 from torch import nn
 
 from rearrange.modules.config import BACKBONES, COLOUR_LEVELS, FEATURE_STRIDES, PIXEL_STRIDES
+
+from .inference_copy import InferenceCopy
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -189,6 +190,8 @@ class Trunk(nn.Module):
         # eval-mode calls without gradient run a channels-last copy (``_inference_body``); False:
         # ``body`` itself, as ``rearrange bench decide --compare-layouts`` does to time both
         self.channels_last_inference = True
+        # ... with its BatchNorms folded into their convolutions (False: not, to time the difference)
+        self.fold_batch_norms = True
         if frozen:
             self.body.requires_grad_(False)
         self.to(device)
@@ -213,44 +216,40 @@ class Trunk(nn.Module):
         return image.requires_grad or any(p.requires_grad for p in self.body.parameters())
 
     def _inference_body(self) -> nn.Module:
-        """The body with channels-last weights, for eval-mode calls that need no gradient.
+        """The body as an ``InferenceCopy`` (channels-last, BatchNorms folded into the convolutions
+        before them), for eval-mode calls that need no gradient.
 
-        Channels-last convolutions run 1.4-1.5x faster on a CPU (ResNet18, one thread) and give the
-        same features up to float rounding (about 4e-6 relative). Their backward pass does not:
-        its weight gradients are about 1e-3 away from a float64 reference, against 2e-6 for the
-        default layout, so training keeps ``body`` and its layout. The copy lives outside the
-        module tree (no parameters, state dict or optimizer see it) and follows ``body``: it is
-        refreshed whenever a weight or buffer of ``body`` changed (``_body_key``: an optimizer step,
-        ``load_state_dict``, swapped-in target parameters) or ``weights_changed`` was called, and
-        rebuilt when they moved to another device or dtype.
+        It runs faster on a CPU and gives the same features up to float rounding (about 4e-6
+        relative). Channels-last backward passes do not: their weight gradients are about 1e-3 away
+        from a float64 reference, against 2e-6 for the default layout, so training keeps ``body``
+        and its layout. The copy lives outside the module tree (no parameters, state dict or
+        optimizer see it) and follows ``body``: it is refreshed whenever a weight or buffer of
+        ``body`` changed (``_body_key``: an optimizer step, ``load_state_dict``, swapped-in target
+        parameters) or ``weights_changed`` was called, and rebuilt when they moved to another
+        device or dtype.
         """
         key = self._body_key()
-        cached = self.__dict__.get("_inference_copy")
+        copies = self.__dict__.setdefault("_inference_copies", {})  # fold_batch_norms -> (key, copy)
+        cached = copies.get(self.fold_batch_norms)
         if cached is not None and cached[0] == key:
-            return cached[1]
-        source = list(self.body.parameters()) + list(self.body.buffers())
+            return cached[1].module
         # normal tensors even under torch.inference_mode, so that a later refresh may write them
         with torch.inference_mode(False), torch.no_grad():
-            if cached is not None and all(
-                a.device == b.device and a.dtype == b.dtype and a.shape == b.shape
-                for a, b in zip(cached[2], source, strict=True)
-            ):
-                body, tensors = cached[1], cached[2]
-                for target, tensor in zip(tensors, source):
-                    target.copy_(tensor)
+            if cached is not None and cached[1].matches(self.body):
+                inference = cached[1]
+                inference.refresh(self.body)
             else:
-                body = copy.deepcopy(self.body).requires_grad_(False).to(memory_format=torch.channels_last).eval()
-                tensors = list(body.parameters()) + list(body.buffers())
-        self.__dict__["_inference_copy"] = (key, body, tensors)
-        return body
+                inference = InferenceCopy(self.body, fold=self.fold_batch_norms)
+        copies[self.fold_batch_norms] = (key, inference)
+        return inference.module
 
     def weights_changed(self) -> None:
         """Say that the weights changed where torch's version counters do not see it (a copy in
         through ``.data``, as TorchRL's weight sync does): the inference copy re-reads them at its
         next use."""
-        cached = self.__dict__.get("_inference_copy")
-        if cached is not None:
-            self.__dict__["_inference_copy"] = (None,) + cached[1:]
+        copies = self.__dict__.get("_inference_copies", {})
+        for fold, (_, inference) in copies.items():
+            copies[fold] = (None, inference)
 
     def _body_key(self) -> tuple:
         tensors = list(self.body.parameters()) + list(self.body.buffers())
