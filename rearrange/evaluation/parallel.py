@@ -23,6 +23,7 @@ interrupted evaluation continues (``rearrange eval --protocol ... --resume``).
 
 from __future__ import annotations
 
+import importlib
 import json
 import multiprocessing as mp
 import os
@@ -303,6 +304,9 @@ def play_jobs(
         else:  # every failed job writes its video; those beyond the first video_failures are removed
             n = min(workers, len(jobs))
             transport = (_RayActors if backend == "ray" else _ProcessWorkers)(policy, n, ray_address)
+            # the records' module imports the simulator: import it here, while the workers start,
+            # not at the first record, while every worker would wait for its next job
+            importlib.import_module(".episodes", __package__)
             _dispatch(transport, jobs, n, finished, max_attempts, on_dispatch)
             failures = {}
             for job, record in zip(jobs, records):
@@ -351,8 +355,8 @@ def _dispatch(transport, jobs, workers, finished, max_attempts, on_dispatch):
                 raise RuntimeError(
                     f"episode {jobs[i].group} seed {jobs[i].seed} failed in {transport.label}:\n{payload}"
                 )
+            dispatch(worker)  # first, so that the worker plays on while this process files the record
             finished(i, record_of(payload))
-            dispatch(worker)
     finally:
         transport.close()
 
