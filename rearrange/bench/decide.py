@@ -16,7 +16,9 @@ eval-mode decision without gradient uses: channels-last, BatchNorms folded into 
 ``rearrange.modules.inference_copy``) and their own layout, on the same network, and adds
 ``default_layout_median_ms`` / ``default_layout_min_ms`` / ``default_layout_trunk_median_ms`` to the
 row: a paired measurement, since identical runs on a shared machine differ by more than the layouts
-do. ``--compare-folding`` does the same against the inference copy without folding (``unfolded_*``). Every row also has ``trunk_median_ms`` (the feature extractors' calls within a decision),
+do. ``--compare-folding`` does the same against the inference copy without folding (``unfolded_*``).
+
+Every row also has ``trunk_median_ms`` (the feature extractors' calls within a decision),
 ``trunk_gflop`` (their FLOPs per decision, as ``torch.utils.flop_counter`` counts them) and
 ``trunk_gflop_per_s``, beside ``conv_gflop_per_s``, the rate of one channels-last 3 x 3 convolution of
 a trunk's middle layer in the same process: how close the trunks run to what the hardware does.
@@ -95,7 +97,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument(
         "--compare-layouts",
         action="store_true",
-        help="alternate each timed decision between the trunks' channels-last inference copy (the "
+        help="alternate each timed decision between the trunks' inference copy (the "
         "default) and their own layout, on the same network: a paired measurement (default_layout_* fields)",
     )
     parser.add_argument(
@@ -269,9 +271,8 @@ def _measure(
     trunk_calls = _TrunkClock(network, device)
     with torch.no_grad():
         for i in tqdm(range(calls), desc=f"{backbone}/{mode}", file=sys.stderr, leave=False):
-            for j, (name, (channels_last, fold)) in enumerate(
-                variants.items()
-            ):  # back to back: contention slows all alike
+            # the variants back to back: contention slows all alike
+            for j, (name, (channels_last, fold)) in enumerate(variants.items()):
                 for trunk in trunks:
                     trunk.channels_last_inference, trunk.fold_batch_norms = channels_last, fold
                 # new current and pre-grasp views at every call, also between the variants

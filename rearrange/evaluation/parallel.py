@@ -304,8 +304,8 @@ def play_jobs(
         else:  # every failed job writes its video; those beyond the first video_failures are removed
             n = min(workers, len(jobs))
             transport = (_RayActors if backend == "ray" else _ProcessWorkers)(policy, n, ray_address)
-            # the records' module imports the simulator: import it here, while the workers start,
-            # not at the first record, while every worker would wait for its next job
+            # the records' module imports the simulator: import it now, beside the fork server's own
+            # imports, not at the first record, while every worker would wait for its next job
             importlib.import_module(".episodes", __package__)
             _dispatch(transport, jobs, n, finished, max_attempts, on_dispatch)
             failures = {}

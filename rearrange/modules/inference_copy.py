@@ -34,7 +34,7 @@ class InferenceCopy:
         with torch.no_grad():
             module = copy.deepcopy(body).requires_grad_(False).eval()
             folded, pairs = _fold(copy.deepcopy(module)) if fold else (module, [])
-            if pairs and not _reproduces(folded, pairs, body):
+            if pairs and not _reproduces(folded, pairs, body, reference=module):
                 folded, pairs = module, []
             self.module = folded.to(memory_format=torch.channels_last)
             self.folded: list[tuple[str, str]] = pairs
@@ -104,11 +104,11 @@ def _fold(module: nn.Module) -> tuple[nn.Module, list[tuple[str, str]]]:
     return traced, pairs
 
 
-def _reproduces(folded: nn.Module, pairs: list[tuple[str, str]], body: nn.Module) -> bool:
-    """Whether ``folded``, its weights written from ``body``, gives ``body``'s eval features on a
-    random probe image (a trace that misread the body's control flow does not)."""
+def _reproduces(folded: nn.Module, pairs: list[tuple[str, str]], body: nn.Module, reference: nn.Module) -> bool:
+    """Whether ``folded``, its weights written from ``body``, gives the features of ``reference`` (the
+    body's unfolded eval-mode copy) on a random probe image: a trace that misread the body's control
+    flow does not."""
     _refresh(folded, pairs, body)
-    reference = copy.deepcopy(body).eval()
     parameter = next(body.parameters())
     probe = torch.randn(1, 3, 64, 64, generator=torch.Generator().manual_seed(0))
     probe = probe.to(parameter.device, parameter.dtype)
