@@ -1,0 +1,91 @@
+"""Frozen behaviour of every committed experiment file, for ``tests/test_frozen.py``: the fixtures a
+refactor of the levers must leave unchanged.
+
+- ``frozen/configs/<file>.json``: the resolved, validated config (``load_config(file).to_dict()``) of
+  every experiment file under ``experiments/`` (sweeps aside);
+- ``frozen/q_maps.pt``: the Q maps of the model of ``cpu.yaml``, ``cpu_recipe.yaml`` and every lever
+  file (``experiments/levers/``), one entry per distinct model, on ``make_reference_q``'s fixed inputs
+  with its seeded weights (``fill_weights``): {"files": {file: model key}, "q": {model key: maps}}.
+
+Written once, before the levers were refactored, from the repository itself:
+
+    python tests/data/make_frozen.py
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+import torch
+
+DATA = Path(__file__).resolve().parent
+REPO = DATA.parents[1]
+FROZEN = DATA / "frozen"
+
+
+def experiment_files() -> list[Path]:
+    """Every experiment file (sweeps aside), relative to the repository."""
+    root = REPO / "experiments"
+    return sorted(p.relative_to(REPO) for p in [*root.glob("*.yaml"), *(root / "levers").glob("*.yaml")])
+
+
+def lever_files() -> list[Path]:
+    """The experiment files whose models are frozen as Q maps: the CPU configs and the lever files."""
+    return [p for p in experiment_files() if p.name.startswith("cpu") or p.parent.name == "levers"]
+
+
+def config_fixture(path: Path) -> Path:
+    return FROZEN / "configs" / (str(path).replace("/", "__").removesuffix(".yaml") + ".json")
+
+
+def model_key(model: dict) -> str:
+    return hashlib.sha256(json.dumps(model, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def model_q_maps(model_config) -> torch.Tensor:
+    """The Q maps [1, 3, R, 32, 32] (every other pixel) of ``model_config``'s network on the fixed inputs."""
+    from dataclasses import replace
+
+    from make_reference_q import fill_weights, reference_inputs
+
+    from rearrange.modules.qnet import RearrangeQNetwork
+
+    network = RearrangeQNetwork(replace(model_config, weights=None)).eval()
+    fill_weights(network)
+    x = reference_inputs(batch=1)
+    with torch.no_grad():
+        q = network(
+            x["color"],
+            x["depth"],
+            x["goal_color"],
+            x["goal_depth"],
+            x["grasp_color"],
+            x["grasp_depth"],
+            x["grasp_pixel"],
+        )
+    return q[..., ::2, ::2].contiguous()
+
+
+def main() -> None:
+    sys.path.insert(0, str(DATA))
+    from rearrange.training.config import load_config
+
+    torch.set_num_threads(1)
+    (FROZEN / "configs").mkdir(parents=True, exist_ok=True)
+    for path in experiment_files():
+        config_fixture(path).write_text(json.dumps(load_config(REPO / path).to_dict(), indent=1, sort_keys=True) + "\n")
+    files, maps = {}, {}
+    for path in lever_files():
+        config = load_config(REPO / path)
+        key = model_key(config.to_dict()["model"])
+        files[str(path)] = key
+        if key not in maps:
+            maps[key] = model_q_maps(config.model)
+    torch.save({"files": files, "q": maps}, FROZEN / "q_maps.pt")
+
+
+if __name__ == "__main__":
+    main()
