@@ -379,6 +379,31 @@ def cmd_train(args) -> int:
     return 0
 
 
+def cmd_config_show(args) -> int:
+    """Print the resolved, validated config of a file and overrides (its ``base:`` chain merged), as
+    YAML; with ``--diff BASE``, only the keys whose values differ from BASE's, one per line."""
+    import yaml
+
+    from rearrange.training import load_config
+    from rearrange.training.config import flat_differences
+
+    config = load_config(args.config, args.overrides).to_dict()
+    if args.diff is None:
+        print(yaml.safe_dump(config, sort_keys=False, default_flow_style=False), end="")
+        return 0
+    base = load_config(args.diff).to_dict()
+    differences = flat_differences(base, config)
+    print(f"# {args.config}{' ' + ' '.join(args.overrides) if args.overrides else ''} against {args.diff}")
+    for key, old, new in differences:
+        print(
+            f"{key}: {yaml.safe_dump(new, default_flow_style=True).strip().removesuffix('...').strip()}"
+            f"   # {args.diff}: {yaml.safe_dump(old, default_flow_style=True).strip().removesuffix('...').strip()}"
+        )
+    if not differences:
+        print("# no differences")
+    return 0
+
+
 def cmd_sweep(args) -> int:
     from rearrange.training.sweep import run_sweep
 
@@ -531,6 +556,18 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("sweep", help="sweep YAML (see experiments/sweeps/*.yaml)")
     sweep.add_argument("--sweep-dir", default=None, help="default runs/sweep_NAME")
     sweep.set_defaults(func=cmd_sweep)
+
+    config = sub.add_parser("config", help="experiment configs: print one resolved")
+    config_sub = config.add_subparsers(dest="config_command", required=True)
+    show = config_sub.add_parser(
+        "show", help="print the resolved, validated config of a file and overrides (YAML), or what differs from --diff"
+    )
+    show.add_argument("config", metavar="CONFIG", help="an experiment file (its base: chain is merged)")
+    show.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="overrides, as for train (section.key=value)")
+    show.add_argument(
+        "--diff", default=None, metavar="BASE", help="print only the keys whose values differ from BASE's"
+    )
+    show.set_defaults(func=cmd_config_show)
 
     scene = sub.add_parser("scene", help="scene files: export a seeded scenario, or generate mesh scenes")
     scene_sub = scene.add_subparsers(dest="scene_command", required=True)

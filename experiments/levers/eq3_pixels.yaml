@@ -1,8 +1,13 @@
-# Lever (docs/ablations.md): Eq. 3's similarity compares the pooled heightmaps instead of the
-# randomly initialised trunks' features (model.grasp_similarity_features: pixels), on top of
-# push_harmful.yaml. With push_harmful, the failure causes show re-grasps of placed objects as the
-# main loss left: the GRASP head must tell a placed object from a misplaced one.
-base: push_harmful.yaml
+# Lever row 5 of docs/ablations.md (Levers for the CPU recipe).
+# Eq. 3's similarity compares the pooled heightmaps instead of the randomly initialised trunks'
+# features (model.grasp_similarity_features: pixels), so that GRASP tells a placed object from a
+# misplaced one.
+# Stated over experiments/cpu.yaml: every key it changes, each marked with the lever row that
+# introduced it; its own change is marked "this lever".
+base: ../cpu.yaml
 name: lever_eq3_pixels
+env:
+  rewards:
+    push_harmful: 0.0               # row 2 (levers/push_harmful.yaml)
 model:
-  grasp_similarity_features: pixels
+  grasp_similarity_features: pixels # this lever (row 5)

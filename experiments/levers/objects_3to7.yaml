@@ -1,7 +1,17 @@
-# Lever (docs/ablations.md): place_outside.yaml + 3-7-object general training scenes
-# (env.num_objects_max: 7). The recipe's failures concentrate at 6-7 objects (blocked goals, re-grasps
-# of placed objects), counts that its 3-5-object training never shows.
-base: place_outside.yaml
+# Lever row 12 of docs/ablations.md (Levers for the CPU recipe).
+# 3-7-object general training scenes (env.num_objects_max: 7): the failures concentrate at 6-7
+# objects, counts that 3-5-object training never shows.
+# Stated over experiments/cpu.yaml: every key it changes, each marked with the lever row that
+# introduced it; its own change is marked "this lever".
+base: ../cpu.yaml
 name: lever_objects_3to7
 env:
-  num_objects_max: 7
+  num_objects_max: 7                # this lever (row 12)
+  rewards:
+    push_harmful: 0.0               # row 2 (levers/push_harmful.yaml)
+    push_idle: 0.0                  # row 7 (levers/push_idle.yaml)
+model:
+  grasp_similarity_features: pixels # row 8 (levers/push_idle_eq3_pixels.yaml)
+  place_outside_forbidden: true     # row 10 (levers/place_outside.yaml)
+policy:
+  skip_tried_radius: 0.02           # row 9 (levers/skip_tried.yaml)

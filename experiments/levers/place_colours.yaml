@@ -1,12 +1,22 @@
-# Lever (docs/ablations.md, row 20): place_lifted.yaml + Eq. 4 sees colour as Gaussian-kernel
-# responses to a grid of 6 x 6 x 6 prototype colours (model.place_colour_levels: 6;
-# rearrange.modules.backbones.colour_kernels) instead of the three normalised RGB channels.
-# The recipe's failed episodes mostly left misplaced an object with a look-alike, and its PLACEs put
-# held objects on a look-alike's goal (protocol.md's "PLACEs at another's goal"): two saturated
-# colours of a similar hue give centred RGB cells whose cosine stays near 1, so Eq. 4 matched the
-# held object to the other's goal about as well as to its own. No weight depends on it, so it was
-# first measured on the recipe's checkpoint (rearrange eval --decision model.place_colour_levels=6).
-base: place_lifted.yaml
+# Lever row 20 of docs/ablations.md (Levers for the CPU recipe).
+# Eq. 4 sees colour as Gaussian-kernel responses to 6 x 6 x 6 prototype colours
+# (model.place_colour_levels: 6) instead of three normalised RGB channels, so that two saturated
+# colours of a similar hue no longer match as one.
+# Stated over experiments/cpu.yaml: every key it changes, each marked with the lever row that
+# introduced it; its own change is marked "this lever".
+base: ../cpu.yaml
 name: lever_place_colours
+env:
+  num_objects_max: 7                # row 12 (levers/objects_3to7.yaml)
+  rewards:
+    push_harmful: 0.0               # row 2 (levers/push_harmful.yaml)
+    push_idle: 0.0                  # row 7 (levers/push_idle.yaml)
 model:
-  place_colour_levels: 6
+  grasp_similarity_features: pixels # row 8 (levers/push_idle_eq3_pixels.yaml)
+  place_colour_levels: 6            # this lever (row 20)
+  place_crop_cells: 5               # row 14 (levers/place_fine.yaml)
+  place_outside_forbidden: true     # row 10 (levers/place_outside.yaml)
+  place_pixel_stride: 4             # row 14 (levers/place_fine.yaml)
+  place_template: lifted            # row 15 (levers/place_lifted.yaml)
+policy:
+  skip_tried_radius: 0.02           # row 9 (levers/skip_tried.yaml)

@@ -1,10 +1,19 @@
-# Lever (docs/ablations.md): objects_3to7.yaml + Eq. 4 on finer cells: the pooled heightmaps it matches
-# in have 4 x 4-pixel cells (1.4 cm at 128 px) instead of the trunks' 8 x 8 (2.8 cm), with a 5-cell
-# template (7 cm) instead of 3 cells (8.4 cm). The recipe's PLACEs land a median 1.2-1.9 cm from their
-# goals and 10-26% beyond 5 cm; a placed object left a few centimetres off then covers a neighbour's
-# goal (blocked_goal) or looks misplaced to Eq. 3 (regrasp_placed).
-base: objects_3to7.yaml
+# Lever row 14 of docs/ablations.md (Levers for the CPU recipe).
+# Eq. 4 on finer cells: pooled heightmaps of 4 x 4-pixel cells (1.4 cm at 128 px) instead of the
+# trunks' 8 x 8, with a 5-cell template (7 cm), so that PLACEs land closer to their goals.
+# Stated over experiments/cpu.yaml: every key it changes, each marked with the lever row that
+# introduced it; its own change is marked "this lever".
+base: ../cpu.yaml
 name: lever_place_fine
+env:
+  num_objects_max: 7                # row 12 (levers/objects_3to7.yaml)
+  rewards:
+    push_harmful: 0.0               # row 2 (levers/push_harmful.yaml)
+    push_idle: 0.0                  # row 7 (levers/push_idle.yaml)
 model:
-  place_pixel_stride: 4
-  place_crop_cells: 5
+  grasp_similarity_features: pixels # row 8 (levers/push_idle_eq3_pixels.yaml)
+  place_crop_cells: 5               # this lever (row 14)
+  place_outside_forbidden: true     # row 10 (levers/place_outside.yaml)
+  place_pixel_stride: 4             # this lever (row 14)
+policy:
+  skip_tried_radius: 0.02           # row 9 (levers/skip_tried.yaml)

@@ -1,9 +1,21 @@
-# Lever (docs/ablations.md): place_fine.yaml + Eq. 4's template and footprint keep only the pixels the
-# GRASP lifted (model.place_template: lifted): where the pre-grasp depth heightmap stands above the
-# heightmap after the grasp (the arm rests out of view, so that is the held object, seen leaving).
-# The recipe's failed episodes repeated one PLACE 15-30 cm from the held object's goal: the window
-# template held the neighbours the object was grasped beside, and matched a look-alike arrangement.
-base: place_fine.yaml
+# Lever row 15 of docs/ablations.md (Levers for the CPU recipe).
+# Eq. 4's template and footprint keep only the pixels the GRASP lifted (model.place_template:
+# lifted: where the pre-grasp depth stands above the depth after the grasp), not the neighbours
+# inside the crop window.
+# Stated over experiments/cpu.yaml: every key it changes, each marked with the lever row that
+# introduced it; its own change is marked "this lever".
+base: ../cpu.yaml
 name: lever_place_lifted
+env:
+  num_objects_max: 7                # row 12 (levers/objects_3to7.yaml)
+  rewards:
+    push_harmful: 0.0               # row 2 (levers/push_harmful.yaml)
+    push_idle: 0.0                  # row 7 (levers/push_idle.yaml)
 model:
-  place_template: lifted
+  grasp_similarity_features: pixels # row 8 (levers/push_idle_eq3_pixels.yaml)
+  place_crop_cells: 5               # row 14 (levers/place_fine.yaml)
+  place_outside_forbidden: true     # row 10 (levers/place_outside.yaml)
+  place_pixel_stride: 4             # row 14 (levers/place_fine.yaml)
+  place_template: lifted            # this lever (row 15)
+policy:
+  skip_tried_radius: 0.02           # row 9 (levers/skip_tried.yaml)

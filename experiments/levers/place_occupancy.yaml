@@ -1,9 +1,22 @@
-# Lever (docs/ablations.md): put_backs.yaml + Eq. 4's occupancy term weighted 3 instead of the
-# paper's 1 (model.place_occupancy_weight: 3.0). The recipe's failed episodes placed a held object on
-# a look-alike's spot, beside or on the look-alike itself: its template match outweighed the overlap.
-# No weight depends on it, so it was measured on the recipe's trained checkpoint
-# (rearrange eval --place-occupancy-weight 3): more PLACEs far from their goals, not adopted.
-base: put_backs.yaml
+# Lever row 17 of docs/ablations.md (Levers for the CPU recipe).
+# Eq. 4's occupancy term weighted 3 instead of the paper's 1 (model.place_occupancy_weight), so that
+# overlap outweighs a look-alike's template match. No weight depends on it. Not in the recipe.
+# Stated over experiments/cpu.yaml: every key it changes, each marked with the lever row that
+# introduced it; its own change is marked "this lever".
+base: ../cpu.yaml
 name: lever_place_occupancy
+env:
+  num_objects_max: 7                # row 12 (levers/objects_3to7.yaml)
+  rewards:
+    push_harmful: 0.0               # row 2 (levers/push_harmful.yaml)
+    push_idle: 0.0                  # row 7 (levers/push_idle.yaml)
+  tried_put_backs: true             # row 16' (levers/put_backs.yaml)
 model:
-  place_occupancy_weight: 3.0
+  grasp_similarity_features: pixels # row 8 (levers/push_idle_eq3_pixels.yaml)
+  place_crop_cells: 5               # row 14 (levers/place_fine.yaml)
+  place_occupancy_weight: 3.0       # this lever (row 17)
+  place_outside_forbidden: true     # row 10 (levers/place_outside.yaml)
+  place_pixel_stride: 4             # row 14 (levers/place_fine.yaml)
+  place_template: lifted            # row 15 (levers/place_lifted.yaml)
+policy:
+  skip_tried_radius: 0.02           # row 9 (levers/skip_tried.yaml)

@@ -1,10 +1,22 @@
-# Lever (docs/ablations.md, row 21): place_colours.yaml + Eq. 4's lifted template with a one-cell ring
-# of bare table around the object (model.place_template: outlined;
-# rearrange.modules.correlation.outlined_template): the lifted template compares only the held
-# object's cells, so a larger object of the same colour matches it as well as its own goal does (a
-# 4 cm hexagonal prism matched a 5 cm T-block of a close colour in full). No weight depends on it,
-# so it was first measured on the recipe's checkpoint (rearrange eval --place-template outlined).
-base: place_colours.yaml
+# Lever row 21 of docs/ablations.md (Levers for the CPU recipe).
+# Eq. 4's lifted template with a one-cell ring of bare table around the object
+# (model.place_template: outlined), so that a larger object of the same colour does not match the
+# held one in full.
+# Stated over experiments/cpu.yaml: every key it changes, each marked with the lever row that
+# introduced it; its own change is marked "this lever".
+base: ../cpu.yaml
 name: lever_place_outlined
+env:
+  num_objects_max: 7                # row 12 (levers/objects_3to7.yaml)
+  rewards:
+    push_harmful: 0.0               # row 2 (levers/push_harmful.yaml)
+    push_idle: 0.0                  # row 7 (levers/push_idle.yaml)
 model:
-  place_template: outlined
+  grasp_similarity_features: pixels # row 8 (levers/push_idle_eq3_pixels.yaml)
+  place_colour_levels: 6            # row 20 (levers/place_colours.yaml)
+  place_crop_cells: 5               # row 14 (levers/place_fine.yaml)
+  place_outside_forbidden: true     # row 10 (levers/place_outside.yaml)
+  place_pixel_stride: 4             # row 14 (levers/place_fine.yaml)
+  place_template: outlined          # this lever (row 21)
+policy:
+  skip_tried_radius: 0.02           # row 9 (levers/skip_tried.yaml)

@@ -1,9 +1,18 @@
-# Lever (docs/ablations.md): skip_tried.yaml + Eq. 4's occupancy term counts the cells beyond the
-# heightmap as forbidden (model.place_outside_forbidden: true). With them free, a PLACE that hangs
-# half over the workspace's edge looks half as occupied as it is: 12 of row 9's 192 PLACEs landed
-# within 5 pixels of the edge, where the objects were then grasped and missed again; 3 of 170 with
-# this lever (row 10).
-base: skip_tried.yaml
+# Lever row 10 of docs/ablations.md (Levers for the CPU recipe).
+# Eq. 4's occupancy term counts the cells beyond the heightmap as forbidden
+# (model.place_outside_forbidden), so that a PLACE hanging over the workspace's edge looks as occupied
+# as it is.
+# Stated over experiments/cpu.yaml: every key it changes, each marked with the lever row that
+# introduced it; its own change is marked "this lever".
+base: ../cpu.yaml
 name: lever_place_outside
+env:
+  num_objects_max: 5                # row 4 (levers/objects_3to5.yaml)
+  rewards:
+    push_harmful: 0.0               # row 2 (levers/push_harmful.yaml)
+    push_idle: 0.0                  # row 7 (levers/push_idle.yaml)
 model:
-  place_outside_forbidden: true
+  grasp_similarity_features: pixels # row 8 (levers/push_idle_eq3_pixels.yaml)
+  place_outside_forbidden: true     # this lever (row 10)
+policy:
+  skip_tried_radius: 0.02           # row 9 (levers/skip_tried.yaml)

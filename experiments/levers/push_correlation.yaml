@@ -1,7 +1,12 @@
-# Lever (docs/ablations.md): a goal-aware PUSH head (model.push_correlation: Eq. 3's subtraction
-# before the PUSH head too), on top of push_harmful.yaml's reward: without the goal in its input the
-# PUSH head cannot tell a placed object from a misplaced one, whatever the reward says.
-base: push_harmful.yaml
+# Lever row 3 of docs/ablations.md (Levers for the CPU recipe).
+# A goal-aware PUSH head (model.push_correlation: Eq. 3's subtraction before the PUSH head too):
+# without the goal in its input, PUSH cannot tell a placed object from a misplaced one.
+# Stated over experiments/cpu.yaml: every key it changes, each marked with the lever row that
+# introduced it; its own change is marked "this lever".
+base: ../cpu.yaml
 name: lever_push_correlation
+env:
+  rewards:
+    push_harmful: 0.0               # row 2 (levers/push_harmful.yaml)
 model:
-  push_correlation: on
+  push_correlation: true            # this lever (row 3)

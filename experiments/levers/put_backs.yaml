@@ -1,12 +1,22 @@
-# Lever (docs/ablations.md): place_lifted.yaml + the env marks, on put_back_mask, the footprint of an
-# object that a PLACE put back within 3 cm of where the GRASP before it lifted it, while the 10 x 10 cm
-# around it stay unchanged (env.tried_put_backs: true); the actor that skips tried actions
-# (policy.skip_tried_radius) skips every GRASP on it.
-# The recipe's failed episodes put objects back where they had just grasped them, again and again
-# (the put-backs of protocol.md's diagnostics), and re-grasped them a few centimetres from the grasp
-# before: a disc around one grasp point does not cover them. Measured: fewer put-backs, as many
-# completed episodes (docs/ablations.md, rows 16 and 16').
-base: place_lifted.yaml
+# Lever row 16' of docs/ablations.md (Levers for the CPU recipe).
+# The env marks, on put_back_mask, the footprint of an object that a PLACE put back within 3 cm of
+# where it was grasped while the 10 x 10 cm around it stayed unchanged (env.tried_put_backs); the
+# actor that skips tried actions skips every GRASP on it. Not in the recipe.
+# Stated over experiments/cpu.yaml: every key it changes, each marked with the lever row that
+# introduced it; its own change is marked "this lever".
+base: ../cpu.yaml
 name: lever_put_backs
 env:
-  tried_put_backs: true
+  num_objects_max: 7                # row 12 (levers/objects_3to7.yaml)
+  rewards:
+    push_harmful: 0.0               # row 2 (levers/push_harmful.yaml)
+    push_idle: 0.0                  # row 7 (levers/push_idle.yaml)
+  tried_put_backs: true             # this lever (row 16')
+model:
+  grasp_similarity_features: pixels # row 8 (levers/push_idle_eq3_pixels.yaml)
+  place_crop_cells: 5               # row 14 (levers/place_fine.yaml)
+  place_outside_forbidden: true     # row 10 (levers/place_outside.yaml)
+  place_pixel_stride: 4             # row 14 (levers/place_fine.yaml)
+  place_template: lifted            # row 15 (levers/place_lifted.yaml)
+policy:
+  skip_tried_radius: 0.02           # row 9 (levers/skip_tried.yaml)

@@ -1,7 +1,7 @@
 # This project's two additions to the paper on the CPU setting, one at a time against cpu.yaml:
 # what Eq. 4 matches in (model.place_features) and the GRASP reward for lifting a placed object
-# (env.rewards.grasp_placed: the paper's 1.0 against cpu.yaml's 0.0). Four cpu.yaml runs, ~25 min
-# each on 2 cores:  rearrange sweep experiments/sweeps/cpu_place.yaml
+# (env.rewards.grasp_placed: the paper's 1.0 against cpu.yaml's 0.0). Four cpu.yaml runs
+# (docs/ablations.md):  rearrange sweep experiments/sweeps/cpu_place.yaml
 name: cpu_place
 runs:
   - config: ../cpu.yaml

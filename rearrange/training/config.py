@@ -449,13 +449,18 @@ def _flatten(data: dict, prefix: str = "") -> dict:
     return out
 
 
+def flat_differences(a: dict, b: dict) -> list[tuple[str, Any, Any]]:
+    """``[("model.backbone", "resnet18", "resnet50"), ...]``: every ``section.key`` whose value
+    differs between two config dicts, sorted (a key one of them lacks has the value None there)."""
+    a, b = _flatten(a), _flatten(b)
+    return [(key, a.get(key), b.get(key)) for key in sorted(set(a) | set(b)) if a.get(key) != b.get(key)]
+
+
 def config_differences(saved: dict, new: dict, allowed: tuple[str, ...] = RESUME_OVERRIDABLE) -> list[str]:
     """``["model.backbone: 'resnet18' in the checkpoint, 'resnet50' now", ...]`` for every key that
     differs between two config dicts, outside the ``allowed`` keys and sections."""
-    a, b = _flatten(saved), _flatten(new)
-    out = []
-    for key in sorted(set(a) | set(b)):
-        if key.split(".")[0] in allowed or a.get(key) == b.get(key):
-            continue
-        out.append(f"{key}: {a.get(key)!r} in the checkpoint, {b.get(key)!r} now")
-    return out
+    return [
+        f"{key}: {old!r} in the checkpoint, {new_value!r} now"
+        for key, old, new_value in flat_differences(saved, new)
+        if key.split(".")[0] not in allowed
+    ]

@@ -1,0 +1,20 @@
+# A frozen copy of the CPU recipe (recipe v6: experiments/cpu_recipe.yaml until that file changes).
+# The lever files stated over the recipe (rows 18 and 19) build on this copy, so that they keep the
+# config they were measured with.
+base: ../cpu.yaml
+name: recipe_v6
+iterations: 3500                     # trained longer: within the hour of a 2-core CPU (docs/reproduction.md)
+env:
+  num_objects_max: 7                 # 3-7-object training scenes: failures concentrate at 6-7 (row 12)
+  rewards:
+    push_harmful: 0.0                # no pay for pushing a placed object off its goal or out of view (row 2)
+    push_idle: 0.0                   # a PUSH is paid only when it singulates (row 7)
+model:
+  grasp_similarity_features: pixels  # Eq. 3 on the pooled heightmaps: GRASP leaves placed objects alone (row 8)
+  place_outside_forbidden: true      # Eq. 4 counts the cells beyond the workspace as occupied (row 10)
+  place_pixel_stride: 4              # Eq. 4 on 4 x 4-pixel (1.4 cm) cells instead of the trunks' 8 x 8 (row 14)
+  place_crop_cells: 5                # ... with a 5-cell (7 cm) template (row 14)
+  place_colour_levels: 6             # colour as kernel responses to 216 prototype colours (row 20)
+  place_template: outlined           # the pixels the GRASP lifted, ringed by bare table (rows 15, 21)
+policy:
+  skip_tried_radius: 0.02            # no repeat, within 2 cm, of an action taken from a like-looking scene (row 9)
