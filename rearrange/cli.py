@@ -39,7 +39,12 @@ def _add_env_arguments(p: argparse.ArgumentParser):
     from rearrange.envs.scenarios import FIXED_OBJECT_COUNTS, MAX_OBJECTS, SCENARIO_KINDS
 
     fixed = ", ".join(f"{kind} has {n}" for kind, n in FIXED_OBJECT_COUNTS.items())
-    p.add_argument("--robot", default=EnvConfig.robot, choices=sorted(ROBOTS))
+    p.add_argument(
+        "--robot",
+        default=None,  # _robot: the trained policy's own robot, else EnvConfig's
+        choices=sorted(ROBOTS),
+        help=f"the robot to play with (default: the one a trained policy learned with, else {EnvConfig.robot})",
+    )
     p.add_argument("--scenario", default=EnvConfig.scenario, choices=SCENARIO_KINDS)
     p.add_argument(
         "--num-objects",
@@ -71,7 +76,7 @@ def _env_kwargs(args) -> dict:
     if n is None:
         n = FIXED_OBJECT_COUNTS.get(args.scenario, EnvConfig.num_objects)
     kwargs = dict(
-        robot=args.robot,
+        robot=args.robot or EnvConfig.robot,
         scenario=args.scenario,
         num_objects=n,
         shapes=args.shapes,
@@ -87,19 +92,76 @@ def _env_kwargs(args) -> dict:
 def cmd_demo(args) -> int:
     from rearrange.envs import RearrangeEnv
     from rearrange.evaluation import run_episode
+    from rearrange.policies.shipped import card_summary
     from rearrange.visualization import EpisodeVideo
 
+    if args.strip and Path(args.strip).suffix.lower() != ".png":
+        raise ValueError(f"--strip {args.strip!r} must end in .png")
     _, opened = _open_policy(args)
-    env = RearrangeEnv(**{**_env_kwargs(args), **opened.env_overrides})
+    kwargs = _played_env(args, opened)
+    _print_header("demo", opened, kwargs)
+    env = RearrangeEnv(**kwargs)
     video = EpisodeVideo(env, motion_every=None if args.no_motion else 8)
     policy = opened.for_env(env)
-    print(f"demo ({opened.label}, {env.config.scenario}, seed {args.seed}): up to {env.config.step_limit} primitives")
+    print(f"up to {env.config.step_limit} primitives")
     record = run_episode(env, policy, observer=video)
     outcome = _outcome_text(record)
-    path = video.write(args.out, f"episode over after {record.primitives} primitives: {outcome}", fps=args.fps)
+    caption = f"{opened.label}: {outcome} after {record.primitives} primitives (seed {args.seed})"
+    if opened.card is not None:  # one episode is not the policy's rate: the card's protocol result is
+        caption += f" | {card_summary(opened.card)}"
+    path = video.write(args.out, caption, fps=args.fps)
+    if args.strip:
+        print(f"wrote {video.write_strip(args.strip)} (frames of the episode)")
     env.close()
     print(f"{outcome} in {record.primitives} primitives; wrote {path} ({len(video.demo.frames)} frames)")
     return 0
+
+
+def _robot(args, opened) -> str:
+    """The robot to play with: ``--robot`` if given, else the trained policy's own, else EnvConfig's."""
+    from rearrange.envs.config import EnvConfig
+
+    return args.robot or opened.trained_robot or EnvConfig.robot
+
+
+def _played_env(args, opened) -> dict:
+    """The env settings an episode plays with: the command's, then the settings the network was
+    built for (a trained policy's ``env_overrides``), and the robot of ``_robot``. A value the policy
+    overrides other than those the network is built for is printed with both values."""
+    from rearrange.envs.config import EnvConfig
+    from rearrange.policies.checkpoint import NETWORK_ENV_FIELDS
+
+    kwargs = _env_kwargs(args)
+    for name, value in opened.env_overrides.items():
+        default = getattr(EnvConfig, name)
+        if name not in NETWORK_ENV_FIELDS and value != default:
+            print(f"{name}: {value!r} (the trained policy's run; the env's default is {default!r})")
+    return {**kwargs, **opened.env_overrides, "robot": _robot(args, opened)}
+
+
+def _robot_text(opened, robot: str) -> str:
+    """'panda' for a scripted policy; 'trained on panda, evaluated on ur5' for a trained one."""
+    return robot if opened.trained_robot is None else f"trained on {opened.trained_robot}, evaluated on {robot}"
+
+
+def _print_header(what: str, opened, kwargs: dict, episodes: int | None = None, protocol: str | None = None):
+    """What an evaluation or demo plays, before it starts: a plain ``eval`` of a trained policy plays
+    the training shapes unless ``--shapes`` says otherwise, where the protocol plays the novel ones."""
+    from rearrange.envs.objects import SHAPE_SETS
+
+    shapes = kwargs.get("shapes")
+    shape_text = {"train": "training shapes", "test": "novel test shapes", "all": "all shapes"}.get(shapes, shapes)
+    if "scenes" in kwargs:
+        setting = f"{len(kwargs['scenes'])} scene files"
+    elif protocol:
+        setting = f"protocol {protocol}, {shape_text} ({', '.join(SHAPE_SETS.get(shapes, (shapes,)))})"
+    else:
+        setting = f"{kwargs['scenario']}-{kwargs['num_objects']}, {shape_text} ({', '.join(SHAPE_SETS.get(shapes, (shapes,)))})"
+    count = "" if episodes is None else f", {episodes} episodes{' per setting' if protocol else ''}"
+    print(
+        f"{what}: {opened.label} | robot: {_robot_text(opened, kwargs['robot'])} | {setting} | "
+        f"seed base {kwargs['seed']}{count}"
+    )
 
 
 def _outcome_text(record) -> str:
@@ -258,8 +320,8 @@ def cmd_eval(args) -> int:
     spec, opened = _open_policy(args)
     if args.protocol:
         return _eval_protocol(args, spec, opened, workers)
-    kwargs = {**_env_kwargs(args), **opened.env_overrides}
-    first = kwargs.pop("seed")
+    kwargs = _played_env(args, opened)
+    first = kwargs["seed"]
     out = Path(args.out) if args.out else None
     group = f"{kwargs['scenario']}-{kwargs['num_objects']}"
     if "scenes" in kwargs:  # one episode per scene file unless --episodes says otherwise
@@ -268,6 +330,8 @@ def cmd_eval(args) -> int:
         EnvConfig(**kwargs)  # every scene file is checked before anything plays
         group = f"scenes ({len(kwargs['scenes'])} files)"
         args.episodes = args.episodes if args.episodes_given else len(kwargs["scenes"])
+    _print_header("eval", opened, kwargs, args.episodes)
+    kwargs.pop("seed")
     jobs = [
         EpisodeJob.of(group, kwargs, s, out and out.with_name(f"{out.stem}_failure_seed{s}.mp4"))
         for s in range(first, first + args.episodes)
@@ -284,6 +348,7 @@ def cmd_eval(args) -> int:
     summary = summarize(records)
     result = {
         "policy": opened.label,
+        "trained_on": opened.trained_robot,
         "config": {**kwargs, "seed": first},
         **summary,
         "records": [r.to_dict() for r in records],
@@ -312,7 +377,9 @@ def _eval_protocol(args, spec, opened, workers: int) -> int:
     settings = PROTOCOLS[args.protocol]
     shapes = args.shapes if args.shapes_given else "test"  # the paper tests on novel shapes
     out_dir = Path(args.out_dir or (Path(args.checkpoint) / "eval" if args.checkpoint else Path("outputs") / "eval"))
-    env_kwargs = {"robot": args.robot, "max_steps": args.max_steps, **opened.env_overrides}  # a network's settings win
+    played = _played_env(args, opened)
+    _print_header("eval", opened, {**played, "shapes": shapes}, args.episodes, args.protocol)
+    env_kwargs = {"robot": played["robot"], "max_steps": args.max_steps, **opened.env_overrides}
     header = dict(
         protocol=args.protocol,
         policy=opened.identity,
@@ -340,7 +407,8 @@ def _eval_protocol(args, spec, opened, workers: int) -> int:
     reference = None
     if args.with_oracle and (spec.trained or spec.name != "oracle"):
         reference = run_protocol(PolicySpec("oracle"), settings, args.episodes, args.seed, shapes, **common)
-    paths = write_report(results, out_dir, opened.label, reference)
+    label = f"{opened.label} ({_robot_text(opened, played['robot'])})"
+    paths = write_report(results, out_dir, label, reference)
     print(paths["markdown"].read_text())
     print("wrote " + ", ".join(str(p) for p in paths.values()))
     return 0
@@ -460,6 +528,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument("--out", default="outputs/demo.mp4", help="video path (.mp4 or .gif)")
     demo.add_argument("--fps", type=_int_in(1), default=8)
+    demo.add_argument("--strip", default=None, metavar="PNG", help="also write a few of the episode's frames as a PNG")
     demo.add_argument("--no-motion", action="store_true", help="one frame per primitive (no robot motion frames)")
     demo.set_defaults(func=cmd_demo)
 

@@ -62,6 +62,7 @@ class DemoFrames:
     def __init__(self, env, motion_every: int | None = 8):
         self.env = env
         self.frames: list[np.ndarray] = []
+        self.observed: list[int] = []  # the index in ``frames`` of each observation's frame (reset, each step)
         self.caption = "reset"
         self._obs_panels = None
         self.motion_every = motion_every  # control steps between frames during a primitive (None: none)
@@ -88,6 +89,7 @@ class DemoFrames:
             _panel(depth_to_rgb(td["depth_heightmap"].cpu().numpy()), "height map"),
             _panel(to_uint8_image(td["goal_color_heightmap"].cpu().numpy()), "goal heightmap"),
         ]
+        self.observed.append(len(self.frames))
         self.add_frame()
 
     def on_control_step(self):
@@ -119,6 +121,7 @@ class EpisodeVideo:
 
     def on_reset(self, td):
         self.demo.frames.clear()
+        self.demo.observed.clear()
         self.demo.caption, self._step = f"seed {self.env.scenario.seed}: reset", 0
         self.demo.observe(td)
 
@@ -141,6 +144,25 @@ class EpisodeVideo:
         for _ in range(max(1, fps)):
             self.demo.add_frame()
         return write_video(self.demo.frames, path, fps=fps)
+
+    def write_strip(self, path: str | Path, count: int = 4, scale: float = 0.6) -> Path:
+        """A PNG of ``count`` frames in a two-column grid, scaled by ``scale``: the reset, steps evenly
+        spaced between, and the last frame (after ``write``, the one captioned with the outcome)."""
+        observed = self.demo.observed
+        if not observed:
+            raise ValueError("no episode recorded: play one before writing its strip")
+        chosen = [observed[round(i * (len(observed) - 1) / max(1, count - 2))] for i in range(count - 1)]
+        frames = [self.demo.frames[i] for i in chosen] + [self.demo.frames[-1]]
+        frames = [cv2.resize(f, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA) for f in frames]
+        if len(frames) % 2:
+            frames.append(np.zeros_like(frames[0]))
+        grid = np.vstack([np.hstack(frames[i : i + 2]) for i in range(0, len(frames), 2)])
+        path = Path(path)
+        if path.suffix.lower() != ".png":
+            raise ValueError(f"strip path {str(path)!r} must end in .png")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        cv2.imwrite(str(path), cv2.cvtColor(grid, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 9])
+        return path
 
 
 def write_video(frames: list[np.ndarray], path: str | Path, fps: int = 10) -> Path:

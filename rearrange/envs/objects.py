@@ -69,6 +69,13 @@ class Prism:
         return np.vstack([lo, hi])
 
 
+MAX_MESH_BYTES = 50 * 2**20
+"""A mesh file larger than this is refused before it is read: a scene file someone sent may name any
+file, and a tabletop object's mesh needs far less."""
+MAX_MESH_TRIANGLES = 500_000
+"""A mesh of more triangles is refused before its collision shape is built."""
+
+
 @dataclass(frozen=True)
 class Mesh:
     """A mesh file (OBJ, STL, PLY, GLB: what ``trimesh`` reads), scaled by ``scale`` (file units ->
@@ -80,6 +87,11 @@ class Mesh:
     def geometry(self):
         """The scaled, centred ``trimesh.Trimesh`` (read once per file, size and modification time)."""
         stat = os.stat(self.path)
+        if stat.st_size > MAX_MESH_BYTES:
+            raise ValueError(
+                f"mesh {self.path!r} is {stat.st_size / 2**20:.0f} MB, more than the {MAX_MESH_BYTES // 2**20} MB "
+                "a tabletop object's mesh may have (rearrange.envs.objects.MAX_MESH_BYTES): not read"
+            )
         return _load_mesh(self.path, float(self.scale), stat.st_size, stat.st_mtime_ns)
 
 
@@ -198,6 +210,11 @@ def _load_mesh(path: str, scale: float, size: int, mtime_ns: int):
         raise ValueError(f"mesh {path!r} could not be read: {error}") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ValueError(f"mesh {path!r} has no triangles")
+    if len(mesh.faces) > MAX_MESH_TRIANGLES:
+        raise ValueError(
+            f"mesh {path!r} has {len(mesh.faces)} triangles, more than the {MAX_MESH_TRIANGLES} allowed "
+            "(rearrange.envs.objects.MAX_MESH_TRIANGLES)"
+        )
     mesh = mesh.copy()
     mesh.apply_scale(scale)
     centre = mesh.bounds.mean(axis=0)

@@ -58,6 +58,8 @@ class EpisodeRecord:
     # (an episode never played, or a record written before the count existed)
     put_backs: int | None = None
     scene: str | None = None  # the scene file's name (its stem) when the episode played one
+    robot: str | None = None  # the robot the episode was played with (None: a record written before it was kept)
+    trained_on: str | None = None  # the robot a trained policy learned with (None: a scripted policy)
     actions: list[list[int]] = field(default_factory=list)  # (primitive, rotation, row, col) per step
     place_errors: list[float] = field(default_factory=list)  # metres, the held object's goal distance after each PLACE
     diagnostics: dict = field(default_factory=dict)  # the facts the failure cause was decided from
@@ -92,6 +94,7 @@ def record_from_episode(
     scenario_seed: int,
     wall_time_s: float = 0.0,
     scene: str | None = None,
+    robot: str | None = None,
 ) -> EpisodeRecord:
     """The ``EpisodeRecord`` of a ``[T]`` episode TensorDict (one reset to its first ``done``)."""
     actions = [[int(v) for v in decode_action(int(a), *action_shape)] for a in episode["action"]]
@@ -121,6 +124,7 @@ def record_from_episode(
         failure_cause=failure_cause(facts),
         put_backs=facts["put_backs"],
         scene=scene,
+        robot=robot,
         actions=actions,
         place_errors=facts["place_errors"],
         diagnostics={
@@ -162,6 +166,7 @@ def run_episode(env, policy: Callable, observer=None) -> EpisodeRecord:
         env.scenario.seed,
         wall_time_s=time.perf_counter() - start,
         scene=env.scenario.name,
+        robot=env.config.robot,
     )
 
 

@@ -133,6 +133,7 @@ def died_record(job: EpisodeJob, attempts: int) -> EpisodeRecord:
         total_reward=0.0,
         wall_time_s=0.0,
         failure_cause="worker_died",
+        robot=config.robot,
         diagnostics={"attempts": attempts},
     )
 
@@ -168,7 +169,9 @@ class _Player:
             self.env = RearrangeEnv(**dict(job.env_kwargs))
             self.policy = self.policy_source.for_env(self.env)
             self.env_kwargs = job.env_kwargs
-        return play_seed(self.env, self.policy, job.seed, video_path=job.video_path)
+        record = play_seed(self.env, self.policy, job.seed, video_path=job.video_path)
+        record.trained_on = self.policy_source.trained_robot
+        return record
 
     def close(self):
         if self.env is not None:

@@ -6,7 +6,13 @@ from __future__ import annotations
 
 from rearrange.lazy import lazy_getattr
 
-_LAZY = {"TrainedPolicy": "checkpoint", "OraclePolicy": "oracle", "RandomLegalPolicy": "oracle"}
+_LAZY = {
+    "load_policy": "checkpoint",
+    "TrainedPolicy": "checkpoint",
+    "SHIPPED_POLICY": "shipped",
+    "OraclePolicy": "oracle",
+    "RandomLegalPolicy": "oracle",
+}
 
 __getattr__ = lazy_getattr(__name__, _LAZY)
 __all__ = list(_LAZY)

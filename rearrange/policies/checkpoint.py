@@ -33,17 +33,32 @@ DECISION_KEYS = (
 )
 """The config values a trained policy may play with other than its run's: no weight depends on them
 (Eq. 4 on the pooled heightmaps has none: its cells, template and occupancy weight are free)."""
-TRAINED_ENV_FIELDS = (
-    "num_rotations",
-    "heightmap_pixels",
-    "workspace_size",
-    "camera_pixels",
-    "robot",
-    "tried_put_backs",  # what its skip rule reads in put_back_mask
-)
-"""The ``EnvConfig`` fields that evaluation takes from the run a trained policy comes from: what its
-network's inputs and outputs are (the Q maps' rotations and pixels, the heightmaps' scale and
-camera), the robot it learned with, and whether the env marks what its skip rule reads."""
+NETWORK_ENV_FIELDS = ("num_rotations", "heightmap_pixels", "workspace_size", "camera_pixels")
+"""The ``EnvConfig`` fields a trained network is built for: its Q maps' rotations and pixels, the
+heightmaps' scale and the camera they are made from. An env that differs is refused
+(``TrainedPolicy.check_env``), never silently replaced."""
+TRAINED_ENV_FIELDS = (*NETWORK_ENV_FIELDS, "tried_put_backs")  # what its skip rule reads in put_back_mask
+"""The ``EnvConfig`` fields that evaluation takes from the run a trained policy comes from: the
+``NETWORK_ENV_FIELDS`` and whether the env marks what its skip rule reads. The robot is not one of
+them: the policy sees heightmaps only and acts through the same action index on either robot
+(``TrainedPolicy.trained_robot`` is the one it learned with, the default where none is asked for)."""
+
+
+def load_policy(source: str | Path, device: str = "auto", decision: dict | None = None) -> "TrainedPolicy":
+    """The greedy policy of ``source``: a policy file of ``rearrange export`` (the shipped one,
+    ``SHIPPED_POLICY``, included) or a training run's directory (its newest good checkpoint).
+    ``decision``: ``DECISION_KEYS`` to play with instead of the run's (``with_decision``).
+
+    >>> policy = load_policy(SHIPPED_POLICY)
+    >>> env = policy.make_env(scenario="swap", robot="ur5")   # an env the network fits
+    >>> episode = env.rollout(env.config.step_limit, policy, break_when_any_done=True)
+    """
+    path = Path(source)
+    if path.is_dir():
+        return TrainedPolicy(path, device=device, decision=decision)
+    if path.is_file():
+        return TrainedPolicy.from_policy_file(path, device=device, decision=decision)
+    raise ValueError(f"{str(path)!r} is neither a policy file (rearrange export) nor a training run's directory")
 
 
 def with_decision(config, decision: dict):
@@ -168,7 +183,49 @@ class TrainedPolicy:
         run_env = {**vars(self.config.env), "num_rotations": self.config.model.num_rotations}
         return {name: run_env[name] for name in TRAINED_ENV_FIELDS}
 
+    @property
+    def trained_robot(self) -> str:
+        """The robot this policy was trained with (``make_env``'s default robot)."""
+        return self.config.env.robot
+
+    def make_env(self, **env_kwargs):
+        """A ``RearrangeEnv`` this network fits: ``env_kwargs`` (any ``EnvConfig`` field: robot,
+        scenario, num_objects, shapes, seed, ...) over the run's ``env_overrides()``, on the robot it
+        was trained with unless ``robot`` is given. A ``NETWORK_ENV_FIELDS`` value other than the
+        network's is a ``ValueError`` naming both."""
+        from rearrange.envs import RearrangeEnv
+
+        network = self.env_overrides()
+        for name in NETWORK_ENV_FIELDS:
+            if name in env_kwargs and env_kwargs[name] != network[name]:
+                raise ValueError(self._mismatch(name, env_kwargs[name]))
+        return RearrangeEnv(**{"robot": self.trained_robot, **network, **env_kwargs})
+
+    def check_env(self, env) -> None:
+        """Refuse (``ValueError``, naming both values) an env whose ``NETWORK_ENV_FIELDS`` differ from
+        the network's: its Q maps would index other rotations and pixels than the env decodes."""
+        network = self.env_overrides()
+        for name in NETWORK_ENV_FIELDS:
+            if getattr(env.config, name) != network[name]:
+                raise ValueError(self._mismatch(name, getattr(env.config, name)))
+
+    def _mismatch(self, name: str, value) -> str:
+        return (
+            f"{name}={value!r} does not fit this policy, whose network was trained with {name}="
+            f"{self.env_overrides()[name]!r} ({self.checkpoint}): make its env with policy.make_env(...)"
+        )
+
+    def _check_observation(self, td: TensorDictBase) -> None:
+        """The env's heightmap size and rotations, as its observation shows them, are the network's."""
+        pixels, rotations = td["color_heightmap"].shape[-1], td["rotation_mask"].shape[-1]
+        network = self.env_overrides()
+        if pixels != network["heightmap_pixels"]:
+            raise ValueError(self._mismatch("heightmap_pixels", pixels))
+        if rotations != network["num_rotations"]:
+            raise ValueError(self._mismatch("num_rotations", rotations))
+
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
+        self._check_observation(td)
         goal = td["goal_depth_heightmap"]
         if self._episode is None or not torch.equal(self._episode, goal):  # a new episode: new goal features
             self.qnet.reset_goal_cache()

@@ -13,12 +13,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-POLICY_NAMES = ("oracle", "random")
+POLICY_NAMES = ("oracle", "random", "shipped")
+"""The named policies: the privileged oracle, a random legal one, and the shipped learned policy
+(``rearrange.policies.shipped``: ``name="shipped"`` is ``policy_file=SHIPPED_POLICY``)."""
 
 
 @dataclass(frozen=True)
 class PolicySpec:
-    """``name`` ('oracle' or 'random'), unless ``checkpoint`` (a run directory) or ``policy_file``
+    """``name`` ('oracle', 'random' or 'shipped'), unless ``checkpoint`` (a run directory) or ``policy_file``
     (of ``rearrange export``) is given; ``seed`` seeds the random policy. ``skip_tried_radius``
     of a trained policy: 'trained' (its run's ``policy.skip_tried_radius``), 'off', or metres;
     ``place_template``: 'trained' (its run's ``model.place_template``) or one of
@@ -44,6 +46,10 @@ class PolicySpec:
     def __post_init__(self):
         if self.checkpoint and self.policy_file:
             raise ValueError("give --checkpoint RUN_DIR or --policy-file FILE, not both")
+        if self.name == "shipped" and not (self.checkpoint or self.policy_file):
+            from .shipped import shipped_policy
+
+            object.__setattr__(self, "policy_file", str(shipped_policy()))
         if not (self.checkpoint or self.policy_file) and self.name not in POLICY_NAMES:
             raise ValueError(f"policy {self.name!r} is unknown: choose one of {', '.join(POLICY_NAMES)}")
         radius = self.skip_tried_radius
@@ -106,15 +112,19 @@ class PolicySpec:
         """Load the policy (a trained network once; the oracle and the random policy per env)."""
         if not self.trained:
             return OpenPolicy(self.name, {}, self.name, lambda env: _scripted(self.name, env, self.seed))
-        from .checkpoint import TrainedPolicy
+        from .checkpoint import TrainedPolicy, load_policy
+        from .shipped import policy_card
 
         options = dict(device=self.device, decision=self.decision())
+        card = None
         if self.checkpoint:
             trained = TrainedPolicy(self.checkpoint, trust_checkpoint=self.trust_checkpoint, **options)
             label = f"checkpoint {Path(self.checkpoint).name}"
         else:
-            trained = TrainedPolicy.from_policy_file(self.policy_file, **options)
-            label = f"policy file {Path(self.policy_file).name}"
+            trained = load_policy(self.policy_file, **options)
+            kind = "shipped policy" if self.name == "shipped" else "policy file"
+            label = f"{kind} {Path(self.policy_file).name}"
+            card = policy_card(self.policy_file)
         if self.tried_put_backs == "on" and trained.config.policy.skip_tried_radius is None:
             raise ValueError(
                 "tried_put_backs='on' changes nothing for a policy that skips no tried actions "
@@ -143,20 +153,34 @@ class PolicySpec:
             )
         if self.decision_overrides:
             identity += ", with " + ", ".join(f"{key}={value!r}" for key, value in self.decision_overrides)
-        return OpenPolicy(label, trained.env_overrides(), identity, lambda env: trained)
+        return OpenPolicy(label, trained.env_overrides(), identity, _checked(trained), trained.trained_robot, card)
 
 
 @dataclass
 class OpenPolicy:
     """A loaded policy: its ``label`` for reports, the env settings it needs (``env_overrides``: a
     network keeps the settings it was trained with), an ``identity`` that names exactly which
-    weights play (a resumed evaluation checks it), and ``for_env(env)`` -> a callable on
-    TensorDicts."""
+    weights play (a resumed evaluation checks it), ``for_env(env)`` -> a callable on TensorDicts,
+    the robot it was trained with and a policy file's card."""
 
     label: str
     env_overrides: dict
     identity: str
     for_env: Callable
+    trained_robot: str | None = None  # the robot a trained policy learned with; None: a scripted one
+    card: dict | None = None  # a policy file's card (rearrange.policies.shipped.policy_card)
+
+
+def _checked(trained) -> Callable:
+    """``for_env`` of a trained policy: the env must fit its network (``TrainedPolicy.check_env``);
+    ``for_env(None)`` is the policy itself, with no env to check."""
+
+    def for_env(env):
+        if env is not None:
+            trained.check_env(env)
+        return trained
+
+    return for_env
 
 
 def _scripted(name: str, env, seed: int):
