@@ -13,6 +13,8 @@ from rearrange.modules import (
     place_value_map,
     template_similarity,
 )
+from rearrange.modules.config import PLACE_TEMPLATES, QNetConfig
+from rearrange.modules.place_templates import PLACE_TEMPLATE_PARTS, LiftedTemplate, WindowTemplate
 
 E = torch.eye(4)
 
@@ -162,8 +164,14 @@ def test_the_place_head_weighs_its_occupancy_term():
     # Q = similarity - w * occupancy (scale 1, bias 0 as built): the heavy head subtracts it three times
     assert torch.allclose(q_heavy - similarity, 3 * (q_paper - similarity), atol=1e-5)
     assert (q_paper < similarity - 0.1).any()  # the occupied spot is in view: the term is not zero
-    with pytest.raises(ValueError, match="occupancy_weight=0 must be a finite number > 0"):
-        PlaceHead(4, occupancy_weight=0)
+    with pytest.raises(ValueError, match="place_occupancy_weight=0"):  # checked once, by the config
+        QNetConfig(place_occupancy_weight=0)
+
+
+def test_the_template_parts_are_the_configs_template_names():
+    assert tuple(PLACE_TEMPLATE_PARTS) == PLACE_TEMPLATES
+    assert all(part.name == name for name, part in PLACE_TEMPLATE_PARTS.items())
+    assert isinstance(PlaceHead(4).template, WindowTemplate)  # the paper's Eq. 4 by default
 
 
 def test_eq4_best_match_wins_when_free_and_its_own_goal_is_not_penalised():
@@ -228,13 +236,15 @@ def test_eq4_lifted_template_sees_only_what_the_grasp_lifted():
         cell_box(with_neighbour[depth_index], [(4, 3)], height=0.05)
     maps = {}
     for template in ("window", "lifted"):
-        head = PlaceHead(4, crop_cells=3, place_depth_correlation=False, centred=False, template=template)
+        head = PlaceHead(
+            4, crop_cells=3, place_depth_correlation=False, centred=False, template=PLACE_TEMPLATE_PARTS[template]()
+        )
         with torch.no_grad():
             maps[template] = (head(*scene), head(*with_neighbour))
     window_change = (maps["window"][0] - maps["window"][1]).abs().max()
     lifted_change = (maps["lifted"][0] - maps["lifted"][1]).abs().max()
     assert window_change > 0.1 and lifted_change < 1e-5
-    assert best_place(PlaceHead(4, crop_cells=3, template="lifted"), scene)[:1] == (1,)  # still the turned goal
+    assert best_place(PlaceHead(4, crop_cells=3, template=LiftedTemplate()), scene)[:1] == (1,)  # still the turned goal
 
 
 def test_eq4_lifted_template_with_nothing_lifted_is_the_window_template():
@@ -244,7 +254,7 @@ def test_eq4_lifted_template_with_nothing_lifted_is_the_window_template():
     scene[3] = scene[5].clone()  # the current depth equals the pre-grasp depth
     with torch.no_grad():
         window = PlaceHead(4, crop_cells=3)(*scene)
-        lifted = PlaceHead(4, crop_cells=3, template="lifted")(*scene)
+        lifted = PlaceHead(4, crop_cells=3, template=LiftedTemplate())(*scene)
     assert torch.allclose(window, lifted, atol=1e-5)
 
 
@@ -281,7 +291,9 @@ def test_eq4_outlined_head_places_on_the_own_goal_not_on_a_larger_lookalike():
     scene = (grasp_features, goal_features, torch.tensor([[0, 22, 22]]), depth, goal_depth, grasp_depth)
     at = {"own": (52, 52), "block": (17, 57)}  # pixel centres of cells (10, 10) and (3, 11)
     for template, block_value in (("lifted", 1.0), ("outlined", 1 / 3)):
-        head = PlaceHead(4, crop_cells=3, place_depth_correlation=False, centred=False, template=template)
+        head = PlaceHead(
+            4, crop_cells=3, place_depth_correlation=False, centred=False, template=PLACE_TEMPLATE_PARTS[template]()
+        )
         k, row, col, q = best_place(head, scene)
         assert abs(q[0][at["own"]].item() - 1.0) < 1e-4
         assert abs(q[0][at["block"]].item() - block_value) < 1e-3, template

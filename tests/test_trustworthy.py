@@ -375,12 +375,12 @@ def test_a_trained_policy_plays_with_the_place_template_it_is_given(trained_run)
     from rearrange.policies.spec import PolicySpec
 
     trained = PolicySpec(checkpoint=str(trained_run)).open()
-    assert trained.for_env(None).qnet.place_head.template == "window"  # the run's (cpu.yaml's default)
+    assert trained.for_env(None).qnet.place_head.template.name == "window"  # the run's (cpu.yaml's default)
     lifted = PolicySpec(checkpoint=str(trained_run), place_template="lifted").open()
-    assert lifted.for_env(None).qnet.place_head.template == "lifted"
+    assert lifted.for_env(None).qnet.place_head.template.name == "lifted"
     assert "Eq. 4 template 'lifted'" in lifted.identity and "template" not in trained.identity
     outlined = PolicySpec(checkpoint=str(trained_run), place_template="outlined").open()
-    assert outlined.for_env(None).qnet.place_head.template == "outlined"
+    assert outlined.for_env(None).qnet.place_head.template.name == "outlined"
     colours = PolicySpec(checkpoint=str(trained_run), decision_overrides=(("model.place_colour_levels", 6),)).open()
     assert colours.for_env(None).qnet.network.place_trunks.colour_levels == 6
     assert trained.for_env(None).qnet.network.place_trunks.colour_levels is None

@@ -18,19 +18,17 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from rearrange.modules.config import PLACE_TEMPLATES
 from rearrange.modules.correlation import (
     centre,
     depth_occupancy_correlation,
     forbidden_cells,
     grasp_correlation_subtraction,
-    lifted_mask,
     occupancy_grid,
-    outlined_template,
     own_goal_footprint,
     place_value_map,
     template_similarity,
 )
+from rearrange.modules.place_templates import WindowTemplate
 from rearrange.modules.rotations import RotationFrames, rotation_angles, sample_patches
 
 
@@ -160,13 +158,8 @@ class PlaceHead(nn.Module):
         Q_k(p) = scale * place_value_map(similarity_k(p), depth_occupancy_k(p), occupancy_weight) + bias.
         ``centred``: templates and goal windows are cut from ``centre``-d feature maps.
         ``outside_forbidden``: cells beyond the heightmap count as forbidden in the occupancy term.
-        ``template`` (one of ``PLACE_TEMPLATES``): ``"window"`` (the paper's) matches the whole crop
-        window around the grasp pixel, neighbours included; ``"lifted"`` weighs the template and the
-        footprint by ``lifted_mask`` (the pixels the grasp emptied: the held object alone), so that
-        Eq. 4 compares the object, not its former surroundings (this project's lever); ``"outlined"``
-        is ``"lifted"`` with a one-cell ring of bare table around the object's cells
-        (``outlined_template``: the median cell of the pre-grasp features stands for the table), so
-        that the match also asks for the object's outline (this project's lever).
+        ``template``: a part of ``rearrange.modules.place_templates`` (default ``WindowTemplate``, the
+        paper's crop window): which pixels of the pre-grasp view the template and the footprint hold.
 
     Rotation semantics: rotating every input (and grasp_pixel) by a frame angle rotates each Q_k in
     the plane and leaves k unchanged (k is a change of yaw, not an absolute angle).
@@ -185,20 +178,12 @@ class PlaceHead(nn.Module):
         device=None,
         centred: bool = True,
         outside_forbidden: bool = False,
-        template: str = "window",
+        template: WindowTemplate | None = None,
         occupancy_weight: float = 1.0,
     ):
         super().__init__()
-        if template not in PLACE_TEMPLATES:
-            raise ValueError(f"template={template!r} is not supported: allowed {list(PLACE_TEMPLATES)}")
-        if (
-            isinstance(occupancy_weight, bool)
-            or not isinstance(occupancy_weight, (int, float))
-            or not 0 < occupancy_weight < float("inf")
-        ):
-            raise ValueError(f"occupancy_weight={occupancy_weight!r} must be a finite number > 0")
         self.num_rotations = num_rotations
-        self.template = template
+        self.template = WindowTemplate() if template is None else template
         self.occupancy_weight = occupancy_weight
         self.outside_forbidden = outside_forbidden
         self.centred = centred
@@ -231,14 +216,9 @@ class PlaceHead(nn.Module):
                 f"frames for R={frames.num_rotations}, F={frames.num_frames} do not match "
                 f"R={self.num_rotations} and features with F={grasp_features.shape[1]}"
             )
-        held = None  # which pixels of the pre-grasp view are the held object (None: the whole window)
-        held_depth = grasp_depth  # what the footprint is cut from
-        if self.template in ("lifted", "outlined"):
-            held = lifted_mask(grasp_depth, depth, self.occupancy_height)
-            # a sample where nothing was seen to leave keeps the window's footprint (and, in
-            # ``similarity``, the window's template)
-            lifted_something = held.flatten(1).any(dim=1).view(-1, 1, 1, 1)
-            held_depth = torch.where(lifted_something, grasp_depth * held, grasp_depth)
+        # which pixels of the pre-grasp view are the held object (None: the whole window), and the
+        # depth its footprint is cut from
+        held, held_depth = self.template.held_pixels(grasp_depth, depth, self.occupancy_height)
         similarity = self.similarity(grasp_features, goal_features, grasp_pixel, frames, held)
         occupancy = None
         if self.place_depth_correlation:
@@ -251,8 +231,8 @@ class PlaceHead(nn.Module):
         self, grasp_features, goal_features, grasp_pixel, frames: RotationFrames, held: torch.Tensor | None = None
     ) -> torch.Tensor:
         """phi_similarity of Eq. 4: [N, F, C, h, w] x 2, [N, 3] -> [N, R, H, W] in [-1, 1]. ``held``
-        [N, 1, H, W] in [0, 1] (``template="lifted"`` or ``"outlined"``) weighs each template cell by
-        the fraction of its pixels that the grasp lifted; None weighs every cell of the window alike."""
+        [N, 1, H, W] in [0, 1] or None: the template part's held pixels, which its ``weigh`` turns
+        into the template cells' weights."""
         num_frames, cells = grasp_features.shape[1], grasp_features.shape[-2]
         if self.centred:
             grasp_features, goal_features = centre(grasp_features), centre(goal_features)
@@ -268,25 +248,7 @@ class PlaceHead(nn.Module):
             ],
             dim=1,
         )  # [N, R, C, c, c]
-        masks = None
-        if held is not None:  # the same crops of the held pixels, pooled to cells
-            held_cells = F.adaptive_avg_pool2d(frames.to_frames(held).flatten(0, 1), (cells, cells))
-            held_cells = held_cells.view(held.shape[0], num_frames, 1, cells, cells)
-            masks = torch.cat(
-                [
-                    sample_patches(held_cells[:, a], rows[:, a], cols[:, a], self.crop_cells, frames.step_angles)
-                    for a in range(num_frames)
-                ],
-                dim=1,
-            )[:, :, 0]  # [N, R, c, c]
-            # nothing lifted in a template's window: that template is the whole window, as with "window"
-            empty = masks.flatten(2).sum(-1, keepdim=True).unsqueeze(-1) < 1e-3
-            masks = torch.where(empty, torch.ones_like(masks), masks)
-            if self.template == "outlined":
-                # the table: each frame's median cell (most of a tabletop view is bare table)
-                table = grasp_features.flatten(-2).median(dim=-1).values  # [N, F, C]
-                table = table.repeat_interleave(frames.steps_per_frame, dim=1)  # [N, R, C], as templates
-                templates, masks = outlined_template(templates, masks, table)
+        templates, masks = self.template.weigh(templates, held, grasp_features, frames, rows, cols, self.crop_cells)
         steps = frames.steps_per_frame
         k = torch.arange(self.num_rotations, device=templates.device)
         total = None

@@ -56,6 +56,7 @@ from rearrange.modules.backbones import FeatureExtractor, PixelFeatures
 from rearrange.modules.config import QNetConfig
 from rearrange.modules.feature_cache import FeatureCache
 from rearrange.modules.heads import GraspHead, PlaceHead, PushHead
+from rearrange.modules.place_templates import PLACE_TEMPLATE_PARTS
 from rearrange.modules.rotations import RotationFrames, evaluate_rotated, pad_center, quarter_turns, rotate
 
 DEFAULT_IN_KEYS: dict[str, NestedKey] = {
@@ -130,7 +131,7 @@ class RearrangeQNetwork(nn.Module):
             device=self.device_,
             centred=config.centre_correlations,
             outside_forbidden=config.place_outside_forbidden,
-            template=config.place_template,
+            template=PLACE_TEMPLATE_PARTS[config.place_template](),
             occupancy_weight=config.place_occupancy_weight,
         )
         # Eq. 4's own features: a frozen copy of the shared trunks as built, or the pooled heightmaps
