@@ -119,6 +119,43 @@ def push_singulated(before: np.ndarray, after: np.ndarray, clutter_radius: float
     return bool((moved & freed).any())
 
 
+@dataclass(frozen=True)
+class StepFacts:
+    """What a primitive's reward is decided from (``step_reward``), as the env measured it."""
+
+    grasped: bool = False  # GRASP: an object is held after the lift
+    grasped_placed: bool = False  # GRASP: the lifted object lay within the completion threshold of its goal
+    depth_changed: bool = False  # PUSH: VPG's rule (``depth_changed``)
+    harmful: bool = False  # PUSH: knocked a placed object off its goal, or an object out of the workspace
+    singulated: bool = False  # PUSH: ``push_singulated``
+    place_progress: float = 0.0  # PLACE: Eq. 1 (``place_reward``)
+
+
+def step_reward(primitive: int, facts: StepFacts, rewards: RewardConfig) -> float:
+    """The reward table, the one place that picks each primitive's reward (``RearrangeEnv.step`` and
+    hindsight relabelling both call it). ``primitive``: a ``rearrange.envs.actions.Primitive``.
+
+    - PUSH: 0 unless the depth heightmap changed; then ``push_harmful`` if it was harmful, else
+      ``push_success`` if it singulated, else ``push_idle`` (the paper pays 0.5 for any change);
+    - GRASP: 0 unless an object is held; then ``grasp_placed`` if that object lay at its goal, else
+      ``grasp_success``;
+    - PLACE: Eq. 1.
+    """
+    from rearrange.envs.actions import Primitive  # (imports torch: not at this light module's top)
+
+    if primitive == Primitive.PUSH:
+        if not facts.depth_changed:
+            return 0.0
+        if facts.harmful:
+            return rewards.push_harmful
+        return rewards.push_success if facts.singulated else rewards.push_idle
+    if primitive == Primitive.GRASP:
+        if not facts.grasped:
+            return 0.0
+        return rewards.grasp_placed if facts.grasped_placed else rewards.grasp_success
+    return facts.place_progress
+
+
 def is_completed(distances: np.ndarray, threshold: float) -> bool:
     """Completion (Sec. IV-B): the maximum goal distance is below ``threshold``."""
     return bool(len(distances) == 0 or np.max(distances) < threshold)

@@ -42,7 +42,7 @@ from . import task as _task  # noqa: F401  (registers TabletopRearrange-v1)
 from .actions import NUM_PRIMITIVES, Primitive, decode_action, num_actions
 from .config import EnvConfig
 from .primitives import PUSH_BACKOFF, PUSH_SUPPORT_RADIUS, Primitives, RobotMotion
-from .rewards import depth_changed, goal_distances, place_reward, push_singulated
+from .rewards import StepFacts, depth_changed, goal_distances, place_reward, push_singulated, step_reward
 from .scenarios import MAX_OBJECTS, Scenario
 from .workspace import pixel_to_world, world_to_pixel
 
@@ -287,7 +287,6 @@ class RearrangeEnv(EnvBase):
         distances_before = goal_distances(positions_before, self.task.goal_positions)
         grasp_success = push_success = False
         self.grasped_placed_object = False
-        reward = 0.0
 
         if primitive == Primitive.PUSH:
             direction = np.array([np.cos(yaw), np.sin(yaw)])
@@ -313,27 +312,25 @@ class RearrangeEnv(EnvBase):
         evaluation = self.task.evaluate(holding=holding)  # the task decides success and failure (ManiSkill's)
         distances = evaluation["goal_distances"].numpy()
         out_of_workspace = bool(evaluation["fail"])
+        threshold = self.completion_threshold
+        facts = StepFacts()
         if primitive == Primitive.PUSH:
             push_success = depth_changed(before["depth_heightmap"], depth, cfg.rewards, self.workspace.resolution)
-            threshold = self.completion_threshold
-            harmful = out_of_workspace or bool(((distances_before < threshold) & (distances >= threshold)).any())
-            if not push_success:
-                reward = 0.0
-            elif harmful:
-                reward = cfg.rewards.push_harmful
-            elif push_singulated(positions_before, self.task.object_positions(), cfg.rewards.clutter_radius):
-                reward = cfg.rewards.push_success
-            else:
-                reward = cfg.rewards.push_idle
+            facts = StepFacts(
+                depth_changed=push_success,
+                harmful=out_of_workspace or bool(((distances_before < threshold) & (distances >= threshold)).any()),
+                singulated=push_singulated(positions_before, self.task.object_positions(), cfg.rewards.clutter_radius),
+            )
         elif primitive == Primitive.GRASP:
             if grasp_success:
                 self.grasped_placed_object = bool(
-                    self.held_object is not None and distances_before[self.held_object] < self.completion_threshold
+                    self.held_object is not None and distances_before[self.held_object] < threshold
                 )
-                reward = cfg.rewards.grasp_placed if self.grasped_placed_object else cfg.rewards.grasp_success
+            facts = StepFacts(grasped=grasp_success, grasped_placed=self.grasped_placed_object)
         else:
-            reward = place_reward(self._pre_grasp_distances, distances)
+            facts = StepFacts(place_progress=place_reward(self._pre_grasp_distances, distances))
             self.held_object = None
+        reward = step_reward(primitive, facts, cfg.rewards)
 
         previous_action = self._visited[-1][2] if self._visited else None  # the step before this one
         obs = dict(

@@ -22,7 +22,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 
 from rearrange.envs.actions import Primitive
-from rearrange.envs.rewards import RewardConfig, goal_distances
+from rearrange.envs.rewards import RewardConfig, StepFacts, goal_distances, step_reward
 
 SCENE_KEYS = ("color_heightmap", "depth_heightmap", "object_positions", "object_mask")
 GOAL_KEYS = {"color_heightmap": "goal_color_heightmap", "depth_heightmap": "goal_depth_heightmap"}
@@ -42,7 +42,7 @@ def hindsight_grasp_reward(
     before = transition["object_positions"][held].double().numpy()
     there = scene_positions[held].double().numpy()
     placed = float(goal_distances(before[None], there[None])[0]) < threshold
-    return rewards.grasp_placed if placed else rewards.grasp_success
+    return step_reward(Primitive.GRASP, StepFacts(grasped=True, grasped_placed=placed), rewards)
 
 
 def relabel_grasp(
