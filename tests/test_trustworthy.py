@@ -341,13 +341,13 @@ def test_export_writes_a_small_policy_file_that_eval_and_demo_use(trained_run, t
 
 
 def test_a_trained_policy_plays_with_the_skip_tried_radius_it_is_given(trained_run):
-    from rearrange.modules.actor import PrimitiveMask
+    from rearrange.modules.actor import SkipTriedRepeats
     from rearrange.policies.spec import PolicySpec
 
     def skip_radius(spec):
         opened = spec.open()
-        masker = next(m for m in opened.for_env(None).actor.modules() if isinstance(m, PrimitiveMask))
-        return masker.skip_tried_radius, opened.identity
+        rules = [m for m in opened.for_env(None).actor.modules() if isinstance(m, SkipTriedRepeats)]
+        return (rules[0].skip_tried_radius if rules else None), opened.identity
 
     assert skip_radius(PolicySpec(checkpoint=str(trained_run))) == (
         None,

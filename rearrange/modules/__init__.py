@@ -11,6 +11,8 @@ from rearrange.lazy import lazy_getattr
 _LAZY = {
     "GoalMatch": "actor",
     "PrimitiveMask": "actor",
+    "SkipTriedRepeats": "actor",
+    "SkipGraspsOn": "actor",
     "RearrangeActor": "actor",
     "action_spec": "actor",
     "add_exploration": "actor",

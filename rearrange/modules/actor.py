@@ -1,15 +1,20 @@
 """Greedy and epsilon-greedy actors over the flat (primitive, rotation, row, col) action space.
 
-``RearrangeActor`` is a ``TensorDictSequential`` of three TorchRL modules:
+``RearrangeActor`` is a ``TensorDictSequential`` of TorchRL modules:
 
 1. the Q network (``RearrangeQNet``): observations -> ``action_value`` [*B, 3, R, H, W];
-2. ``PrimitiveMask`` (a ``TensorDictModule``): sets every illegal primitive's whole [R, H, W] block to
-   -inf using ``primitive_mask`` [*B, 3] and flattens -> ``masked_action_value`` [*B, 3*R*H*W], and the
+2. the skip rules switched on, each a ``TensorDictModule`` writing a bool [*B, 3, R, H, W] mask of
+   the actions it skips under its own key (``skip_tried``, ``skip_put_backs``, ``skip_goal_match``;
+   below);
+3. ``PrimitiveMask`` (a TensorDict module reading its masks by name): sets every illegal primitive's
+   whole [R, H, W] block to -inf using ``primitive_mask`` [*B, 3] (and the env's ``rotation_mask``),
+   skips the union of the skip masks, and flattens -> ``masked_action_value`` [*B, 3*R*H*W] and the
    matching flat ``action_mask`` [*B, 3*R*H*W] (what ``EGreedyModule`` wants);
-3. TorchRL's ``QValueModule`` in categorical mode -> ``action`` int64 [*B] (the flat index of
+4. TorchRL's ``QValueModule`` in categorical mode -> ``action`` int64 [*B] (the flat index of
    ``rearrange.envs.actions.encode_action``) and ``chosen_action_value`` [*B, 1].
 
-``skip_tried_radius`` (off by default): also masks every action that repeats one of the env's
+``skip_tried_radius`` (off by default; ``SkipTriedRepeats``, and ``SkipGraspsOn`` of the
+``put_back_mask``): also masks every action that repeats one of the env's
 ``tried_actions`` (an action already taken in this episode from a scene that looks like the current
 one): the same primitive and rotation (for GRASP, either of its two symmetric rotations) within that
 many pixels. The simulation is deterministic, so such a repeat would lead where it led before; without
@@ -18,7 +23,7 @@ nothing until the step limit. It also skips every GRASP, in any rotation, on the
 ``put_back_mask`` (the footprints of objects that a PLACE put back where they were grasped, while their
 surroundings stay unchanged): grasped anywhere, such an object is put back again.
 
-``goal_match`` (``GoalMatch``, off by default): also masks every GRASP on a pixel where the scene
+``goal_match`` (``GoalMatch`` and ``SkipGraspsOn`` of its mask, off by default): also masks every GRASP on a pixel where the scene
 already matches the goal, Eq. 3's similarity s of the pooled heightmaps at or above a threshold. Eq. 3
 only weakens the GRASP head's features there, so a head can still rank such a GRASP first; the rule
 makes it illegal. Like the other skips it reads observations only (two heightmaps), never the
@@ -33,7 +38,8 @@ from __future__ import annotations
 import math
 
 import torch
-from tensordict.nn import TensorDictModule, TensorDictSequential
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
 from tensordict.utils import NestedKey
 from torch import nn
 from torchrl.data import Categorical
@@ -147,53 +153,69 @@ def mask_action_values(
     return masked.flatten(-4), mask.flatten(-4)
 
 
-class PrimitiveMask(nn.Module):
-    """``mask_action_values`` as a module (wrap it in a ``TensorDictModule``).
+class SkipTriedRepeats(nn.Module):
+    """A skip rule: (``action_value`` [*B, 3, R, H, W], the env's ``tried_actions`` [*B, K]) -> bool
+    [*B, 3, R, H, W], the repeats within ``radius`` pixels of an action already taken from a scene that
+    looks like the current one (``tried_repeats``)."""
 
-    Its inputs are the Q maps, ``primitive_mask``, then, each where switched on and in this order: the
-    env's ``rotation_mask``; with ``skip_tried_radius`` (pixels; None: off) its ``tried_actions``, whose
-    repeats are skipped (``tried_repeats``), and, with ``put_backs``, its ``put_back_mask``, whose
-    GRASPs are skipped (``put_back_grasps``); with ``goal_match``, ``GoalMatch``'s mask, whose GRASPs
-    are skipped too.
-    """
+    def __init__(self, radius: float):
+        super().__init__()
+        if not radius >= 0:
+            raise ValueError(f"skip_tried_radius={radius!r} must be >= 0 pixels")
+        self.skip_tried_radius = radius
+
+    def forward(self, action_value: torch.Tensor, tried_actions: torch.Tensor) -> torch.Tensor:
+        return tried_repeats(tried_actions, tuple(action_value.shape[-4:]), self.skip_tried_radius)
+
+
+class SkipGraspsOn(nn.Module):
+    """A skip rule: (``action_value`` [*B, 3, R, H, W], a pixel mask bool [*B, 1, H, W]: the env's
+    ``put_back_mask`` or ``GoalMatch``'s) -> bool [*B, 3, R, H, W], every GRASP on a marked pixel
+    (``put_back_grasps``)."""
+
+    def forward(self, action_value: torch.Tensor, pixel_mask: torch.Tensor) -> torch.Tensor:
+        if tuple(pixel_mask.shape[:-3]) != tuple(action_value.shape[:-4]):
+            raise ValueError(
+                f"pixel mask {tuple(pixel_mask.shape)} does not match action_value "
+                f"{tuple(action_value.shape)}: expected [*B, 1, H, W] with the same batch"
+            )
+        return put_back_grasps(pixel_mask, tuple(action_value.shape[-4:]))
+
+
+class PrimitiveMask(TensorDictModuleBase):
+    """``mask_action_values`` as a TensorDict module that reads its masks by name: the Q maps
+    (``action_value_key``), ``primitive_mask_key``, the env's ``rotation_mask_key`` (None: masked by
+    primitive only) and each of ``skip_keys`` (bool [*B, 3, R, H, W], written by the skip rules before
+    it: ``SkipTriedRepeats``, ``SkipGraspsOn``), whose union is skipped; writes ``out_keys`` (the
+    flat masked Q values and the flat action mask)."""
 
     def __init__(
         self,
-        skip_tried_radius: float | None = None,
-        put_backs: bool = True,
-        rotation_mask: bool = True,
-        goal_match: bool = False,
+        action_value_key: NestedKey = "action_value",
+        primitive_mask_key: NestedKey = "primitive_mask",
+        rotation_mask_key: NestedKey | None = "rotation_mask",
+        skip_keys: tuple = (),
+        out_keys: tuple = ("masked_action_value", "action_mask"),
     ):
         super().__init__()
-        if skip_tried_radius is not None and not skip_tried_radius >= 0:
-            raise ValueError(f"skip_tried_radius={skip_tried_radius!r} must be >= 0 pixels or None (off)")
-        self.skip_tried_radius = skip_tried_radius
-        self.put_backs = put_backs and skip_tried_radius is not None
-        self.rotation_mask = rotation_mask
-        self.goal_match = goal_match
+        self.action_value_key, self.primitive_mask_key = action_value_key, primitive_mask_key
+        self.rotation_mask_key, self.skip_keys = rotation_mask_key, tuple(skip_keys)
+        optional = [rotation_mask_key] if rotation_mask_key is not None else []
+        self.in_keys = [action_value_key, primitive_mask_key, *optional, *self.skip_keys]
+        self.out_keys = list(out_keys)
 
-    def forward(self, action_value: torch.Tensor, primitive_mask: torch.Tensor, *masks: torch.Tensor):
-        expected = self.rotation_mask + (self.skip_tried_radius is not None) + self.put_backs + self.goal_match
-        if len(masks) != expected:
-            raise ValueError(f"PrimitiveMask expected {expected} masks after primitive_mask, got {len(masks)}")
-        masks = list(masks)
-        rotation_mask = masks.pop(0) if self.rotation_mask else None
-        shape = tuple(action_value.shape[-4:])
-        skipped = []
-        if self.skip_tried_radius is not None:
-            skipped.append(tried_repeats(masks.pop(0), shape, self.skip_tried_radius))
-        for _ in range(self.put_backs + self.goal_match):  # pixel masks of GRASPs to skip
-            pixel_mask = masks.pop(0)
-            if tuple(pixel_mask.shape[:-3]) != tuple(action_value.shape[:-4]):
-                raise ValueError(
-                    f"pixel mask {tuple(pixel_mask.shape)} does not match action_value "
-                    f"{tuple(action_value.shape)}: expected [*B, 1, H, W] with the same batch"
-                )
-            skipped.append(put_back_grasps(pixel_mask, shape))
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        rotation_mask = None if self.rotation_mask_key is None else tensordict.get(self.rotation_mask_key)
         union = None
-        for skip in skipped:
+        for key in self.skip_keys:
+            skip = tensordict.get(key)
             union = skip if union is None else union | skip
-        return mask_action_values(action_value, primitive_mask, rotation_mask, union)
+        masked, mask = mask_action_values(
+            tensordict.get(self.action_value_key), tensordict.get(self.primitive_mask_key), rotation_mask, union
+        )
+        tensordict.set(self.out_keys[0], masked)
+        tensordict.set(self.out_keys[1], mask)
+        return tensordict
 
 
 def action_spec(num_rotations: int, height: int, width: int, device=None) -> Categorical:
@@ -257,29 +279,39 @@ class RearrangeActor(TensorDictSequential):
             )
         height = width = side
         spec = action_spec(num_rotations, height, width, device)  # the actor's own, without a live mask
-        mask_keys = [primitive_mask_key] + ([rotation_mask_key] if rotation_mask_key is not None else [])
+        # the skip rules, each a TensorDict module that writes its mask under its own key
+        skips, skip_keys = [], []
         if skip_tried_radius is not None:
-            mask_keys += [tried_actions_key] + ([put_back_mask_key] if put_back_mask_key is not None else [])
-        matcher = []
+            skips.append(
+                TensorDictModule(
+                    SkipTriedRepeats(skip_tried_radius), [action_value_key, tried_actions_key], ["skip_tried"]
+                )
+            )
+            skip_keys.append("skip_tried")
+            if put_back_mask_key is not None:
+                skips.append(
+                    TensorDictModule(SkipGraspsOn(), [action_value_key, put_back_mask_key], ["skip_put_backs"])
+                )
+                skip_keys.append("skip_put_backs")
         if goal_match is not None:
-            matcher = [TensorDictModule(goal_match.to(device), in_keys=list(heightmap_keys), out_keys=[goal_match_key])]
-            mask_keys += [goal_match_key]
-        masker = TensorDictModule(
-            PrimitiveMask(
-                skip_tried_radius,
-                put_backs=put_back_mask_key is not None,
-                rotation_mask=rotation_mask_key is not None,
-                goal_match=goal_match is not None,
-            ),
-            in_keys=[action_value_key, *mask_keys],
-            out_keys=[masked_action_value_key, action_mask_key],
+            skips.append(
+                TensorDictModule(goal_match.to(device), in_keys=list(heightmap_keys), out_keys=[goal_match_key])
+            )
+            skips.append(TensorDictModule(SkipGraspsOn(), [action_value_key, goal_match_key], ["skip_goal_match"]))
+            skip_keys.append("skip_goal_match")
+        masker = PrimitiveMask(
+            action_value_key,
+            primitive_mask_key,
+            rotation_mask_key,
+            skip_keys,
+            out_keys=(masked_action_value_key, action_mask_key),
         )
         greedy = QValueModule(
             action_value_key=masked_action_value_key,
             spec=spec,
             out_keys=[action_key, masked_action_value_key, "chosen_action_value"],
         )
-        super().__init__(qnet, *matcher, masker, greedy)
+        super().__init__(qnet, *skips, masker, greedy)
         self.spec_ = spec
         self.action_dims = (num_rotations, height, width)
         self.action_mask_key = action_mask_key
