@@ -182,10 +182,6 @@ def _open_policy(args):
         device=args.device,
         trust_checkpoint=args.trust_checkpoint,
         seed=args.seed,
-        skip_tried_radius=args.skip_tried_radius,
-        place_template=args.place_template,
-        place_occupancy_weight=args.place_occupancy_weight,
-        tried_put_backs=args.tried_put_backs,
         decision_overrides=tuple(args.decision),
     )
     opened = spec.open()
@@ -207,70 +203,15 @@ def _add_policy_arguments(p: argparse.ArgumentParser):
         help="read a checkpoint of an earlier version (format 1, pickled): only for runs you made",
     )
     p.add_argument(
-        "--skip-tried-radius",
-        default="trained",
-        type=_skip_radius,
-        metavar="{trained,off,M}",
-        help="a trained policy skips repeats (within M metres) of actions already taken from a scene that "
-        "looks like the current one: 'trained' (default) as its run's policy.skip_tried_radius, 'off', or M",
-    )
-    p.add_argument(
-        "--place-template",
-        default="trained",
-        metavar="{trained,window,lifted,outlined}",
-        help="a trained policy's Eq. 4 template: 'trained' (default) as its run's model.place_template, "
-        "'window' (the whole crop around the grasp), 'lifted' (the pixels the grasp lifted) or 'outlined' "
-        "(those with a ring of bare table around them)",
-    )
-    p.add_argument(
-        "--place-occupancy-weight",
-        default="trained",
-        type=_trained_or_weight,
-        metavar="{trained,W}",
-        help="a trained policy's weight of Eq. 4's occupancy term (Q = similarity - W * occupancy): "
-        "'trained' (default) as its run's model.place_occupancy_weight, or W > 0",
-    )
-    p.add_argument(
-        "--tried-put-backs",
-        default="trained",
-        metavar="{trained,on,off}",
-        help="whether the env marks the objects that were put back where they were grasped, whose GRASPs "
-        "a trained policy that skips tried actions skips: 'trained' (default) as its run's env.tried_put_backs, "
-        "'on' or 'off'",
-    )
-    p.add_argument(
         "--decision",
         action="append",
         default=[],
         type=_decision_item,
         metavar="KEY=VALUE",
         help="a trained policy plays with another value of one of its run's decision keys, the config values "
-        "no weight depends on (rearrange.policies.checkpoint.DECISION_KEYS), e.g. model.place_pixel_stride=2 or "
-        "policy.goal_match_threshold=0.9 (null: off); repeatable",
+        "no weight depends on (rearrange.policies.checkpoint.DECISION_KEYS), e.g. model.place_template=lifted, "
+        "policy.skip_tried_radius=null (off), env.tried_put_backs=true or policy.goal_match_threshold=0.9; repeatable",
     )
-
-
-def _word_or_number(words: tuple, valid, what: str):
-    """An argparse type: one of ``words`` as given, else a float for which ``valid`` holds (``what``
-    names the numbers allowed, for the error)."""
-    allowed = ", ".join(repr(w) for w in words)
-
-    def parse(text: str):
-        if text in words:
-            return text
-        try:
-            value = float(text)
-        except ValueError:
-            value = float("nan")
-        if not valid(value):
-            raise argparse.ArgumentTypeError(f"{text!r} is not {allowed} or {what}")
-        return value
-
-    return parse
-
-
-_skip_radius = _word_or_number(("trained", "off"), lambda r: r >= 0, "a radius >= 0 in metres")
-_trained_or_weight = _word_or_number(("trained",), lambda w: 0 < w < float("inf"), "a finite weight > 0")
 
 
 def _decision_item(text: str) -> tuple:
@@ -667,8 +608,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+REMOVED_FLAGS = {
+    "--skip-tried-radius": "policy.skip_tried_radius=M (or null: off)",
+    "--place-template": "model.place_template=NAME",
+    "--place-occupancy-weight": "model.place_occupancy_weight=W",
+    "--tried-put-backs": "env.tried_put_backs=true (or false)",
+}
+"""Flags that duplicated ``--decision``: each is refused, naming its ``--decision`` form."""
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    for arg in argv:
+        flag = arg.split("=", 1)[0]
+        if flag in REMOVED_FLAGS:
+            print(f"rearrange: error: {flag} was removed: give --decision {REMOVED_FLAGS[flag]}", file=sys.stderr)
+            return 2
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as exit_:  # argparse's usage errors (status 2) and --help (0): a status, not an exception

@@ -123,15 +123,16 @@ def test_bad_configuration_is_a_clear_error(capsys):
     assert "--num-objects: 0 is out of range" in capsys.readouterr().err
     assert main(["eval", "--scenario", "swap", "--num-objects", "4", "--episodes", "1"]) == 2
     assert "exactly 3" in capsys.readouterr().err
-    assert main(["eval", "--skip-tried-radius", "near", "--episodes", "1"]) == 2  # refused before anything runs
-    assert "'near' is not 'trained', 'off' or a radius" in capsys.readouterr().err
-    assert main(["eval", "--skip-tried-radius", "0.02", "--episodes", "1"]) == 2  # the oracle has no such rule
-    assert "is for a trained policy" in capsys.readouterr().err
-    for bad in ("heavy", "0", "-1", "inf"):
-        assert main(["eval", "--place-occupancy-weight", bad, "--episodes", "1"]) == 2
-        err = capsys.readouterr().err
-        assert f"'{bad}' is not 'trained' or a finite weight > 0" in err
-    assert main(["eval", "--place-occupancy-weight", "3", "--episodes", "1"]) == 2  # the oracle has no Eq. 4
+    # the flags that duplicated --decision are refused, naming their --decision form
+    for flag, form in (
+        ("--skip-tried-radius", "--decision policy.skip_tried_radius="),
+        ("--place-template", "--decision model.place_template="),
+        ("--place-occupancy-weight", "--decision model.place_occupancy_weight="),
+        ("--tried-put-backs", "--decision env.tried_put_backs="),
+    ):
+        assert main(["eval", flag, "3", "--episodes", "1"]) == 2
+        assert f"{flag} was removed: give {form}" in capsys.readouterr().err
+    assert main(["eval", "--decision", "policy.skip_tried_radius=0.02", "--episodes", "1"]) == 2  # oracle: no rule
     assert "is for a trained policy" in capsys.readouterr().err
     assert main(["eval", "--decision", "policy.goal_match_threshold=0.95", "--episodes", "1"]) == 2  # grasps by state
     assert "is for a trained policy" in capsys.readouterr().err

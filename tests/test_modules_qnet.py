@@ -183,9 +183,9 @@ def test_keys_can_be_renamed_and_switches_toggled():
         with pytest.raises(ValueError, match="grasp_correlation"):
             net.set_switches(grasp_correlation="sometimes")
         assert net.grasp_correlation  # a bad value changes nothing
-        with pytest.warns(DeprecationWarning, match=r"use qnet.set_switches\(grasp_correlation=...\)"):
-            net.grasp_correlation = False  # the old attribute setter, kept for one release
-        assert net.set_switches(grasp_correlation=True) is net and net.grasp_correlation
+        with pytest.raises(AttributeError, match="grasp_correlation"):
+            net.grasp_correlation = False  # read-only: set_switches or switched change it
+        assert net.set_switches(grasp_correlation=False) is net and not net.grasp_correlation
     torch.testing.assert_close(q_on[:, 0], q_off[:, 0])  # PUSH does not use either
     assert not torch.allclose(q_on[:, 1], q_off[:, 1]) and not torch.allclose(q_on[:, 2], q_off[:, 2])
     with pytest.raises(ValueError, match=r"unknown input role\(s\) \['colour'\]"):

@@ -340,6 +340,13 @@ def test_export_writes_a_small_policy_file_that_eval_and_demo_use(trained_run, t
     assert "not a rearrange policy file" in capsys.readouterr().err
 
 
+def _decided(trained_run, **decision):
+    """The PolicySpec of ``trained_run`` playing with ``decision`` ({"model.place_template": ...})."""
+    from rearrange.policies.spec import PolicySpec
+
+    return PolicySpec(checkpoint=str(trained_run), decision_overrides=tuple(decision.items()))
+
+
 def test_a_trained_policy_plays_with_the_skip_tried_radius_it_is_given(trained_run):
     from rearrange.modules.actor import SkipTriedRepeats
     from rearrange.policies.spec import PolicySpec
@@ -349,24 +356,17 @@ def test_a_trained_policy_plays_with_the_skip_tried_radius_it_is_given(trained_r
         rules = [m for m in opened.for_env(None).actor.modules() if isinstance(m, SkipTriedRepeats)]
         return (rules[0].skip_tried_radius if rules else None), opened.identity
 
-    assert skip_radius(PolicySpec(checkpoint=str(trained_run))) == (
-        None,
-        skip_radius(PolicySpec(checkpoint=str(trained_run), skip_tried_radius="off"))[1],
-    )
-    radius, identity = skip_radius(PolicySpec(checkpoint=str(trained_run), skip_tried_radius=0.014))
+    off = _decided(trained_run, **{"policy.skip_tried_radius": None})
+    assert skip_radius(PolicySpec(checkpoint=str(trained_run))) == (None, skip_radius(off)[1])
+    radius, identity = skip_radius(_decided(trained_run, **{"policy.skip_tried_radius": 0.014}))
     assert radius == pytest.approx(0.014 * 64 / 0.448)  # metres -> pixels of the run's 64-pixel heightmaps
     assert "skipping tried actions within 0.014 m" in identity  # a resumed protocol will not mix the two
     with pytest.raises(ValueError, match="is for a trained policy"):
-        PolicySpec("oracle", skip_tried_radius=0.02)
-    with pytest.raises(ValueError, match="give 'trained', 'off' or a radius"):
-        PolicySpec(checkpoint=str(trained_run), skip_tried_radius="near")
+        PolicySpec("oracle", decision_overrides=(("policy.skip_tried_radius", 0.02),))
+    with pytest.raises(ValueError, match="policy.skip_tried_radius='near' has the wrong type"):
+        _decided(trained_run, **{"policy.skip_tried_radius": "near"}).open()
     from rearrange.policies import TrainedPolicy
 
-    with pytest.warns(DeprecationWarning, match="decision="):  # the old keyword still plays
-        assert (
-            TrainedPolicy(trained_run, device="cpu", skip_tried_radius=(0.014,)).config.policy.skip_tried_radius
-            == 0.014
-        )
     with pytest.raises(ValueError, match=r"\['model.backbone'\] cannot change without retraining"):
         TrainedPolicy(trained_run, device="cpu", decision={"model.backbone": "resnet50"})
 
@@ -376,18 +376,18 @@ def test_a_trained_policy_plays_with_the_place_template_it_is_given(trained_run)
 
     trained = PolicySpec(checkpoint=str(trained_run)).open()
     assert trained.for_env(None).qnet.place_head.template.name == "window"  # the run's (cpu.yaml's default)
-    lifted = PolicySpec(checkpoint=str(trained_run), place_template="lifted").open()
+    lifted = _decided(trained_run, **{"model.place_template": "lifted"}).open()
     assert lifted.for_env(None).qnet.place_head.template.name == "lifted"
     assert "Eq. 4 template 'lifted'" in lifted.identity and "template" not in trained.identity
-    outlined = PolicySpec(checkpoint=str(trained_run), place_template="outlined").open()
+    outlined = _decided(trained_run, **{"model.place_template": "outlined"}).open()
     assert outlined.for_env(None).qnet.place_head.template.name == "outlined"
-    colours = PolicySpec(checkpoint=str(trained_run), decision_overrides=(("model.place_colour_levels", 6),)).open()
+    colours = _decided(trained_run, **{"model.place_colour_levels": 6}).open()
     assert colours.for_env(None).qnet.network.place_trunks.colour_levels == 6
     assert trained.for_env(None).qnet.network.place_trunks.colour_levels is None
-    with pytest.raises(ValueError, match=r"allowed \['trained', 'window', 'lifted', 'outlined'\]"):
-        PolicySpec(checkpoint=str(trained_run), place_template="object")
-    with pytest.raises(ValueError, match="is for a trained policy"):
-        PolicySpec("oracle", place_template="lifted")
+    with pytest.raises(
+        ValueError, match=r"place_template='object' is not supported: allowed \['window', 'lifted', 'outlined'\]"
+    ):
+        _decided(trained_run, **{"model.place_template": "object"}).open()
 
 
 def test_a_trained_policy_plays_with_the_place_occupancy_weight_it_is_given(trained_run):
@@ -395,14 +395,12 @@ def test_a_trained_policy_plays_with_the_place_occupancy_weight_it_is_given(trai
 
     trained = PolicySpec(checkpoint=str(trained_run)).open()
     assert trained.for_env(None).qnet.place_head.occupancy_weight == 1.0  # the run's (the paper's)
-    heavy = PolicySpec(checkpoint=str(trained_run), place_occupancy_weight=3).open()
+    heavy = _decided(trained_run, **{"model.place_occupancy_weight": 3.0}).open()
     assert heavy.for_env(None).qnet.place_head.occupancy_weight == 3.0
     assert "occupancy weight 3" in heavy.identity and "occupancy" not in trained.identity
-    for bad in (0, -1.0, float("inf"), "heavy"):
-        with pytest.raises(ValueError, match="must be 'trained' or a finite weight > 0"):
-            PolicySpec(checkpoint=str(trained_run), place_occupancy_weight=bad)
-    with pytest.raises(ValueError, match="is for a trained policy"):
-        PolicySpec("oracle", place_occupancy_weight=2.0)
+    for bad in (0.0, -1.0, float("inf")):
+        with pytest.raises(ValueError, match="place_occupancy_weight"):
+            _decided(trained_run, **{"model.place_occupancy_weight": bad}).open()
 
 
 def test_a_trained_policy_skips_grasps_where_the_goal_matches_when_told(trained_run):
@@ -454,8 +452,7 @@ def test_a_trained_policy_plays_with_any_decision_key_it_is_given(trained_run):
     with pytest.raises(ValueError, match="given twice"):
         PolicySpec(
             checkpoint=str(trained_run),
-            place_template="lifted",
-            decision_overrides=(("model.place_template", "window"),),
+            decision_overrides=(("model.place_template", "lifted"), ("model.place_template", "window")),
         )
     with pytest.raises(ValueError, match=r"place_crop_cells=4 must be an odd integer"):
         PolicySpec(checkpoint=str(trained_run), decision_overrides=(("model.place_crop_cells", 4),)).open()
@@ -469,13 +466,13 @@ def test_a_trained_policy_plays_in_envs_with_the_tried_put_backs_it_is_given(tra
     trained = PolicySpec(checkpoint=str(trained_run)).open()
     assert trained.env_overrides["tried_put_backs"] is False and "put-backs" not in trained.identity
     with pytest.raises(ValueError, match="changes nothing for a policy that skips no tried actions"):
-        PolicySpec(checkpoint=str(trained_run), tried_put_backs="on").open()  # cpu.yaml skips none
-    on = PolicySpec(checkpoint=str(trained_run), tried_put_backs="on", skip_tried_radius=0.02).open()
+        _decided(trained_run, **{"env.tried_put_backs": True}).open()  # cpu.yaml skips none
+    on = _decided(trained_run, **{"env.tried_put_backs": True, "policy.skip_tried_radius": 0.02}).open()
     assert on.env_overrides["tried_put_backs"] is True and "put-back footprints skipped" in on.identity
-    with pytest.raises(ValueError, match="give 'trained', 'on' or 'off'"):
-        PolicySpec(checkpoint=str(trained_run), tried_put_backs="yes")
+    with pytest.raises(ValueError, match="env.tried_put_backs='yes' must be true or false"):
+        _decided(trained_run, **{"env.tried_put_backs": "yes"}).open()
     with pytest.raises(ValueError, match="is for a trained policy"):
-        PolicySpec("oracle", tried_put_backs="on")
+        PolicySpec("oracle", decision_overrides=(("env.tried_put_backs", True),))
 
 
 def test_trained_policy_protocol_on_two_workers_gives_the_records_of_one(trained_run, tmp_path):

@@ -152,25 +152,15 @@ class RearrangeQNetwork(nn.Module):
         )
         self.similarity_goal_cache = FeatureCache()
 
-    # ablation switches (QNetConfig's grasp_correlation, place_depth_correlation): read here, changed
-    # on a built network only through set_switches / switched
+    # ablation switches (QNetConfig's grasp_correlation, place_depth_correlation): read-only here,
+    # changed on a built network through set_switches (for good) or switched (for a block)
     @property
     def grasp_correlation(self) -> bool:
         return self.grasp_head.grasp_correlation
 
-    @grasp_correlation.setter
-    def grasp_correlation(self, on: bool) -> None:
-        _deprecated_setter("grasp_correlation")
-        self.set_switches(grasp_correlation=on)
-
     @property
     def place_depth_correlation(self) -> bool:
         return self.place_head.place_depth_correlation
-
-    @place_depth_correlation.setter
-    def place_depth_correlation(self, on: bool) -> None:
-        _deprecated_setter("place_depth_correlation")
-        self.set_switches(place_depth_correlation=on)
 
     def set_switches(self, *, grasp_correlation=None, place_depth_correlation=None) -> "RearrangeQNetwork":
         """Turn the ablation switches of a built network on or off (None: keep): Eq. 3's subtraction in
@@ -637,19 +627,9 @@ class RearrangeQNet(TensorDictModule):
     def grasp_correlation(self) -> bool:
         return self.module.grasp_correlation
 
-    @grasp_correlation.setter
-    def grasp_correlation(self, on: bool) -> None:
-        _deprecated_setter("grasp_correlation")
-        self.module.set_switches(grasp_correlation=on)
-
     @property
     def place_depth_correlation(self) -> bool:
         return self.module.place_depth_correlation
-
-    @place_depth_correlation.setter
-    def place_depth_correlation(self, on: bool) -> None:
-        _deprecated_setter("place_depth_correlation")
-        self.module.set_switches(place_depth_correlation=on)
 
     def set_switches(self, **switches) -> "RearrangeQNet":
         """``RearrangeQNetwork.set_switches`` of the wrapped network; returns ``self``."""
@@ -662,16 +642,6 @@ class RearrangeQNet(TensorDictModule):
 
     def reset_goal_cache(self) -> None:
         self.module.reset_goal_cache()
-
-
-def _deprecated_setter(name: str) -> None:
-    import warnings
-
-    warnings.warn(
-        f"setting qnet.{name} is deprecated: use qnet.set_switches({name}=...) or qnet.switched({name}=...)",
-        DeprecationWarning,
-        stacklevel=3,
-    )
 
 
 def _checked_keys(base: Mapping[str, NestedKey], updates: Mapping[str, NestedKey]) -> dict[str, NestedKey]:

@@ -11,7 +11,6 @@ checkpoint with its replay buffer.
 from __future__ import annotations
 
 import json
-import warnings
 from dataclasses import replace
 from pathlib import Path
 
@@ -88,17 +87,8 @@ class TrainedPolicy:
         checkpoint: str | Path | None = None,
         trust_checkpoint: bool = False,
         decision: dict | None = None,
-        skip_tried_radius: tuple = (),
     ):
-        """``decision``: ``DECISION_KEYS`` to play with instead of the run's (``with_decision``).
-        ``skip_tried_radius=(r,)``: deprecated, ``decision={"policy.skip_tried_radius": r}``."""
-        if skip_tried_radius:
-            warnings.warn(
-                "TrainedPolicy(skip_tried_radius=(r,)) is deprecated: give decision={'policy.skip_tried_radius': r}",
-                DeprecationWarning,
-                stacklevel=2,
-            )
-            decision = {**(decision or {}), "policy.skip_tried_radius": skip_tried_radius[0]}
+        """``decision``: ``DECISION_KEYS`` to play with instead of the run's (``with_decision``)."""
         from rearrange.training.checkpoint import CheckpointManager
         from rearrange.training.config import RESUME_OVERRIDABLE, config_differences, config_from_dict
         from rearrange.training.trainer import resolve_device

@@ -18,18 +18,25 @@ POLICY_NAMES = ("oracle", "random", "shipped")
 (``rearrange.policies.shipped``: ``name="shipped"`` is ``policy_file=SHIPPED_POLICY``)."""
 
 
+DESCRIBED_DECISION_KEYS = (
+    "policy.skip_tried_radius",
+    "policy.goal_match_threshold",
+    "policy.goal_match_stride",
+    "policy.goal_match_window",
+    "model.place_template",
+    "model.place_occupancy_weight",
+    "env.tried_put_backs",
+)
+"""The decision keys that ``OpenPolicy.identity`` describes by the values they give the run's config."""
+
+
 @dataclass(frozen=True)
 class PolicySpec:
-    """``name`` ('oracle', 'random' or 'shipped'), unless ``checkpoint`` (a run directory) or ``policy_file``
-    (of ``rearrange export``) is given; ``seed`` seeds the random policy. ``skip_tried_radius``
-    of a trained policy: 'trained' (its run's ``policy.skip_tried_radius``), 'off', or metres;
-    ``place_template``: 'trained' (its run's ``model.place_template``) or one of
-    ``rearrange.modules.config.PLACE_TEMPLATES`` (Eq. 4 has no weights of its own to refit);
-    ``place_occupancy_weight``: 'trained' (its run's ``model.place_occupancy_weight``) or a weight > 0;
-    ``tried_put_backs``: 'trained' (its run's ``env.tried_put_backs``), 'on' or 'off';
-    ``decision_overrides``: ((key, value), ...) of any other ``DECISION_KEYS`` (``--decision KEY=VALUE``,
-    e.g. ``("policy.goal_match_threshold", 0.9)``; the options above are the same thing under their
-    own names)."""
+    """``name`` ('oracle', 'random' or 'shipped'), unless ``checkpoint`` (a run directory) or
+    ``policy_file`` (of ``rearrange export``) is given; ``seed`` seeds the random policy.
+    ``decision_overrides``: ((key, value), ...) of ``DECISION_KEYS`` that a trained policy plays with
+    instead of its run's (``--decision KEY=VALUE``, e.g. ``("model.place_template", "lifted")`` or
+    ``("policy.skip_tried_radius", None)``); the run's config checks the values as a config file's."""
 
     name: str = "oracle"
     checkpoint: str | None = None
@@ -37,10 +44,6 @@ class PolicySpec:
     device: str = "auto"
     trust_checkpoint: bool = False
     seed: int = 0
-    skip_tried_radius: float | str = "trained"
-    place_template: str = "trained"
-    place_occupancy_weight: float | str = "trained"
-    tried_put_backs: str = "trained"
     decision_overrides: tuple = ()
 
     def __post_init__(self):
@@ -52,57 +55,23 @@ class PolicySpec:
             object.__setattr__(self, "policy_file", str(shipped_policy()))
         if not (self.checkpoint or self.policy_file) and self.name not in POLICY_NAMES:
             raise ValueError(f"policy {self.name!r} is unknown: choose one of {', '.join(POLICY_NAMES)}")
-        radius = self.skip_tried_radius
-        if isinstance(radius, str):
-            if radius not in ("trained", "off"):
-                raise ValueError(f"skip_tried_radius={radius!r}: give 'trained', 'off' or a radius in metres")
-        elif isinstance(radius, bool) or not isinstance(radius, (int, float)) or not radius >= 0:
-            raise ValueError(f"skip_tried_radius={radius!r} must be a radius >= 0 (m), 'trained' or 'off'")
-        from rearrange.modules.config import PLACE_TEMPLATES
-
-        if self.place_template not in ("trained", *PLACE_TEMPLATES):
-            raise ValueError(
-                f"place_template={self.place_template!r} is not supported: allowed {['trained', *PLACE_TEMPLATES]}"
-            )
-        weight = self.place_occupancy_weight
-        if weight != "trained" and (
-            isinstance(weight, (bool, str)) or not isinstance(weight, (int, float)) or not 0 < weight < float("inf")
-        ):
-            raise ValueError(f"place_occupancy_weight={weight!r} must be 'trained' or a finite weight > 0")
-        if self.tried_put_backs not in ("trained", "on", "off"):
-            raise ValueError(f"tried_put_backs={self.tried_put_backs!r}: give 'trained', 'on' or 'off'")
         from .checkpoint import DECISION_KEYS
 
-        named = self._named_decision()
         for key, _ in self.decision_overrides:
             if key not in DECISION_KEYS:
                 raise ValueError(f"--decision {key}: not a decision key; allowed {list(DECISION_KEYS)}")
-            if key in named:
-                raise ValueError(f"--decision {key} is given twice (once under its own option)")
         if len(dict(self.decision_overrides)) != len(self.decision_overrides):
             raise ValueError(f"a decision key is given twice in {self.decision_overrides}")
-        if self.decision() and not self.trained:
-            given = ", ".join(f"{key}={value!r}" for key, value in self.decision().items())
+        if self.decision_overrides and not self.trained:
+            given = ", ".join(f"{key}={value!r}" for key, value in self.decision_overrides)
             raise ValueError(
                 f"{given} is for a trained policy (--checkpoint or --policy-file), not the {self.name} policy"
             )
 
     def decision(self) -> dict:
-        """The options given (not 'trained'), as the config values they replace in the trained
-        policy's run (``TrainedPolicy``'s ``decision``)."""
-        return {**self._named_decision(), **dict(self.decision_overrides)}
-
-    def _named_decision(self) -> dict:
-        out = {}
-        if self.skip_tried_radius != "trained":
-            out["policy.skip_tried_radius"] = None if self.skip_tried_radius == "off" else self.skip_tried_radius
-        if self.place_template != "trained":
-            out["model.place_template"] = self.place_template
-        if self.place_occupancy_weight != "trained":
-            out["model.place_occupancy_weight"] = float(self.place_occupancy_weight)
-        if self.tried_put_backs != "trained":
-            out["env.tried_put_backs"] = self.tried_put_backs == "on"
-        return out
+        """The decision keys given, as the config values they replace in the trained policy's run
+        (``TrainedPolicy``'s ``decision``)."""
+        return dict(self.decision_overrides)
 
     @property
     def trained(self) -> bool:
@@ -125,10 +94,10 @@ class PolicySpec:
             kind = "shipped policy" if self.name == "shipped" else "policy file"
             label = f"{kind} {Path(self.policy_file).name}"
             card = policy_card(self.policy_file)
-        if self.tried_put_backs == "on" and trained.config.policy.skip_tried_radius is None:
+        if self.decision().get("env.tried_put_backs") and trained.config.policy.skip_tried_radius is None:
             raise ValueError(
-                "tried_put_backs='on' changes nothing for a policy that skips no tried actions "
-                f"({trained.checkpoint} has policy.skip_tried_radius=None): give a skip_tried_radius in metres too"
+                "env.tried_put_backs=true changes nothing for a policy that skips no tried actions "
+                f"({trained.checkpoint} has policy.skip_tried_radius=None): give --decision policy.skip_tried_radius=M too"
             )
         cells_given = {"policy.goal_match_stride", "policy.goal_match_window"} & set(self.decision())
         if cells_given and trained.config.policy.goal_match_threshold is None:
@@ -151,8 +120,10 @@ class PolicySpec:
                 f", GRASPs skipped where the goal matches (s >= {match.threshold:g} in {match.pixels.stride}-pixel "
                 f"cells, window {match.window})"
             )
-        if self.decision_overrides:
-            identity += ", with " + ", ".join(f"{key}={value!r}" for key, value in self.decision_overrides)
+        # the decision keys the identity does not already describe above, by their values
+        others = [(key, value) for key, value in self.decision_overrides if key not in DESCRIBED_DECISION_KEYS]
+        if others:
+            identity += ", with " + ", ".join(f"{key}={value!r}" for key, value in others)
         return OpenPolicy(label, trained.env_overrides(), identity, _checked(trained), trained.trained_robot, card)
 
 
