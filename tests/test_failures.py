@@ -244,7 +244,9 @@ def test_a_plain_rollout_gives_the_records_of_run_episode(small_env):
     for make_policy in (OraclePolicy, lambda e: RandomLegalPolicy(e, seed=3)):
         env.set_seed(40)
         rollout = env.rollout(env.config.step_limit, policy=make_policy(env), break_when_any_done=True)
-        from_rollout = record_from_episode(rollout, tuple(env.action_shape[1:]), THRESHOLD, "general", 40)
+        from_rollout = record_from_episode(
+            rollout, tuple(env.action_shape[1:]), THRESHOLD, "general", 40, robot="panda"
+        )
         env.set_seed(40)
         played = run_episode(env, make_policy(env))
         a, b = from_rollout.to_dict(), played.to_dict()

@@ -278,60 +278,87 @@ class RearrangeEnv(EnvBase):
         return primitive, rotation, row, col
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        primitive, rotation, row, col = self.validate_action(tensordict.get("action"))
-        cfg = self.config
-        yaw = rotation * 2 * np.pi / cfg.num_rotations
-        x, y = (float(v) for v in pixel_to_world(row, col, self.workspace))
+        action = tensordict.get("action")
+        primitive, rotation, row, col = self.validate_action(action)
         before = self._obs
         positions_before = self.task.object_positions()
         distances_before = goal_distances(positions_before, self.task.goal_positions)
-        grasp_success = push_success = False
         self.grasped_placed_object = False
-
-        if primitive == Primitive.PUSH:
-            direction = np.array([np.cos(yaw), np.sin(yaw)])
-            start = np.array([x, y]) - PUSH_BACKOFF * direction
-            outcome = self.primitives.push(
-                x, y, yaw, self.max_height_near(before["depth_heightmap"], start, PUSH_SUPPORT_RADIUS)
-            )
-        elif primitive == Primitive.GRASP:
-            height = float(before["depth_heightmap"][0, row, col])
-            outcome = self.primitives.grasp(x, y, yaw, height)
-            grasp_success = outcome.grasped
-            if grasp_success:
-                self._hang = outcome.tcp_grasp_height
-                self._pre_grasp_distances = distances_before
-                self.held_object = self._lifted_object()
-        else:
-            support = self.max_height_near(before["depth_heightmap"], np.array([x, y]), PLACE_SUPPORT_RADIUS)
-            outcome = self.primitives.place(x, y, yaw, support, self._hang)
+        outcome = self._execute(primitive, rotation, row, col, before, distances_before)
         self.task.settle(3)
 
         color, depth = self.task.heightmaps()
-        holding = grasp_success  # PUSH and GRASP start with an empty gripper, PLACE empties it
+        holding = outcome.grasped  # PUSH and GRASP start with an empty gripper, PLACE empties it
         evaluation = self.task.evaluate(holding=holding)  # the task decides success and failure (ManiSkill's)
         distances = evaluation["goal_distances"].numpy()
         out_of_workspace = bool(evaluation["fail"])
-        threshold = self.completion_threshold
-        facts = StepFacts()
-        if primitive == Primitive.PUSH:
-            push_success = depth_changed(before["depth_heightmap"], depth, cfg.rewards, self.workspace.resolution)
-            facts = StepFacts(
-                depth_changed=push_success,
-                harmful=out_of_workspace or bool(((distances_before < threshold) & (distances >= threshold)).any()),
-                singulated=push_singulated(positions_before, self.task.object_positions(), cfg.rewards.clutter_radius),
-            )
-        elif primitive == Primitive.GRASP:
-            if grasp_success:
-                self.grasped_placed_object = bool(
-                    self.held_object is not None and distances_before[self.held_object] < threshold
-                )
-            facts = StepFacts(grasped=grasp_success, grasped_placed=self.grasped_placed_object)
-        else:
-            facts = StepFacts(place_progress=place_reward(self._pre_grasp_distances, distances))
-            self.held_object = None
-        reward = step_reward(primitive, facts, cfg.rewards)
+        facts = self._reward_facts(
+            primitive, outcome.grasped, before, depth, positions_before, distances_before, distances, out_of_workspace
+        )
+        reward = step_reward(primitive, facts, self.config.rewards)
+        self._obs = self._observation(before, color, depth, holding, action, primitive, rotation, row, col)
 
+        completed = bool(evaluation["success"])
+        terminated = completed or out_of_workspace
+        truncated = (not terminated) and self.steps >= self.config.episode_step_limit(self.scenario.seed)
+        step_outcome = dict(
+            grasp_success=outcome.grasped,
+            push_success=facts.depth_changed,
+            completed=completed,
+            motion_unreached=not outcome.reached,
+            out_of_workspace=out_of_workspace,
+            max_goal_error=float(distances.max(initial=0.0)),
+            mean_goal_error=float(distances.mean()) if len(distances) else 0.0,
+        )
+        self._update_action_mask(self._obs["rotation_mask"])
+        return self._tensordict(
+            step_outcome, done=terminated or truncated, terminated=terminated, truncated=truncated, reward=reward
+        )
+
+    def _execute(self, primitive, rotation: int, row: int, col: int, before: dict, distances_before):
+        """Run the primitive in physics at the action's pixel and yaw; a successful GRASP remembers
+        what PLACE needs (the hang height, the goal distances before it, the object it lifted)."""
+        yaw = rotation * 2 * np.pi / self.config.num_rotations
+        x, y = (float(v) for v in pixel_to_world(row, col, self.workspace))
+        depth = before["depth_heightmap"]
+        if primitive == Primitive.PUSH:
+            start = np.array([x, y]) - PUSH_BACKOFF * np.array([np.cos(yaw), np.sin(yaw)])
+            return self.primitives.push(x, y, yaw, self.max_height_near(depth, start, PUSH_SUPPORT_RADIUS))
+        if primitive == Primitive.GRASP:
+            outcome = self.primitives.grasp(x, y, yaw, float(depth[0, row, col]))
+            if outcome.grasped:
+                self._hang = outcome.tcp_grasp_height
+                self._pre_grasp_distances = distances_before
+                self.held_object = self._lifted_object()
+            return outcome
+        support = self.max_height_near(depth, np.array([x, y]), PLACE_SUPPORT_RADIUS)
+        return self.primitives.place(x, y, yaw, support, self._hang)
+
+    def _reward_facts(
+        self, primitive, grasped: bool, before: dict, depth, positions_before, distances_before, distances, fail: bool
+    ) -> StepFacts:
+        """What ``step_reward`` decides the step's reward from (``StepFacts``); ``fail``: the task's
+        failure (an object out of the workspace)."""
+        threshold, rewards = self.completion_threshold, self.config.rewards
+        if primitive == Primitive.PUSH:
+            knocked_off = bool(((distances_before < threshold) & (distances >= threshold)).any())
+            return StepFacts(
+                depth_changed=depth_changed(before["depth_heightmap"], depth, rewards, self.workspace.resolution),
+                harmful=fail or knocked_off,
+                singulated=push_singulated(positions_before, self.task.object_positions(), rewards.clutter_radius),
+            )
+        if primitive == Primitive.GRASP:
+            self.grasped_placed_object = bool(
+                grasped and self.held_object is not None and distances_before[self.held_object] < threshold
+            )
+            return StepFacts(grasped=grasped, grasped_placed=self.grasped_placed_object)
+        facts = StepFacts(place_progress=place_reward(self._pre_grasp_distances, distances))
+        self.held_object = None
+        return facts
+
+    def _observation(self, before: dict, color, depth, holding: bool, action, primitive, rotation, row, col) -> dict:
+        """The observation after a step: the new heightmaps, what is legal now, the tried actions and
+        put-back footprints, and the pre-grasp view a GRASP leaves (a PLACE clears it)."""
         previous_action = self._visited[-1][2] if self._visited else None  # the step before this one
         obs = dict(
             before,
@@ -340,10 +367,10 @@ class RearrangeEnv(EnvBase):
             holding=np.array([holding]),
             primitive_mask=np.array([not holding, not holding, holding]),
             rotation_mask=self._rotation_mask(holding),
-            tried_actions=self._tried_actions(before, depth, holding, tensordict.get("action")),
+            tried_actions=self._tried_actions(before, depth, holding, action),
             put_back_mask=self._put_back_mask(before, depth, holding, previous_action, primitive, row, col),
         )
-        if primitive == Primitive.GRASP and grasp_success:
+        if primitive == Primitive.GRASP and holding:
             obs.update(
                 grasp_color_heightmap=before["color_heightmap"],
                 grasp_depth_heightmap=before["depth_heightmap"],
@@ -357,24 +384,7 @@ class RearrangeEnv(EnvBase):
             )
         self.steps += 1
         obs["step_count"] = np.array([self.steps], np.int64)
-        self._obs = obs
-
-        completed = bool(evaluation["success"])
-        terminated = completed or out_of_workspace
-        truncated = (not terminated) and self.steps >= cfg.episode_step_limit(self.scenario.seed)
-        outcome = dict(
-            grasp_success=grasp_success,
-            push_success=push_success,
-            completed=completed,
-            motion_unreached=not outcome.reached,
-            out_of_workspace=out_of_workspace,
-            max_goal_error=float(distances.max(initial=0.0)),
-            mean_goal_error=float(distances.mean()) if len(distances) else 0.0,
-        )
-        self._update_action_mask(obs["rotation_mask"])
-        return self._tensordict(
-            outcome, done=terminated or truncated, terminated=terminated, truncated=truncated, reward=reward
-        )
+        return obs
 
     def _tried_actions(self, before: dict, depth: np.ndarray, holding: bool, action) -> np.ndarray:
         """``tried_actions`` of the scene after ``action`` (module doc); records the step it ends."""
