@@ -1,4 +1,4 @@
-"""Command line: ``rearrange demo | eval | train | export | sweep | bench | scene``.
+"""Command line: ``rearrange demo | eval | train | export | sweep | config | scene | bench``.
 
 Bad input (an unknown or out-of-range value, a malformed or missing file, a checkpoint that cannot be
 used) ends with exit status 2 and one line naming the value and what is allowed, before anything
@@ -454,10 +454,8 @@ BENCHMARKS = {
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="rearrange", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-
+def _add_demo_command(sub) -> None:
+    """The ``rearrange demo`` command's arguments."""
     demo = sub.add_parser("demo", help="run one episode and write a video of it")
     _add_env_arguments(demo)
     _add_policy_arguments(demo)
@@ -473,6 +471,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--no-motion", action="store_true", help="one frame per primitive (no robot motion frames)")
     demo.set_defaults(func=cmd_demo)
 
+
+def _add_eval_command(sub) -> None:
+    """The ``rearrange eval`` command's arguments."""
     ev = sub.add_parser("eval", help="evaluate a policy on seeded scenarios and write JSON")
     _add_env_arguments(ev)
     _add_policy_arguments(ev)
@@ -533,6 +534,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ev.set_defaults(func=cmd_eval)
 
+
+def _add_train_command(sub) -> None:
+    """The ``rearrange train`` command's arguments."""
     train = sub.add_parser("train", help="train the Q network by self-supervised trial and error")
     train.add_argument("--config", default="experiments/cpu.yaml", help="experiment YAML (see experiments/)")
     train.add_argument("--run-dir", default=None, help="where checkpoints and logs go (default runs/NAME)")
@@ -551,6 +555,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     train.set_defaults(func=cmd_train)
 
+
+def _add_export_command(sub) -> None:
+    """The ``rearrange export`` command's arguments."""
     export = sub.add_parser("export", help="write a trained run's network and config as a small policy file")
     export.add_argument("run_dir", metavar="RUN_DIR", help="the training run")
     export.add_argument("--out", required=True, help="the policy file to write (e.g. policy.pt)")
@@ -562,11 +569,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     export.set_defaults(func=cmd_export)
 
+
+def _add_sweep_command(sub) -> None:
+    """The ``rearrange sweep`` command's arguments."""
     sweep = sub.add_parser("sweep", help="train a grid of experiment configs sequentially and collect results")
     sweep.add_argument("sweep", help="sweep YAML (see experiments/sweeps/*.yaml)")
     sweep.add_argument("--sweep-dir", default=None, help="default runs/sweep_NAME")
     sweep.set_defaults(func=cmd_sweep)
 
+
+def _add_config_command(sub) -> None:
+    """The ``rearrange config`` command's arguments."""
     config = sub.add_parser("config", help="experiment configs: print one resolved")
     config_sub = config.add_subparsers(dest="config_command", required=True)
     show = config_sub.add_parser(
@@ -579,6 +592,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     show.set_defaults(func=cmd_config_show)
 
+
+def _add_scene_command(sub) -> None:
+    """The ``rearrange scene`` command's arguments."""
     scene = sub.add_parser("scene", help="scene files: export a seeded scenario, or generate mesh scenes")
     scene_sub = scene.add_subparsers(dest="scene_command", required=True)
     export_scene = scene_sub.add_parser("export", help="write a seeded scenario as a scene file that reproduces it")
@@ -597,6 +613,9 @@ def build_parser() -> argparse.ArgumentParser:
     generate.add_argument("--seed", type=_int_in(0), default=0, help="seed of the first scene")
     generate.set_defaults(func=cmd_scene_generate)
 
+
+def _add_bench_command(sub) -> None:
+    """The ``rearrange bench`` command's arguments."""
     bench = sub.add_parser(
         "bench", help="benchmarks: env (primitives/s), decide (network decision time), train (iterations/s)"
     )
@@ -605,6 +624,26 @@ def build_parser() -> argparse.ArgumentParser:
         b = bench_sub.add_parser(name, help=help_text)
         importlib.import_module(module).add_arguments(b)
         b.set_defaults(func=lambda a, m=module: importlib.import_module(m).run(a))
+
+
+COMMANDS = (
+    _add_demo_command,
+    _add_eval_command,
+    _add_train_command,
+    _add_export_command,
+    _add_sweep_command,
+    _add_config_command,
+    _add_scene_command,
+    _add_bench_command,
+)
+"""Each command's parser builder, in the order ``rearrange --help`` lists them."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="rearrange", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    for add_command in COMMANDS:
+        add_command(sub)
     return parser
 
 
