@@ -1,5 +1,6 @@
 """The code passes ruff's lint and is formatted as ruff formats it (the rules are in pyproject.toml)."""
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -15,3 +16,22 @@ def test_ruff(command):
         [sys.executable, "-m", "ruff", *command], cwd=ROOT, capture_output=True, text=True, timeout=120
     )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-2000:]
+
+
+HEX_WORD = re.compile(r"\b[0-9a-f]{7,40}\b")
+
+
+def test_no_commit_hash_of_this_repository_in_the_code_or_the_experiment_files():
+    # measurements and the commits they were made at belong in docs/'s tables, not in code or configs
+    result = subprocess.run(["git", "rev-list", "--all"], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    commits = result.stdout.split()
+    assert commits, "no commits: the test would find nothing"
+    prefixes = {c[:7] for c in commits}
+    found = []
+    for path in sorted([*(ROOT / "rearrange").rglob("*.py"), *(ROOT / "experiments").rglob("*.y*ml")]):
+        for number, line in enumerate(path.read_text().splitlines(), 1):
+            for word in HEX_WORD.findall(line):
+                if word[:7] in prefixes and any(c.startswith(word) for c in commits):
+                    found.append(f"{path.relative_to(ROOT)}:{number}: {word}")
+    assert not found, "\n".join(found)

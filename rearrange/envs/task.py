@@ -113,7 +113,7 @@ class TabletopRearrangeEnv(BaseEnv):
         ``FULL_COLLECT_EVERY`` scene rebuilds on the CPU backend.
 
         Every episode here has new objects, so every reset rebuilds the scene (``reconfiguration_freq``
-        1), and the full collection after each took 0.26 s of a 0.4 s reset. The old scene's
+        1), and the full collection after each took most of a reset's time. The old scene's
         reference cycles outlive an episode, so only a full collection frees them (without one,
         memory grew by about 0.5 MB per reset); one every few rebuilds bounds that."""
         if self._sim_device.is_cuda():

@@ -96,9 +96,7 @@ class QNetConfig:
             and PUSH losses cannot wear down the template match. ``"pixels"``: the normalised colour
             and depth heightmaps averaged over feature cells (``PixelFeatures``, no parameters).
             PUSH and GRASP (with Eq. 3) keep the shared trunks in every case. Without ImageNet
-            weights (these machines cannot download them) ``"pixels"`` places far better: with
-            oracle grasps on 4-object scenes, 100% of PLACEs within 5 cm against 32% for a frozen
-            random ResNet18 (stride 8).
+            weights, random trunks match far worse than the pixels (docs/reproduction.md measures it).
         feature_stride: one of ``FEATURE_STRIDES``, heightmap pixels per feature cell. 32 (the
             paper's) runs the whole backbone; 8 stops after its second stage, so cells are 4x finer
             (what the Eq. 3 window and the Eq. 4 template crop measure in) and the trunks cheaper.

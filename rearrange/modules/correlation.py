@@ -6,9 +6,8 @@ Both similarities are cosines of *centred* features by default (``centre``: each
 per-channel spatial mean, as template matching's zero-mean normalised cross-correlation). Trunk
 features are post-ReLU, hence non-negative, and the raw cosine between any two cells is high (about
 0.8 between the table and an object with random-init trunks); the table covers most of the map, so
-removing the mean removes its response and leaves what differs from the background. Measured with an
-untrained resnet18 (stride 8, 128 px): the PLACE argmax lands within 5 cm of the held object's goal
-55% of the time centred, 0% raw.
+removing the mean removes its response and leaves what differs from the background: with untrained
+trunks the raw cosine's PLACE argmax does not find the held object's goal, the centred one often does.
 
 Eq. 3, ``grasp_correlation_subtraction``: phi_grasp is the current features scaled by a per-location
 similarity to the goal, s(p) = max over a window W x W of offsets u of relu(cos(phi_t(p), phi_g(p+u)))

@@ -6,9 +6,9 @@ followed by one is a single convolution (as ``torch.nn.utils.fusion.fuse_conv_bn
 
     W' = W * gamma / sqrt(var + eps),    b' = (b - mean) * gamma / sqrt(var + eps) + beta
 
-Folding removes the BatchNorms' pass over every feature map (ResNet18 decisions on one CPU thread
-1.02-1.15x faster, ``rearrange bench decide --compare-folding``) and channels-last runs the
-convolutions 1.4-1.5x faster on a CPU; both give the body's features up to float rounding. The pairs are found on the body's ``torch.fx`` graph: a BatchNorm2d whose input
+Folding removes the BatchNorms' pass over every feature map and channels-last runs the convolutions
+faster on a CPU (``rearrange bench decide --compare-folding`` and ``--compare-layouts`` measure both;
+docs/reproduction.md has the numbers); both give the body's features up to float rounding. The pairs are found on the body's ``torch.fx`` graph: a BatchNorm2d whose input
 is a Conv2d with no other user. A body that fx cannot trace, or whose folded copy does not reproduce
 its features on a probe image, keeps its BatchNorms (channels-last only).
 

@@ -288,26 +288,13 @@ class RearrangeQNetwork(nn.Module):
         k and k + R/2 with F = 1) share its trunk run, and actions that share (primitive, rotation)
         share the head's map. No feature cache is used (this path is for training, with gradient).
 
-        Batching, and BatchNorm in train mode: the trunks run once per observation (current, goal,
-        pre-grasp, in that order, as ``forward``) on all samples' needed views together, and each
-        PUSH/GRASP head once per step s on all actions at that step, as ``forward`` does. With
-        BatchNorm in eval mode (running statistics; also frozen trunks) the values and gradients
-        are therefore those of ``forward``. In train mode BatchNorm normalises with the statistics
-        of the batch it is given, so each call here normalises over the *executed subset* of the
-        batch the same call of ``forward`` would see (which is every sample's every frame, or every
-        frame at one step): the values equal ``forward``'s exactly when that subset is the whole
-        batch (e.g. a single PUSH sample with F = 1, or a batch of PLACE samples only) and
-        otherwise differ from them through the batch statistics alone. That is the defensible
-        choice, and VPG's (it trains in train mode with only the executed rotation through the
-        network, batch size 1): the statistics come from the views the loss is computed on, the
-        gradient is the exact gradient of the values the loss reports, and the running statistics
-        that acting uses keep being updated, from executed views, a sample of the same rotated
-        observations. (Putting BatchNorm in eval mode here instead would make both paths agree but
-        leave the running statistics at their initial values for the whole training; feeding it
-        the full path's batches would cost the full path.) One consequence: BatchNorm in train
-        mode needs more than one value per channel, and on 32 x 32 heightmaps a trunk's last
-        feature map is 1 x 1, so a call with a single view (a batch of one PUSH sample) fails where
-        ``forward`` would have had F or R views; train on 64 x 64 maps or larger.
+        Batching, and BatchNorm: the trunks run once per observation (current, goal, pre-grasp) on
+        all samples' needed views together, and each PUSH/GRASP head once per step s, as ``forward``
+        does, so in eval mode the values and gradients are ``forward``'s. In train mode BatchNorm
+        normalises over the executed views only (VPG's choice), so the values differ from
+        ``forward``'s through the batch statistics alone (docs/architecture.md, "Executed-only
+        values and BatchNorm", says why). A call with a single view needs a trunk's last map larger
+        than 1 x 1: train on 64 x 64 heightmaps or larger.
         """
         batch_shape = color.shape[:-3]
         height, width = color.shape[-2:]
