@@ -35,3 +35,19 @@ def test_no_commit_hash_of_this_repository_in_the_code_or_the_experiment_files()
                 if word[:7] in prefixes and any(c.startswith(word) for c in commits):
                     found.append(f"{path.relative_to(ROOT)}:{number}: {word}")
     assert not found, "\n".join(found)
+
+
+MAX_FUNCTION_LINES = 80
+
+
+def test_no_function_in_the_package_is_longer_than_80_lines():
+    import ast
+
+    long = []
+    for path in sorted((ROOT / "rearrange").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                lines = node.end_lineno - node.lineno + 1
+                if lines > MAX_FUNCTION_LINES:
+                    long.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name}: {lines} lines")
+    assert not long, "\n".join(long)

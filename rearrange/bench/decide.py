@@ -222,6 +222,37 @@ def _measure_into(sender, job: dict) -> None:
         sender.close()
 
 
+def _time_variants(network, variants: dict, size, device, warmup: int, calls: int, trunk_calls, goal, label: str):
+    """ms of each decision after ``warmup``, and of its trunk calls, per variant ({name:
+    (channels_last_inference, fold_batch_norms)}), the variants back to back so that contention
+    slows all alike; new current and pre-grasp views at every call."""
+    import torch
+    from tqdm import tqdm
+
+    from rearrange.modules.backbones import Trunk
+
+    trunks = [m for m in network.modules() if isinstance(m, Trunk)]
+    scenes = [(_scene(size, device), _scene(size, device)) for _ in range(calls * len(variants))]
+    grasp_pixel = torch.tensor([[0, size // 2, size // 2]], device=device)
+    timings = {name: [] for name in variants}
+    trunk_timings = {name: [] for name in variants}
+    with torch.no_grad():
+        for i in tqdm(range(calls), desc=label, file=sys.stderr, leave=False):
+            for j, (name, (channels_last, fold)) in enumerate(variants.items()):
+                for trunk in trunks:
+                    trunk.channels_last_inference, trunk.fold_batch_norms = channels_last, fold
+                (color, depth), (grasp_color, grasp_depth) = scenes[i * len(variants) + j]
+                trunk_calls.restart()
+                _sync(device)
+                start = time.perf_counter()
+                network(color, depth, goal[0], goal[1], grasp_color, grasp_depth, grasp_pixel)
+                _sync(device)
+                if i >= warmup:
+                    timings[name].append((time.perf_counter() - start) * 1000.0)
+                    trunk_timings[name].append(trunk_calls.seconds * 1000.0)
+    return timings, trunk_timings
+
+
 def _measure(
     backbone,
     mode,
@@ -237,9 +268,7 @@ def _measure(
     compare_folding=False,
 ) -> dict:
     import torch
-    from tqdm import tqdm
 
-    from rearrange.modules.backbones import Trunk
     from rearrange.modules.config import QNetConfig
     from rearrange.modules.qnet import RearrangeQNetwork
 
@@ -263,28 +292,10 @@ def _measure(
         variants["default_layout"] = (False, True)
     if compare_folding:
         variants["unfolded"] = (True, False)
-    trunks = [m for m in network.modules() if isinstance(m, Trunk)]
-    scenes = [(_scene(size, device), _scene(size, device)) for _ in range(calls * len(variants))]
-    grasp_pixel = torch.tensor([[0, size // 2, size // 2]], device=device)
-    timings = {name: [] for name in variants}
-    trunk_timings = {name: [] for name in variants}
     trunk_calls = _TrunkClock(network, device)
-    with torch.no_grad():
-        for i in tqdm(range(calls), desc=f"{backbone}/{mode}", file=sys.stderr, leave=False):
-            # the variants back to back: contention slows all alike
-            for j, (name, (channels_last, fold)) in enumerate(variants.items()):
-                for trunk in trunks:
-                    trunk.channels_last_inference, trunk.fold_batch_norms = channels_last, fold
-                # new current and pre-grasp views at every call, also between the variants
-                (color, depth), (grasp_color, grasp_depth) = scenes[i * len(variants) + j]
-                trunk_calls.restart()
-                _sync(device)
-                start = time.perf_counter()
-                network(color, depth, goal[0], goal[1], grasp_color, grasp_depth, grasp_pixel)
-                _sync(device)
-                if i >= warmup:
-                    timings[name].append((time.perf_counter() - start) * 1000.0)
-                    trunk_timings[name].append(trunk_calls.seconds * 1000.0)
+    timings, trunk_timings = _time_variants(
+        network, variants, size, device, warmup, calls, trunk_calls, goal, label=f"{backbone}/{mode}"
+    )
     trunk_calls.remove()
     trunk_gflop = trunk_calls.gflop()  # of the last decision's trunk calls, as every timed one makes
     frames = rotations if mode == "faithful" else fast_frames

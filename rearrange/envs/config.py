@@ -47,39 +47,14 @@ class EnvConfig:
 
     def __post_init__(self):
         get_robot(self.robot)
-        if isinstance(self.scenes, (str, Path)) or not isinstance(self.scenes, (list, tuple)):
-            raise ValueError(f"scenes={self.scenes!r} must be a list of scene files or directories")
-        if self.scenes:
-            if self.num_objects_max is not None:
-                raise ValueError(f"num_objects_max={self.num_objects_max!r} is for generated scenes, not scenes=")
-            files = tuple(str(p) for p in scene_paths(self.scenes))
-            object.__setattr__(self, "scenes", files)
-            for seed in range(len(files)):  # every file is checked before anything is built
-                self.episode_scenario(seed)
+        self._check_scenes()
         if self.scenario not in SCENARIO_KINDS:
             raise ValueError(f"scenario={self.scenario!r}; allowed: {', '.join(SCENARIO_KINDS)}")
         for name in ("num_objects", "num_rotations", "heightmap_pixels", "camera_pixels"):
             value = getattr(self, name)
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"{name}={value!r} must be a positive integer")
-        check_object_count(self.scenario, self.num_objects)
-        if self.num_objects > MAX_OBJECTS:
-            raise ValueError(f"num_objects={self.num_objects} must be at most {MAX_OBJECTS}")
-        if self.num_objects_max is not None:
-            if self.scenario != "general":
-                raise ValueError(
-                    f"num_objects_max={self.num_objects_max!r} is for general scenes only, not "
-                    f"scenario={self.scenario!r}"
-                )
-            if (
-                isinstance(self.num_objects_max, bool)
-                or not isinstance(self.num_objects_max, (int, np.integer))
-                or not self.num_objects <= self.num_objects_max <= MAX_OBJECTS
-            ):
-                raise ValueError(
-                    f"num_objects_max={self.num_objects_max!r} must be an integer in "
-                    f"[num_objects={self.num_objects}, {MAX_OBJECTS}] or None"
-                )
+        self._check_object_counts()
         if self.shapes not in SHAPE_SETS and self.shapes not in FAMILIES:
             raise ValueError(
                 f"shapes={self.shapes!r}; allowed: {', '.join(SHAPE_SETS)} or one family of {', '.join(FAMILIES)}"
@@ -92,6 +67,39 @@ class EnvConfig:
             raise ValueError(f"seed={self.seed!r} must be an integer")
         if not isinstance(self.tried_put_backs, bool):
             raise ValueError(f"tried_put_backs={self.tried_put_backs!r} must be True or False")
+
+    def _check_scenes(self) -> None:
+        """``scenes`` is a list of files or directories, every file checked before anything is built."""
+        if isinstance(self.scenes, (str, Path)) or not isinstance(self.scenes, (list, tuple)):
+            raise ValueError(f"scenes={self.scenes!r} must be a list of scene files or directories")
+        if self.scenes:
+            if self.num_objects_max is not None:
+                raise ValueError(f"num_objects_max={self.num_objects_max!r} is for generated scenes, not scenes=")
+            files = tuple(str(p) for p in scene_paths(self.scenes))
+            object.__setattr__(self, "scenes", files)
+            for seed in range(len(files)):
+                self.episode_scenario(seed)
+
+    def _check_object_counts(self) -> None:
+        """The scenario's object count, and ``num_objects_max`` for general scenes."""
+        check_object_count(self.scenario, self.num_objects)
+        if self.num_objects > MAX_OBJECTS:
+            raise ValueError(f"num_objects={self.num_objects} must be at most {MAX_OBJECTS}")
+        if self.num_objects_max is None:
+            return
+        if self.scenario != "general":
+            raise ValueError(
+                f"num_objects_max={self.num_objects_max!r} is for general scenes only, not scenario={self.scenario!r}"
+            )
+        if (
+            isinstance(self.num_objects_max, bool)
+            or not isinstance(self.num_objects_max, (int, np.integer))
+            or not self.num_objects <= self.num_objects_max <= MAX_OBJECTS
+        ):
+            raise ValueError(
+                f"num_objects_max={self.num_objects_max!r} must be an integer in "
+                f"[num_objects={self.num_objects}, {MAX_OBJECTS}] or None"
+            )
 
     @property
     def workspace(self) -> Workspace:

@@ -163,21 +163,31 @@ def _object(entry: dict, folder: Path, index: int, where: str) -> ObjectSpec:
     mass = None if entry.get("mass") is None else _number(entry["mass"], f"{where} mass", positive=True)
     friction = None if entry.get("friction") is None else _number(entry["friction"], f"{where} friction", positive=True)
     if "family" in entry:
-        family = entry["family"]
-        if family not in FAMILY_DIMENSIONS:
-            raise SceneError(f"{where}: family={family!r}; allowed: {', '.join(FAMILIES)}")
-        if "scale" in entry:
-            raise SceneError(f"{where}: 'scale' is for meshes; a family object's size is in metres")
-        if "size" not in entry:
-            raise SceneError(f"{where}: a {family} needs size: {list(FAMILY_DIMENSIONS[family])} (metres)")
-        size = entry["size"]
-        if not isinstance(size, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in size):
-            raise SceneError(f"{where}: size={size!r} must be a list of numbers, {list(FAMILY_DIMENSIONS[family])}")
-        try:
-            spec = family_object(family, size, color)
-        except ValueError as error:
-            raise SceneError(f"{where}: {error}") from None
+        spec = _family_object(entry, color, where)
         return ObjectSpec(spec.family, spec.parts, spec.color, spec.size, mass, friction)
+    return ObjectSpec("mesh", (_mesh_part(entry, folder, where),), tuple(color), (), mass, friction)
+
+
+def _family_object(entry: dict, color, where: str) -> ObjectSpec:
+    """A built-in family's object of the entry's size (metres)."""
+    family = entry["family"]
+    if family not in FAMILY_DIMENSIONS:
+        raise SceneError(f"{where}: family={family!r}; allowed: {', '.join(FAMILIES)}")
+    if "scale" in entry:
+        raise SceneError(f"{where}: 'scale' is for meshes; a family object's size is in metres")
+    if "size" not in entry:
+        raise SceneError(f"{where}: a {family} needs size: {list(FAMILY_DIMENSIONS[family])} (metres)")
+    size = entry["size"]
+    if not isinstance(size, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in size):
+        raise SceneError(f"{where}: size={size!r} must be a list of numbers, {list(FAMILY_DIMENSIONS[family])}")
+    try:
+        return family_object(family, size, color)
+    except ValueError as error:
+        raise SceneError(f"{where}: {error}") from None
+
+
+def _mesh_part(entry: dict, folder: Path, where: str) -> Mesh:
+    """The entry's mesh file (relative to the scene file's folder), scaled, read and checked once."""
     if "size" in entry:
         raise SceneError(f"{where}: 'size' is for families; a mesh has its file's size times 'scale'")
     mesh_path = entry["mesh"]
@@ -194,7 +204,7 @@ def _object(entry: dict, folder: Path, index: int, where: str) -> ObjectSpec:
         part.geometry()
     except ValueError as error:
         raise SceneError(f"{where}: {error}") from None
-    return ObjectSpec("mesh", (part,), tuple(color), (), mass, friction)
+    return part
 
 
 def _pose(pose, where: str) -> list[float]:

@@ -96,6 +96,19 @@ def longest_repeat(actions: list[int]) -> int:
     return best
 
 
+def _goals_taken(goals: torch.Tensor, position: torch.Tensor, held: int, threshold: float) -> list[int]:
+    """The other objects whose goals a PLACE of object ``held`` at ``position`` took (x, y within
+    ``threshold``): which ones, to tell look-alikes."""
+    near = (goals[:, :2] - position[:2]).norm(dim=-1) < threshold
+    return [j for j in near.nonzero().flatten().tolist() if j != held]
+
+
+def _goal_blocked(final: torch.Tensor, goals: torch.Tensor, i: int) -> bool:
+    """Another object lies within ``BLOCK_RADIUS`` of object ``i``'s goal at the end."""
+    others = [j for j in range(len(goals)) if j != i]
+    return bool(others) and bool(((final[others, :2] - goals[i, :2]).norm(dim=-1) < BLOCK_RADIUS).any())
+
+
 def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], threshold: float) -> dict:
     """Counts and per-object facts of one episode, from its ``[T]`` TensorDict.
 
@@ -111,19 +124,14 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
     grasp_success = episode["next", "grasp_success"].reshape(-1).tolist()
     held_before = episode["held_object"].reshape(-1).tolist()
     held_after = episode["next", "held_object"].reshape(-1).tolist()
-
-    def distances(positions):
-        return (positions - goals).norm(dim=-1)
-
+    distances_before, distances_after = (before_all - goals).norm(dim=-1), (after_all - goals).norm(dim=-1)  # [T, N]
     n = len(goals)
     failed_grasps = placed_regrasps = disturbed = put_backs = at_other_goal = at_lookalike_goal = 0
     lifted_from: dict[int, torch.Tensor] = {}  # where each held object lay before its GRASP
-    push_progress = 0.0
-    lifted = [False] * n
+    push_progress, lifted, place_errors = 0.0, [False] * n, []
     last_place_error: list[float | None] = [None] * n
-    place_errors = []
     for t, primitive in enumerate(primitives):
-        d_before, d_after = distances(before_all[t]), distances(after_all[t])
+        d_before, d_after = distances_before[t], distances_after[t]
         handled = held_before[t] if primitive == Primitive.PLACE else held_after[t]
         if primitive == Primitive.GRASP:
             if grasp_success[t] and held_after[t] >= 0:
@@ -133,20 +141,16 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
             elif not grasp_success[t]:
                 failed_grasps += 1
         elif primitive == Primitive.PLACE and held_before[t] >= 0:
-            error = float(d_after[held_before[t]])
-            last_place_error[held_before[t]] = error
+            held = held_before[t]
+            error = float(d_after[held])
+            last_place_error[held] = error
             place_errors.append(error)
-            # a PLACE that took another object's goal instead of its own (which one: for look-alikes)
-            near = (goals[:, :2] - after_all[t][held_before[t], :2]).norm(dim=-1) < threshold
-            taken = [j for j in near.nonzero().flatten().tolist() if j != held_before[t]]
-            if taken and error >= threshold:
-                at_other_goal += 1
-                at_lookalike_goal += int(
-                    colors is not None and any(looks_alike(colors[held_before[t]], colors[j]) for j in taken)
-                )
-            origin = lifted_from.pop(held_before[t], None)
+            taken = [] if error < threshold else _goals_taken(goals, after_all[t][held], held, threshold)
+            at_other_goal += int(bool(taken))
+            at_lookalike_goal += int(colors is not None and any(looks_alike(colors[held], colors[j]) for j in taken))
+            origin = lifted_from.pop(held, None)
             if origin is not None:
-                put_backs += int((after_all[t][held_before[t], :2] - origin[:2]).norm() < PUT_BACK_RADIUS)
+                put_backs += int((after_all[t][held, :2] - origin[:2]).norm() < PUT_BACK_RADIUS)
         elif primitive == Primitive.PUSH:
             push_progress += float(d_before.sum() - d_after.sum())
         knocked = (d_before < threshold) & (d_after >= threshold)
@@ -154,15 +158,9 @@ def episode_facts(episode: TensorDictBase, action_shape: tuple[int, int, int], t
             knocked[handled] = False
         disturbed += int(knocked.any())
 
-    final = after_all[-1]
-    d_final = distances(final)
+    final, d_final = after_all[-1], distances_after[-1]
     misplaced = [i for i in range(n) if d_final[i] >= threshold]
-    blocked = []
-    for i in misplaced:
-        others = [j for j in range(n) if j != i]
-        gaps = (final[others, :2] - goals[i, :2]).norm(dim=-1) if others else torch.zeros(0)
-        if len(gaps) and bool((gaps < BLOCK_RADIUS).any()):
-            blocked.append(i)
+    blocked = [i for i in misplaced if _goal_blocked(final, goals, i)]
     last = episode[-1]["next"]
     return dict(
         primitives=len(primitives),

@@ -146,40 +146,33 @@ def _fmt(mean, spread, scale=1.0, digits=2):
     )
 
 
-def markdown_report(results: dict, label: str, reference: dict | None = None, reference_label: str = "oracle") -> str:
-    """Tables laid out like the paper's Tables I and II, with the published numbers beside ours."""
-    rows = [
-        f"# Evaluation: {label}",
-        "",
-        "Completion in % (± standard error); planning steps over completed episodes (± std); "
-        "GS = GRASP success %, GaP = GRASP-after-PUSH success %.",
-        "",
-        "## Table I: general rearrangement",
-        "",
+def _ours(res: dict, name: str) -> list[str]:
+    """A setting's completion, steps, GRASP and GRASP-after-PUSH success cells ('–' where not played)."""
+    r = res.get(name)
+    if r is None:
+        return ["–"] * 4
+    gs, gap = r["grasp_success_rate"], r["grasp_after_push_success_rate"]
+    return [
+        _fmt(r["completion_rate"], r["completion_rate_stderr"], 100),
+        _fmt(r["mean_steps"], r["std_steps"]),
+        "–" if gs is None else f"{100 * gs:.1f}",
+        "–" if gap is None else f"{100 * gap:.1f}",
     ]
+
+
+def _paper_tables(results: dict, reference: dict | None, reference_label: str) -> list[str]:
+    """Tables I and II: NeRP's and the paper's numbers beside ours (and the reference's)."""
+    rows = ["## Table I: general rearrangement", ""]
     head = "| Obj. | NeRP completion | NeRP steps | paper completion | paper steps | ours completion | ours steps | ours GS | ours GaP |"
     if reference:
         head += f" {reference_label} completion | {reference_label} steps |"
     rows += [head, "|" + "---|" * (head.count("|") - 1)]
-
-    def ours(name, res):
-        r = res.get(name)
-        if r is None:
-            return ["–"] * 4
-        gs, gap = r["grasp_success_rate"], r["grasp_after_push_success_rate"]
-        return [
-            _fmt(r["completion_rate"], r["completion_rate_stderr"], 100),
-            _fmt(r["mean_steps"], r["std_steps"]),
-            "–" if gs is None else f"{100 * gs:.1f}",
-            "–" if gap is None else f"{100 * gap:.1f}",
-        ]
-
     for n in (3, 4, 6, 7):
         name = f"general-{n}"
         nerp, paper = NERP_RESULTS[name], PAPER_RESULTS[name]
-        cells = [str(n), _fmt(*nerp[0]), _fmt(*nerp[1]), _fmt(*paper[0]), _fmt(*paper[1]), *ours(name, results)]
+        cells = [str(n), _fmt(*nerp[0]), _fmt(*nerp[1]), _fmt(*paper[0]), _fmt(*paper[1]), *_ours(results, name)]
         if reference:
-            cells += ours(name, reference)[:2]
+            cells += _ours(reference, name)[:2]
         rows.append("| " + " | ".join(cells) + " |")
     rows += ["", "## Table II: challenging tasks", ""]
     head = "| Task | paper success | paper steps | ours success | ours steps | ours GS | ours GaP |"
@@ -188,10 +181,23 @@ def markdown_report(results: dict, label: str, reference: dict | None = None, re
     rows += [head, "|" + "---|" * (head.count("|") - 1)]
     for name, title in (("swap-3", "Swap"), ("clutter-5", "Clutter")):
         paper = PAPER_RESULTS[name]
-        cells = [title, _fmt(*paper[0]), _fmt(*paper[1]), *ours(name, results)]
+        cells = [title, _fmt(*paper[0]), _fmt(*paper[1]), *_ours(results, name)]
         if reference:
-            cells += ours(name, reference)[:2]
+            cells += _ours(reference, name)[:2]
         rows.append("| " + " | ".join(cells) + " |")
+    return rows
+
+
+def markdown_report(results: dict, label: str, reference: dict | None = None, reference_label: str = "oracle") -> str:
+    """Tables laid out like the paper's Tables I and II, with the published numbers beside ours."""
+    rows = [
+        f"# Evaluation: {label}",
+        "",
+        "Completion in % (± standard error); planning steps over completed episodes (± std); "
+        "GS = GRASP success %, GaP = GRASP-after-PUSH success %.",
+        "",
+        *_paper_tables(results, reference, reference_label),
+    ]
     rows += [
         "",
         "## Diagnostics (ours)",

@@ -43,6 +43,11 @@ COLOUR_LEVELS = (2, 3, 4, 5, 6)  # PixelFeatures' colour kernels per RGB axis: 6
 Switch = Union[bool, str]
 
 
+def _one_of(name: str, value, allowed) -> None:
+    if isinstance(value, bool) or value not in allowed:
+        raise ValueError(f"{name}={value!r} is not supported: allowed {list(allowed)}")
+
+
 def _switch(name: str, value: Switch) -> bool:
     """Accept True/False or the YAML-friendly 'on'/'off' for an ablation switch."""
     if isinstance(value, bool):
@@ -186,28 +191,36 @@ class QNetConfig:
     device: Union[str, torch.device] = "cpu"
 
     def __post_init__(self) -> None:
-        if self.backbone not in BACKBONES:
-            raise ValueError(f"backbone={self.backbone!r} is not supported: allowed {list(BACKBONES)}")
-        if self.mode not in MODES:
-            raise ValueError(f"mode={self.mode!r} is not supported: allowed {list(MODES)}")
+        self._check_choices()
+        self._check_rotations_and_heads()
+        self._check_eq4()
+        import torch
+
+        try:
+            torch.device(self.device)
+        except (RuntimeError, TypeError) as err:
+            raise ValueError(f"device={self.device!r} is not a torch device (e.g. 'cpu', 'cuda')") from err
+
+    def _check_choices(self) -> None:
+        """The fields that name one of a fixed list, and the trunks' weights."""
+        for name, allowed in (
+            ("backbone", BACKBONES),
+            ("mode", MODES),
+            ("grasp_similarity_features", SIMILARITY_FEATURES),
+            ("place_features", PLACE_FEATURES),
+            ("feature_stride", FEATURE_STRIDES),
+            ("fast_frames", FAST_FRAMES),
+            ("place_template", PLACE_TEMPLATES),
+        ):
+            _one_of(name, getattr(self, name), allowed)
         if self.weights is not None and not isinstance(self.weights, (str, Path)):
             raise ValueError(f"weights={self.weights!r} must be None, 'imagenet' or a path to a .pth file")
         if not isinstance(self.freeze_trunks, bool):
             raise ValueError(f"freeze_trunks={self.freeze_trunks!r} must be True or False")
-        if self.grasp_similarity_features not in SIMILARITY_FEATURES:
-            raise ValueError(
-                f"grasp_similarity_features={self.grasp_similarity_features!r} is not supported: "
-                f"allowed {list(SIMILARITY_FEATURES)}"
-            )
-        if self.place_features not in PLACE_FEATURES:
-            raise ValueError(f"place_features={self.place_features!r} is not supported: allowed {list(PLACE_FEATURES)}")
-        if isinstance(self.feature_stride, bool) or self.feature_stride not in FEATURE_STRIDES:
-            raise ValueError(
-                f"feature_stride={self.feature_stride!r} is not supported: allowed {list(FEATURE_STRIDES)}"
-            )
+
+    def _check_rotations_and_heads(self) -> None:
+        """R, the fast frames that divide it, the heads' sizes and the ablation switches."""
         _positive_int("num_rotations", self.num_rotations)
-        if self.fast_frames not in FAST_FRAMES:
-            raise ValueError(f"fast_frames={self.fast_frames!r} is not supported: allowed {list(FAST_FRAMES)}")
         if self.mode == "fast" and self.num_rotations % self.fast_frames:
             raise ValueError(
                 f"num_rotations={self.num_rotations} must be a multiple of fast_frames={self.fast_frames} "
@@ -229,13 +242,12 @@ class QNetConfig:
         _odd_positive("grasp_similarity_window", self.grasp_similarity_window)
         if not isinstance(self.centre_correlations, bool):
             raise ValueError(f"centre_correlations={self.centre_correlations!r} must be True or False")
+
+    def _check_eq4(self) -> None:
+        """Eq. 4's cells, template crop, occupancy term and own-goal softmax."""
         for name, allowed in (("place_pixel_stride", PIXEL_STRIDES), ("place_colour_levels", COLOUR_LEVELS)):
             _pixels_option(name, getattr(self, name), allowed, self.place_features)
         _odd_positive("place_crop_cells", self.place_crop_cells)
-        if self.place_template not in PLACE_TEMPLATES:
-            raise ValueError(
-                f"place_template={self.place_template!r} is not supported: allowed {list(PLACE_TEMPLATES)}"
-            )
         _non_negative_number("place_occupancy_weight", self.place_occupancy_weight, strictly=True)
         if self.place_occupancy_weight != 1.0 and not self.place_depth_correlation:
             raise ValueError(
@@ -251,12 +263,6 @@ class QNetConfig:
             or self.goal_match_dilation < 0
         ):
             raise ValueError(f"goal_match_dilation={self.goal_match_dilation!r} must be an integer >= 0")
-        import torch
-
-        try:
-            torch.device(self.device)
-        except (RuntimeError, TypeError) as err:
-            raise ValueError(f"device={self.device!r} is not a torch device (e.g. 'cpu', 'cuda')") from err
 
     @property
     def kernel_size(self) -> int:

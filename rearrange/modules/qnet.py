@@ -319,7 +319,24 @@ class RearrangeQNetwork(nn.Module):
             place_has_own_trunks=self.place_trunks is not None,
         )
 
-        # trunks: one call per observation, as forward's, on the needed (sample, frame) views only
+        features = self._executed_features(
+            color, depth, goal_color, goal_depth, grasp_color, grasp_depth, views, frames
+        )
+        positions, values = self._pixel_head_values(plan, features, frames)
+        if plan.place:
+            where, picked = self._place_values(plan, features, frames, grasp_pixel, depth, goal_depth, grasp_depth)
+            positions += where
+            values.append(picked)
+        if not values:
+            out = color.new_zeros(0)
+        else:
+            order = torch.tensor(positions, device=self.device_).argsort()
+            out = torch.cat(values)[order]
+        return out.reshape(*batch_shape, *action.shape[len(batch_shape) :])
+
+    def _executed_features(self, color, depth, goal_color, goal_depth, grasp_color, grasp_depth, views, frames):
+        """The trunk features ``executed_values`` needs: one call per observation, as ``forward``'s,
+        on the needed (sample, frame) ``views`` only."""
         features = {
             "current": self._view_features(color, depth, views["current"], frames),
             "goal": self._view_features(goal_color, goal_depth, views["goal"], frames),
@@ -339,18 +356,7 @@ class RearrangeQNetwork(nn.Module):
             features["similarity_goal"] = self._view_features(
                 goal_color, goal_depth, views["correlated"], frames, self.similarity_features
             )
-
-        positions, values = self._pixel_head_values(plan, features, frames)
-        if plan.place:
-            where, picked = self._place_values(plan, features, frames, grasp_pixel, depth, goal_depth, grasp_depth)
-            positions += where
-            values.append(picked)
-        if not values:
-            out = color.new_zeros(0)
-        else:
-            order = torch.tensor(positions, device=self.device_).argsort()
-            out = torch.cat(values)[order]
-        return out.reshape(*batch_shape, *action.shape[len(batch_shape) :])
+        return features
 
     def _pixel_head_values(self, plan: "ExecutedMaps", features: dict, frames: RotationFrames):
         """PUSH and GRASP values of ``plan``: one head call per step s (as ``forward``'s), on the actions

@@ -284,6 +284,38 @@ def _to_plain(obj):
     return obj
 
 
+def _check_number(path: str, value, annotation):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or (annotation is int and isinstance(value, float))
+    ):
+        raise ValueError(f"{path}={value!r} must be {'an integer' if annotation is int else 'a number'}")
+    if annotation is float:
+        if not math.isfinite(value):
+            raise ValueError(f"{path}={value!r} must be a finite number")
+        return float(value)
+    return value
+
+
+_PLAIN_TYPES = {bool: "true or false", str: "a string", type(None): "null"}
+
+
+def _check_plain(path: str, value, annotation):
+    """``value`` of a bool, str or None annotation."""
+    fits = value is None if annotation is type(None) else isinstance(value, annotation)
+    if not fits:
+        raise ValueError(
+            f"{path}={value!r}"
+            + (
+                ": expected null"
+                if value is not None and annotation is type(None)
+                else f" must be {_PLAIN_TYPES[annotation]}"
+            )
+        )
+    return value
+
+
 def _check_type(path: str, value, annotation):
     """Raise ValueError unless ``value`` fits the (simple) type ``annotation``."""
     origin = typing.get_origin(annotation)
@@ -304,28 +336,10 @@ def _check_type(path: str, value, annotation):
             except ValueError:
                 pass
         raise ValueError(f"{path}={value!r} has the wrong type: expected {annotation}")
-    if annotation is type(None):
-        if value is not None:
-            raise ValueError(f"{path}={value!r}: expected null")
-        return value
-    if annotation is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"{path}={value!r} must be a number")
-        if not math.isfinite(value):
-            raise ValueError(f"{path}={value!r} must be a finite number")
-        return float(value)
-    if annotation is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ValueError(f"{path}={value!r} must be an integer")
-        return value
-    if annotation is bool:
-        if not isinstance(value, bool):
-            raise ValueError(f"{path}={value!r} must be true or false")
-        return value
-    if annotation is str:
-        if not isinstance(value, str):
-            raise ValueError(f"{path}={value!r} must be a string")
-        return value
+    if annotation in (float, int):
+        return _check_number(path, value, annotation)
+    if annotation in _PLAIN_TYPES:
+        return _check_plain(path, value, annotation)
     if isinstance(annotation, type) and isinstance(value, annotation):
         return value
     raise ValueError(f"{path}={value!r} has the wrong type: expected {getattr(annotation, '__name__', annotation)}")
