@@ -230,7 +230,7 @@ def test_other_value_networks_use_the_full_maps():
 
 
 def test_the_executed_maps_plan_groups_actions_by_the_map_they_read():
-    from rearrange.modules.qnet import needed_views, plan_executed_maps
+    from rearrange.modules.executed_plan import needed_views, plan_executed_maps
 
     r, h, w = 4, 8, 8
     actions = torch.tensor(

@@ -43,7 +43,7 @@ BatchNorm in train mode is handled.
 from __future__ import annotations
 
 from contextlib import contextmanager
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Mapping, Protocol, runtime_checkable
 
 import torch
@@ -51,9 +51,10 @@ from tensordict.nn import TensorDictModule
 from tensordict.utils import NestedKey
 from torch import nn
 
-from rearrange.envs.actions import Primitive, decode_action
+from rearrange.envs.actions import Primitive
 from rearrange.modules.backbones import FeatureExtractor, PixelFeatures
 from rearrange.modules.config import QNetConfig
+from rearrange.modules.executed_plan import ExecutedMaps, needed_views, plan_executed_maps
 from rearrange.modules.feature_cache import FeatureCache
 from rearrange.modules.heads import GraspHead, PlaceHead, PushHead
 from rearrange.modules.place_templates import PLACE_TEMPLATE_PARTS
@@ -502,60 +503,6 @@ class RearrangeQNetwork(nn.Module):
             return False
         needs_grad = torch.is_grad_enabled() and any(p.requires_grad for p in extractor.parameters())
         return extractor.is_deterministic() and not needs_grad
-
-
-@dataclass(frozen=True)
-class ExecutedMaps:
-    """Which Q maps ``executed_values`` needs for a batch of actions. ``pixel[p][(s, k)]``: the PUSH
-    or GRASP map of sample s at rotation k is read at [(position, row, col), ...]; ``place[s]``: sample
-    s's whole PLACE map is read at [(position, k, row, col), ...]. ``position`` is the action's flat
-    index in the [n, K] batch."""
-
-    pixel: dict
-    place: dict
-
-
-def plan_executed_maps(actions: torch.Tensor, num_rotations: int, height: int, width: int) -> ExecutedMaps:
-    """Group flat ``actions`` [n, K] by the map each one reads (``ExecutedMaps``)."""
-    per_sample = actions.shape[1]
-    primitive, rotation, row, col = (t.tolist() for t in decode_action(actions, num_rotations, height, width))
-    pixel = {Primitive.PUSH: {}, Primitive.GRASP: {}}
-    place = {}
-    for s in range(actions.shape[0]):
-        for a in range(per_sample):
-            p, k, i, j = primitive[s][a], rotation[s][a], row[s][a], col[s][a]
-            position = s * per_sample + a
-            if p == Primitive.PLACE:
-                place.setdefault(s, []).append((position, k, i, j))
-            else:
-                pixel[p].setdefault((s, k), []).append((position, i, j))
-    return ExecutedMaps(pixel, place)
-
-
-def needed_views(
-    plan: ExecutedMaps,
-    steps_per_frame: int,
-    num_frames: int,
-    *,
-    push_reads_goal: bool,
-    grasp_reads_goal: bool,
-    place_has_own_trunks: bool,
-) -> dict[str, set]:
-    """The (sample, frame) views each observation's trunks must see for ``plan``: 'current' (every
-    PUSH/GRASP map's frame), 'correlated' (those of the heads that read the goal: Eq. 3), 'place'
-    (every frame of a PLACE sample: Eq. 4 pairs all of them) and 'goal' (the correlated views, and the
-    PLACE views too when Eq. 4 reads the shared trunks)."""
-
-    def frames_of(keys):
-        return {(s, k // steps_per_frame) for s, k in keys}
-
-    current = frames_of(plan.pixel[Primitive.PUSH]) | frames_of(plan.pixel[Primitive.GRASP])
-    correlated = frames_of(plan.pixel[Primitive.GRASP]) if grasp_reads_goal else set()
-    if push_reads_goal:
-        correlated |= frames_of(plan.pixel[Primitive.PUSH])
-    place = {(s, a) for s in plan.place for a in range(num_frames)}
-    goal = correlated | (set() if place_has_own_trunks else place)
-    return {"current": current, "correlated": correlated, "place": place, "goal": goal}
 
 
 class RearrangeQNet(TensorDictModule):
