@@ -160,7 +160,7 @@ def _print_header(what: str, opened, kwargs: dict, episodes: int | None = None, 
     count = "" if episodes is None else f", {episodes} episodes{' per setting' if protocol else ''}"
     print(
         f"{what}: {opened.label} | robot: {_robot_text(opened, kwargs['robot'])} | {setting} | "
-        f"seed base {kwargs['seed']}{count}"
+        f"{'seed base' if episodes is not None else 'scenario seed'} {kwargs['seed']}{count}"
     )
 
 

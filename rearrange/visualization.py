@@ -101,8 +101,10 @@ class DemoFrames:
         top = np.hstack([_panel(self.third_person(), "robot"), *self._obs_panels[:2]])
         bottom = np.hstack(self._obs_panels[2:])
         frame = np.vstack([top, bottom])
-        bar = np.zeros((26, frame.shape[1], 3), np.uint8)
-        cv2.putText(bar, self.caption, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+        # two caption lines, every frame alike (a video's frames share one size): " | " starts the second
+        bar = np.zeros((44, frame.shape[1], 3), np.uint8)
+        for i, line in enumerate(self.caption.split(" | ", 1)):
+            cv2.putText(bar, line, (6, 18 + 20 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
         self.frames.append(np.vstack([frame, bar]))
 
 

@@ -3,7 +3,8 @@
 #   1. system packages: a lavapipe (Mesa >= 24.3) that SAPIEN can render with on the CPU;
 #   2. a virtual environment in .venv at the repo root with the project and its test extras;
 #   3. optionally the main job or the tests:
-#        bash scripts/setup.sh demo   # then render a demo episode to outputs/demo.mp4
+#        bash scripts/setup.sh demo   # then render the shipped policy's demo episode to outputs/demo.mp4
+#                                     # (... demo --policy oracle: the privileged oracle instead)
 #        bash scripts/setup.sh all    # demo, then a short CPU training run and its evaluation
 #        bash scripts/setup.sh test   # then run the test suite
 # Re-running it on a machine that already has everything takes a few seconds.
@@ -77,13 +78,17 @@ fi
 echo "[setup] done: $(.venv/bin/python -c 'import torch, torchrl, mani_skill, sapien; print("torch", torch.__version__, "torchrl", torchrl.__version__, "mani_skill", mani_skill.__version__, "sapien", sapien.__version__)')"
 
 export WANDB_MODE=${WANDB_MODE:-offline}
+# the demo: the shipped policy (pretrained/, the CPU recipe trained once) on a novel-shape scene;
+# one seed, so its caption quotes the policy's protocol result from the card
+demo=(.venv/bin/rearrange demo --policy shipped --scenario general --num-objects 4 --shapes test --seed 1
+  --out outputs/demo.mp4)
 case "${1:-}" in
   "") ;;
-  demo) shift; exec .venv/bin/rearrange demo --out outputs/demo.mp4 "$@" ;;
+  demo) shift; exec "${demo[@]}" "$@" ;;
   test) shift; exec .venv/bin/python -m pytest -q -p no:cacheprovider "$@" ;;
   all)
     shift
-    .venv/bin/rearrange demo --out outputs/demo.mp4
+    "${demo[@]}"
     if [[ -f runs/quickstart/config.json ]]; then
       .venv/bin/rearrange train --resume runs/quickstart
     else
