@@ -18,16 +18,9 @@ POLICY_NAMES = ("oracle", "random", "shipped")
 (``rearrange.policies.shipped``: ``name="shipped"`` is ``policy_file=SHIPPED_POLICY``)."""
 
 
-DESCRIBED_DECISION_KEYS = (
-    "policy.skip_tried_radius",
-    "policy.goal_match_threshold",
-    "policy.goal_match_stride",
-    "policy.goal_match_window",
-    "model.place_template",
-    "model.place_occupancy_weight",
-    "env.tried_put_backs",
-)
-"""The decision keys that ``OpenPolicy.identity`` describes by the values they give the run's config."""
+LISTED_DECISION_KEYS = ("model.place_pixel_stride", "model.place_colour_levels", "model.place_crop_cells")
+"""The decision keys that ``OpenPolicy.identity`` lists by their values; it describes the others by
+what they make the policy do (skipping tried actions, Eq. 4's template, ...)."""
 
 
 @dataclass(frozen=True)
@@ -120,8 +113,7 @@ class PolicySpec:
                 f", GRASPs skipped where the goal matches (s >= {match.threshold:g} in {match.pixels.stride}-pixel "
                 f"cells, window {match.window})"
             )
-        # the decision keys the identity does not already describe above, by their values
-        others = [(key, value) for key, value in self.decision_overrides if key not in DESCRIBED_DECISION_KEYS]
+        others = [(key, value) for key, value in self.decision_overrides if key in LISTED_DECISION_KEYS]
         if others:
             identity += ", with " + ", ".join(f"{key}={value!r}" for key, value in others)
         return OpenPolicy(label, trained.env_overrides(), identity, _checked(trained), trained.trained_robot, card)

@@ -49,24 +49,13 @@ def model_q_maps(model_config) -> torch.Tensor:
     """The Q maps [1, 3, R, 32, 32] (every other pixel) of ``model_config``'s network on the fixed inputs."""
     from dataclasses import replace
 
-    from make_reference_q import fill_weights, reference_inputs
+    from make_reference_q import fill_weights, q_maps_of, reference_inputs
 
     from rearrange.modules.qnet import RearrangeQNetwork
 
     network = RearrangeQNetwork(replace(model_config, weights=None)).eval()
     fill_weights(network)
-    x = reference_inputs(batch=1)
-    with torch.no_grad():
-        q = network(
-            x["color"],
-            x["depth"],
-            x["goal_color"],
-            x["goal_depth"],
-            x["grasp_color"],
-            x["grasp_depth"],
-            x["grasp_pixel"],
-        )
-    return q[..., ::2, ::2].contiguous()
+    return q_maps_of(network, reference_inputs(batch=1))[..., ::2, ::2].contiguous()
 
 
 def main() -> None:

@@ -70,7 +70,11 @@ def reference_q(mode: str) -> torch.Tensor:
 
     network = RearrangeQNetwork(QNetConfig(**CONFIGS[mode])).eval()
     fill_weights(network)
-    x = reference_inputs()
+    return q_maps_of(network, reference_inputs())
+
+
+def q_maps_of(network, x: dict[str, torch.Tensor]) -> torch.Tensor:
+    """The network's Q maps on the inputs of ``reference_inputs``, without gradient."""
     with torch.no_grad():
         return network(
             x["color"],
