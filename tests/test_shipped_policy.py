@@ -64,6 +64,11 @@ def test_make_env_gives_an_env_it_plays_on_either_robot(shipped):
     finally:
         env.close()
     assert shipped.trained_robot == "panda"
+    swap = shipped.make_env(scenario="swap", shapes="test", seed=3)  # swap's own object count
+    try:
+        assert swap.config.num_objects == 3 and swap.config.robot == "panda"
+    finally:
+        swap.close()
 
 
 def _eval(tmp_path, *extra):

@@ -181,15 +181,20 @@ class TrainedPolicy:
     def make_env(self, **env_kwargs):
         """A ``RearrangeEnv`` this network fits: ``env_kwargs`` (any ``EnvConfig`` field: robot,
         scenario, num_objects, shapes, seed, ...) over the run's ``env_overrides()``, on the robot it
-        was trained with unless ``robot`` is given. A ``NETWORK_ENV_FIELDS`` value other than the
+        was trained with unless ``robot`` is given (and with ``swap``'s and ``clutter``'s object
+        counts unless ``num_objects`` is). A ``NETWORK_ENV_FIELDS`` value other than the
         network's is a ``ValueError`` naming both."""
         from rearrange.envs import RearrangeEnv
+        from rearrange.envs.scenarios import FIXED_OBJECT_COUNTS
 
         network = self.env_overrides()
         for name in NETWORK_ENV_FIELDS:
             if name in env_kwargs and env_kwargs[name] != network[name]:
                 raise ValueError(self._mismatch(name, env_kwargs[name]))
-        return RearrangeEnv(**{"robot": self.trained_robot, **network, **env_kwargs})
+        defaults = {"robot": self.trained_robot}
+        if env_kwargs.get("scenario") in FIXED_OBJECT_COUNTS:  # swap and clutter have their own count
+            defaults["num_objects"] = FIXED_OBJECT_COUNTS[env_kwargs["scenario"]]
+        return RearrangeEnv(**{**defaults, **network, **env_kwargs})
 
     def check_env(self, env) -> None:
         """Refuse (``ValueError``, naming both values) an env whose ``NETWORK_ENV_FIELDS`` differ from
