@@ -69,12 +69,11 @@ def _add_env_arguments(p: argparse.ArgumentParser):
 
 def _env_kwargs(args) -> dict:
     from rearrange.envs.config import EnvConfig
-    from rearrange.envs.scenarios import FIXED_OBJECT_COUNTS
     from rearrange.envs.scene_files import scene_paths
 
     n = args.num_objects
     if n is None:
-        n = FIXED_OBJECT_COUNTS.get(args.scenario, EnvConfig.num_objects)
+        n = EnvConfig.default_object_count(args.scenario)
     kwargs = dict(
         robot=args.robot or EnvConfig.robot,
         scenario=args.scenario,

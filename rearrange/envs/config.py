@@ -15,7 +15,7 @@ import numpy as np
 from .objects import FAMILIES, SHAPE_SETS
 from .rewards import RewardConfig
 from .robots import get_robot
-from .scenarios import MAX_OBJECTS, SCENARIO_KINDS, Scenario, check_object_count, make_scenario
+from .scenarios import FIXED_OBJECT_COUNTS, MAX_OBJECTS, SCENARIO_KINDS, Scenario, check_object_count, make_scenario
 from .scene_files import load_scene, scene_paths
 from .workspace import Workspace
 
@@ -100,6 +100,12 @@ class EnvConfig:
                 f"num_objects_max={self.num_objects_max!r} must be an integer in "
                 f"[num_objects={self.num_objects}, {MAX_OBJECTS}] or None"
             )
+
+    @staticmethod
+    def default_object_count(scenario: str) -> int:
+        """The object count a scenario plays when none is given: swap's and clutter's fixed count,
+        else ``EnvConfig.num_objects``."""
+        return FIXED_OBJECT_COUNTS.get(scenario, EnvConfig.num_objects)
 
     @property
     def workspace(self) -> Workspace:

@@ -283,7 +283,6 @@ class RearrangeEnv(EnvBase):
         before = self._obs
         positions_before = self.task.object_positions()
         distances_before = goal_distances(positions_before, self.task.goal_positions)
-        self.grasped_placed_object = False
         outcome = self._execute(primitive, rotation, row, col, before, distances_before)
         self.task.settle(3)
 
@@ -296,6 +295,9 @@ class RearrangeEnv(EnvBase):
             primitive, outcome.grasped, before, depth, positions_before, distances_before, distances, out_of_workspace
         )
         reward = step_reward(primitive, facts, self.config.rewards)
+        self.grasped_placed_object = facts.grasped_placed
+        if primitive == Primitive.PLACE:
+            self.held_object = None  # the PLACE let it go
         self._obs = self._observation(before, color, depth, holding, action, primitive, rotation, row, col)
 
         completed = bool(evaluation["success"])
@@ -348,13 +350,9 @@ class RearrangeEnv(EnvBase):
                 singulated=push_singulated(positions_before, self.task.object_positions(), rewards.clutter_radius),
             )
         if primitive == Primitive.GRASP:
-            self.grasped_placed_object = bool(
-                grasped and self.held_object is not None and distances_before[self.held_object] < threshold
-            )
-            return StepFacts(grasped=grasped, grasped_placed=self.grasped_placed_object)
-        facts = StepFacts(place_progress=place_reward(self._pre_grasp_distances, distances))
-        self.held_object = None
-        return facts
+            placed = grasped and self.held_object is not None and distances_before[self.held_object] < threshold
+            return StepFacts(grasped=grasped, grasped_placed=bool(placed))
+        return StepFacts(place_progress=place_reward(self._pre_grasp_distances, distances))
 
     def _observation(self, before: dict, color, depth, holding: bool, action, primitive, rotation, row, col) -> dict:
         """The observation after a step: the new heightmaps, what is legal now, the tried actions and

@@ -184,40 +184,36 @@ class TrainedPolicy:
         was trained with unless ``robot`` is given (and with ``swap``'s and ``clutter``'s object
         counts unless ``num_objects`` is). A ``NETWORK_ENV_FIELDS`` value other than the
         network's is a ``ValueError`` naming both."""
-        from rearrange.envs import RearrangeEnv
-        from rearrange.envs.scenarios import FIXED_OBJECT_COUNTS
+        from rearrange.envs import EnvConfig, RearrangeEnv
 
         network = self.env_overrides()
         for name in NETWORK_ENV_FIELDS:
-            if name in env_kwargs and env_kwargs[name] != network[name]:
-                raise ValueError(self._mismatch(name, env_kwargs[name]))
+            if name in env_kwargs:
+                self._require(name, env_kwargs[name])
         defaults = {"robot": self.trained_robot}
-        if env_kwargs.get("scenario") in FIXED_OBJECT_COUNTS:  # swap and clutter have their own count
-            defaults["num_objects"] = FIXED_OBJECT_COUNTS[env_kwargs["scenario"]]
+        if "scenario" in env_kwargs:
+            defaults["num_objects"] = EnvConfig.default_object_count(env_kwargs["scenario"])
         return RearrangeEnv(**{**defaults, **network, **env_kwargs})
 
     def check_env(self, env) -> None:
         """Refuse (``ValueError``, naming both values) an env whose ``NETWORK_ENV_FIELDS`` differ from
         the network's: its Q maps would index other rotations and pixels than the env decodes."""
-        network = self.env_overrides()
         for name in NETWORK_ENV_FIELDS:
-            if getattr(env.config, name) != network[name]:
-                raise ValueError(self._mismatch(name, getattr(env.config, name)))
+            self._require(name, getattr(env.config, name))
 
-    def _mismatch(self, name: str, value) -> str:
-        return (
-            f"{name}={value!r} does not fit this policy, whose network was trained with {name}="
-            f"{self.env_overrides()[name]!r} ({self.checkpoint}): make its env with policy.make_env(...)"
-        )
+    def _require(self, name: str, value) -> None:
+        """A ``ValueError`` naming both values unless the env's ``name`` is the network's."""
+        trained = self.env_overrides()[name]
+        if value != trained:
+            raise ValueError(
+                f"{name}={value!r} does not fit this policy, whose network was trained with {name}="
+                f"{trained!r} ({self.checkpoint}): make its env with policy.make_env(...)"
+            )
 
     def _check_observation(self, td: TensorDictBase) -> None:
         """The env's heightmap size and rotations, as its observation shows them, are the network's."""
-        pixels, rotations = td["color_heightmap"].shape[-1], td["rotation_mask"].shape[-1]
-        network = self.env_overrides()
-        if pixels != network["heightmap_pixels"]:
-            raise ValueError(self._mismatch("heightmap_pixels", pixels))
-        if rotations != network["num_rotations"]:
-            raise ValueError(self._mismatch("num_rotations", rotations))
+        self._require("heightmap_pixels", td["color_heightmap"].shape[-1])
+        self._require("num_rotations", td["rotation_mask"].shape[-1])
 
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
         self._check_observation(td)
