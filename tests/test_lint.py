@@ -51,3 +51,62 @@ def test_no_function_in_the_package_is_longer_than_80_lines():
                 if lines > MAX_FUNCTION_LINES:
                     long.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name}: {lines} lines")
     assert not long, "\n".join(long)
+
+
+# what the levers were called as settings or attributes of the heads and the Q network (QNetConfig
+# fields, their old flag and attribute names); the paper's two switches and the rotation mode aside
+LEVER_NAMES = {
+    "place_features",
+    "grasp_similarity_features",
+    "push_correlation",
+    "goal_correlation",
+    "centre_correlations",
+    "centred",
+    "place_template",
+    "template",
+    "place_occupancy_weight",
+    "occupancy_weight",
+    "place_outside_forbidden",
+    "outside_forbidden",
+    "place_pixel_stride",
+    "place_colour_levels",
+    "place_trunks",
+    "similarity_features",
+    "skip_tried_radius",
+    "tried_put_backs",
+}
+
+
+def _names_in(node) -> set:
+    import ast
+
+    return {n.id for n in ast.walk(node) if isinstance(n, ast.Name)} | {
+        n.attr for n in ast.walk(node) if isinstance(n, ast.Attribute)
+    }
+
+
+def test_the_heads_and_the_q_network_have_no_branch_on_a_lever():
+    # a lever is a part the heads and the network are given, not an `if` inside them
+    import ast
+
+    found = []
+    for name in ("heads.py", "qnet.py"):
+        path = ROOT / "rearrange" / "modules" / name
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.If, ast.IfExp, ast.While)):
+                levers = _names_in(node.test) & LEVER_NAMES
+                if levers:
+                    found.append(f"{name}:{node.lineno}: {sorted(levers)}")
+            elif isinstance(node, ast.comprehension):
+                for condition in node.ifs:
+                    if _names_in(condition) & LEVER_NAMES:
+                        found.append(f"{name}:{condition.lineno}: {sorted(_names_in(condition) & LEVER_NAMES)}")
+    assert not found, "\n".join(found)
+
+
+def test_the_lever_branch_check_sees_a_branch():
+    # the check above would pass on anything if it could not see a lever's `if`
+    import ast
+
+    branch = ast.parse("if self.config.place_template == 'lifted':\n    pass").body[0]
+    assert _names_in(branch.test) & LEVER_NAMES == {"place_template", "config"} & LEVER_NAMES

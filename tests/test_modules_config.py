@@ -85,5 +85,8 @@ def test_place_pixel_stride_sets_the_cells_eq4_matches_in():
     net = RearrangeQNet(
         QNetConfig(backbone="resnet18", feature_stride=8, place_features="pixels", place_pixel_stride=4)
     )
-    assert net.network.place_trunks.stride == 4 and net.network.features.stride == 8  # the trunks keep theirs
-    assert RearrangeQNet(QNetConfig(backbone="resnet18", place_features="pixels")).network.place_trunks.stride == 32
+    assert net.network.eq4_features.extractor.stride == 4 and net.network.features.stride == 8  # the trunks keep theirs
+    assert (
+        RearrangeQNet(QNetConfig(backbone="resnet18", place_features="pixels")).network.eq4_features.extractor.stride
+        == 32
+    )

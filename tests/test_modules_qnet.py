@@ -203,8 +203,9 @@ def test_device_argument_places_every_parameter():
 @pytest.mark.parametrize("place_features", ["frozen", "pixels"])
 def test_own_place_features_keep_eq4_off_the_trained_trunks(mode, place_features):
     shared, own = qnet(mode=mode), qnet(mode=mode, place_features=place_features)
-    place_trunks = own.network.place_trunks
-    assert shared.network.place_trunks is None and own.network.place_extractor is place_trunks
+    place_trunks = own.network.eq4_features.extractor
+    assert shared.network.place_extractor is shared.network.features and own.network.place_extractor is place_trunks
+    assert not shared.network.eq4_features.own_features and own.network.eq4_features.own_features
     assert not any(p.requires_grad for p in place_trunks.parameters())
     td = observation()
     with torch.no_grad():
@@ -318,7 +319,7 @@ def test_frozen_place_trunks_are_cached_and_untouched_by_training():
 
     net = qnet(mode="fast", place_features="frozen")
     network = net.network
-    frozen_state = {k: v.clone() for k, v in network.place_trunks.state_dict().items()}
+    frozen_state = {k: v.clone() for k, v in network.eq4_features.extractor.state_dict().items()}
     td = random_transition(4, SIZE, 4, generator=torch.Generator().manual_seed(0))
     loss = RearrangementLoss(net)
     optimizer = torch.optim.Adam([p for p in net.parameters() if p.requires_grad], lr=1e-2)
@@ -327,14 +328,14 @@ def test_frozen_place_trunks_are_cached_and_untouched_by_training():
         optimizer.zero_grad()
         loss(td.clone())["loss"].backward()
         optimizer.step()
-    for name, value in network.place_trunks.state_dict().items():
+    for name, value in network.eq4_features.extractor.state_dict().items():
         torch.testing.assert_close(value, frozen_state[name], msg=name)
-    assert not network.place_trunks.color_trunk.training  # BatchNorm statistics stay too
+    assert not network.eq4_features.extractor.color_trunk.training  # BatchNorm statistics stay too
     with torch.no_grad():  # a frozen trunk is deterministic: cached even while the net trains
         net(observation())
-        misses = network.place_goal_cache.misses
+        misses = network.eq4_features.goal_cache.misses
         net(observation())
-    assert network.place_goal_cache.misses == misses and network.place_goal_cache.hits >= 2
+    assert network.eq4_features.goal_cache.misses == misses and network.eq4_features.goal_cache.hits >= 2
 
 
 @pytest.mark.parametrize("mode", ["faithful", "fast"])
@@ -371,7 +372,7 @@ def test_eq3_on_pixels_reads_the_heightmaps_similarity(mode):
         grasp_same = pixels(same_goal.clone())["action_value"][:, 1]
         grasp_other = pixels(td.clone())["action_value"][:, 1]
         grasp_shared = shared(td.clone())["action_value"][:, 1]
-        similarity = pixels.network.similarity_features(td["color_heightmap"], td["depth_heightmap"])
+        similarity = pixels.network.eq3_similarity.extractor(td["color_heightmap"], td["depth_heightmap"])
     assert similarity.shape[-3] == 4  # the pooled colour and depth, not the trunks' channels
     assert not torch.allclose(grasp_same, grasp_other)
     assert not torch.allclose(grasp_other, grasp_shared)

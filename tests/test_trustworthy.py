@@ -382,8 +382,8 @@ def test_a_trained_policy_plays_with_the_place_template_it_is_given(trained_run)
     outlined = _decided(trained_run, **{"model.place_template": "outlined"}).open()
     assert outlined.for_env(None).qnet.place_head.template.name == "outlined"
     colours = _decided(trained_run, **{"model.place_colour_levels": 6}).open()
-    assert colours.for_env(None).qnet.network.place_trunks.colour_levels == 6
-    assert trained.for_env(None).qnet.network.place_trunks.colour_levels is None
+    assert colours.for_env(None).qnet.network.eq4_features.extractor.colour_levels == 6
+    assert trained.for_env(None).qnet.network.eq4_features.extractor.colour_levels is None
     with pytest.raises(
         ValueError, match=r"place_template='object' is not supported: allowed \['window', 'lifted', 'outlined'\]"
     ):
@@ -445,7 +445,7 @@ def test_a_trained_policy_plays_with_any_decision_key_it_is_given(trained_run):
     finer = (("model.place_pixel_stride", 2), ("model.place_crop_cells", 9))
     opened = PolicySpec(checkpoint=str(trained_run), decision_overrides=finer).open()
     policy = opened.for_env(None)
-    assert policy.qnet.place_trunks.stride == 2 and policy.config.model.place_crop_cells == 9
+    assert policy.qnet.eq4_features.extractor.stride == 2 and policy.config.model.place_crop_cells == 9
     assert "with model.place_pixel_stride=2, model.place_crop_cells=9" in opened.identity
     with pytest.raises(ValueError, match=r"model.backbone: not a decision key; allowed \['policy.skip_tried_radius'"):
         PolicySpec(checkpoint=str(trained_run), decision_overrides=(("model.backbone", "resnet50"),))

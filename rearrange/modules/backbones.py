@@ -334,6 +334,9 @@ class PixelFeatures(nn.Module):
     def is_deterministic(self) -> bool:
         return True
 
+    def weights_changed(self) -> None:
+        """No weights to re-read (``FeatureExtractor.weights_changed``'s counterpart)."""
+
     def forward(self, color: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
         if self.colour_levels is None:
             maps = (torch.cat([color, depth], dim=1) - self.mean) / self.std

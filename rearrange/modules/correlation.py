@@ -54,6 +54,15 @@ def centre(features: torch.Tensor) -> torch.Tensor:
     return features - features.mean(dim=(-2, -1), keepdim=True)
 
 
+def raw(features: torch.Tensor) -> torch.Tensor:
+    """The features as they are (``centred=False``: the raw post-ReLU cosine)."""
+    return features
+
+
+FEATURE_NORMALISATIONS = {True: centre, False: raw}
+"""``QNetConfig.centre_correlations`` -> what the similarities compare: ``centre``-d or ``raw`` maps."""
+
+
 def goal_similarity(current: torch.Tensor, goal: torch.Tensor, window: int = 3, centred: bool = True) -> torch.Tensor:
     """s(p) = max_{|u|_inf <= window // 2} relu(cos(current[:, :, p], goal[:, :, p + u])).
 

@@ -4,7 +4,8 @@ PUSH and GRASP are the paper's FCN: BatchNorm -> ReLU -> conv -> BatchNorm -> Re
 the concatenated trunk features to one Q value per feature cell, then bilinear upsampling to the
 heightmap. Each call scores one orientation: the features are given in a frame where the action's
 direction (push direction, gripper closing axis) is the +x axis; the Q network supplies the rotated
-frames. GRASP first applies Eq. 3 (``grasp_correlation`` switch).
+frames. GRASP first applies Eq. 3 (``grasp_correlation`` switch); what a head makes of the goal is a
+part of ``rearrange.modules.goal_inputs``.
 
 PLACE has no FCN: its Q map is Eq. 4 (template similarity minus depth occupancy) under a learnable
 affine map ``scale * phi_place + bias`` (initialised to 1 and 0) that brings the unit-free Eq. 4 to
@@ -19,15 +20,15 @@ import torch.nn.functional as F
 from torch import nn
 
 from rearrange.modules.correlation import (
-    centre,
+    FEATURE_NORMALISATIONS,
     depth_occupancy_correlation,
     forbidden_cells,
-    grasp_correlation_subtraction,
     occupancy_grid,
     own_goal_footprint,
     place_value_map,
     template_similarity,
 )
+from rearrange.modules.goal_inputs import IgnoreGoal, SubtractGoalMatch
 from rearrange.modules.place_templates import WindowTemplate
 from rearrange.modules.rotations import RotationFrames, rotation_angles, sample_patches
 
@@ -46,17 +47,6 @@ class _PixelQHead(nn.Module):
             nn.Conv2d(hidden, 1, 1, bias=False),
         ).to(device)
 
-    def _subtract_goal(self, features, goal_features, similarity_current=None, similarity_goal=None):
-        """Eq. 3 before this head's FCN (``grasp_correlation_subtraction``, with the head's
-        ``similarity_window`` and ``centred``); the similarity maps, when given, replace the features
-        as what is compared (``QNetConfig.grasp_similarity_features``)."""
-        if goal_features is None:
-            raise ValueError(f"{type(self).__name__} with Eq. 3 on needs the goal features")
-        if (similarity_current is None) != (similarity_goal is None):
-            raise ValueError("give both similarity maps (current and goal) or neither")
-        inputs = None if similarity_current is None else (similarity_current, similarity_goal)
-        return grasp_correlation_subtraction(features, goal_features, self.similarity_window, self.centred, inputs)
-
     @staticmethod
     def _upsample(q: torch.Tensor, output_size) -> torch.Tensor:
         if output_size is None:
@@ -67,10 +57,10 @@ class _PixelQHead(nn.Module):
 class PushHead(_PixelQHead):
     """PUSH Q: features [N, C, h, w] -> [N, 1, h, w], or [N, 1, *output_size] upsampled bilinearly.
 
-    ``goal_correlation`` (off by default: the paper's PUSH head does not see the goal) applies Eq. 3's
-    ``grasp_correlation_subtraction`` to PUSH too, so that the PUSH head can tell objects already at
-    their goals (which a push would knock away) from the rest; ``forward`` then takes the goal
-    features [N, C, h, w] as its second argument.
+    ``goal_input``: a part of ``rearrange.modules.goal_inputs``; the default ``IgnoreGoal`` is the
+    paper's PUSH head, which does not see the goal. ``SubtractGoalMatch`` applies Eq. 3 to PUSH too
+    (``QNetConfig.push_correlation``), so that it can tell objects already at their goals (which a
+    push would knock away) from the rest; ``forward`` then takes the goal features as its second argument.
     """
 
     def __init__(
@@ -80,14 +70,10 @@ class PushHead(_PixelQHead):
         hidden: int = 64,
         kernel_size: int = 1,
         device=None,
-        goal_correlation: bool = False,
-        similarity_window: int = 3,
-        centred: bool = True,
+        goal_input: nn.Module | None = None,
     ):
         super().__init__(in_channels, hidden=hidden, kernel_size=kernel_size, device=device)
-        self.goal_correlation = goal_correlation
-        self.similarity_window = similarity_window
-        self.centred = centred
+        self.goal_input = IgnoreGoal() if goal_input is None else goal_input
 
     def forward(
         self,
@@ -97,17 +83,16 @@ class PushHead(_PixelQHead):
         similarity_goal: torch.Tensor | None = None,
         output_size=None,
     ) -> torch.Tensor:
-        if self.goal_correlation:
-            features = self._subtract_goal(features, goal_features, similarity_current, similarity_goal)
+        features = self.goal_input(features, goal_features, similarity_current, similarity_goal)
         return self._upsample(self.fcn(features), output_size)
 
 
 class GraspHead(_PixelQHead):
     """GRASP Q with Eq. 3: (current, goal features [N, C, h, w]) -> [N, 1, h, w] (or upsampled).
 
-    ``grasp_correlation`` (switchable at any time) applies ``grasp_correlation_subtraction`` with a
-    ``similarity_window`` x ``similarity_window`` tolerance before the FCN; off, the goal is ignored.
-    ``centred``: its similarity compares centred features (``rearrange.modules.correlation.centre``).
+    ``grasp_correlation`` (the paper's ablation switch, switchable at any time) applies Eq. 3
+    (``SubtractGoalMatch``, with a ``similarity_window`` x ``similarity_window`` tolerance; ``centred``:
+    it compares centred maps) before the FCN; off, the goal is ignored.
     """
 
     def __init__(
@@ -123,22 +108,37 @@ class GraspHead(_PixelQHead):
     ):
         super().__init__(in_channels, hidden=hidden, kernel_size=kernel_size, device=device)
         self.grasp_correlation = grasp_correlation
-        self.similarity_window = similarity_window
-        self.centred = centred
+        self.goal_match = SubtractGoalMatch(similarity_window, centred)
+        self._ignore_goal = IgnoreGoal()
+
+    @property
+    def goal_input(self) -> nn.Module:
+        """Eq. 3's part while the switch is on, else ``IgnoreGoal``."""
+        return self.goal_match if self.grasp_correlation else self._ignore_goal
+
+    @property
+    def similarity_window(self) -> int:
+        return self.goal_match.window
+
+    @property
+    def centred(self) -> bool:
+        return self.goal_match.centred
 
     def forward(
         self,
         features: torch.Tensor,
-        goal_features: torch.Tensor,
+        goal_features: torch.Tensor | None = None,
         similarity_current: torch.Tensor | None = None,
         similarity_goal: torch.Tensor | None = None,
         output_size=None,
     ) -> torch.Tensor:
         """``similarity_current``, ``similarity_goal``: maps to compute Eq. 3's similarity from
         instead of the features (``QNetConfig.grasp_similarity_features``); None: the features."""
-        if self.grasp_correlation:
-            features = self._subtract_goal(features, goal_features, similarity_current, similarity_goal)
+        features = self.goal_input(features, goal_features, similarity_current, similarity_goal)
         return self._upsample(self.fcn(features), output_size)
+
+
+PAPER_TEMPLATE = WindowTemplate()  # stateless: one instance serves every head
 
 
 class PlaceHead(nn.Module):
@@ -178,15 +178,15 @@ class PlaceHead(nn.Module):
         device=None,
         centred: bool = True,
         outside_forbidden: bool = False,
-        template: WindowTemplate | None = None,
+        template: WindowTemplate = PAPER_TEMPLATE,
         occupancy_weight: float = 1.0,
     ):
         super().__init__()
         self.num_rotations = num_rotations
-        self.template = WindowTemplate() if template is None else template
+        self.template = template
         self.occupancy_weight = occupancy_weight
         self.outside_forbidden = outside_forbidden
-        self.centred = centred
+        self.normalise = FEATURE_NORMALISATIONS[centred]  # what the template match compares
         self.crop_cells = crop_cells
         self.place_depth_correlation = place_depth_correlation
         self.occupancy_height = occupancy_height
@@ -234,8 +234,7 @@ class PlaceHead(nn.Module):
         [N, 1, H, W] in [0, 1] or None: the template part's held pixels, which its ``weigh`` turns
         into the template cells' weights."""
         num_frames, cells = grasp_features.shape[1], grasp_features.shape[-2]
-        if self.centred:
-            grasp_features, goal_features = centre(grasp_features), centre(goal_features)
+        grasp_features, goal_features = self.normalise(grasp_features), self.normalise(goal_features)
         canvas_h, canvas_w = frames.canvas
         pixels_per_cell = canvas_h / cells
         rows, cols = frames.points_in_frames(grasp_pixel[..., 1], grasp_pixel[..., 2])  # [N, F] pixels

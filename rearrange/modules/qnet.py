@@ -19,11 +19,13 @@ Modes (``QNetConfig.mode``; geometry in ``rearrange.modules.rotations``):
   rotated instead. Goal and pre-grasp features are cached across calls (``FeatureCache``, in eval
   mode and without gradient to the trunks); ``reset_goal_cache()`` empties the caches.
 
-Which trunks the PLACE head reads (``QNetConfig.place_features``): by default the shared pair that
-PUSH and GRASP use (the paper's Fig. 2); with ``"frozen"`` (a frozen copy of that pair as it was
-built) or ``"pixels"`` (``PixelFeatures``, the pooled heightmaps), ``place_trunks`` computes the goal
-and pre-grasp features for Eq. 4 (cached in fast mode even while the network trains, since they are
-deterministic), and GRASP's Eq. 3 keeps the shared trunks' goal features.
+What Eq. 4 matches in and what Eq. 3's similarity compares are parts of
+``rearrange.modules.feature_sources`` (``QNetConfig.place_features``, ``grasp_similarity_features``):
+by default the shared pair of trunks that every head reads (the paper's Fig. 2); a source of its own
+(a frozen copy of the trunks, the pooled heightmaps) computes the goal and pre-grasp features for
+Eq. 4 (cached in fast mode even while the network trains, since they are deterministic), or the
+maps Eq. 3's similarity compares. What a PUSH or GRASP head makes of the goal is a part of
+``rearrange.modules.goal_inputs``.
 
 Rotation equivariance: if all heightmaps (current, goal, pre-grasp) and grasp_pixel's (row, col) are
 rotated about the workspace centre by theta_m, then for PUSH and GRASP ``Q'[k]`` at the rotated pixel
@@ -56,6 +58,8 @@ from rearrange.modules.backbones import FeatureExtractor, PixelFeatures
 from rearrange.modules.config import QNetConfig
 from rearrange.modules.executed_plan import ExecutedMaps, needed_views, plan_executed_maps
 from rearrange.modules.feature_cache import FeatureCache
+from rearrange.modules.feature_sources import EQ3_SIMILARITY_SOURCES, EQ4_FEATURE_SOURCES
+from rearrange.modules.goal_inputs import PUSH_GOAL_INPUTS
 from rearrange.modules.heads import GraspHead, PlaceHead, PushHead
 from rearrange.modules.place_templates import PLACE_TEMPLATE_PARTS
 from rearrange.modules.rotations import RotationFrames, evaluate_rotated, pad_center, quarter_turns, rotate
@@ -108,9 +112,9 @@ class RearrangeQNetwork(nn.Module):
             hidden=config.head_hidden,
             kernel_size=config.kernel_size,
             device=self.device_,
-            goal_correlation=config.push_correlation,
-            similarity_window=config.grasp_similarity_window,
-            centred=config.centre_correlations,
+            goal_input=PUSH_GOAL_INPUTS[config.push_correlation](
+                config.grasp_similarity_window, config.centre_correlations
+            ),
         )
         self.grasp_head = GraspHead(
             channels,
@@ -135,23 +139,12 @@ class RearrangeQNetwork(nn.Module):
             template=PLACE_TEMPLATE_PARTS[config.place_template](),
             occupancy_weight=config.place_occupancy_weight,
         )
-        # Eq. 4's own features: a frozen copy of the shared trunks as built, or the pooled heightmaps
-        self.place_trunks = None
-        if config.place_features == "frozen":
-            self.place_trunks = FeatureExtractor(config.backbone, None, True, self.device_, config.feature_stride)
-            self.place_trunks.load_state_dict(self.features.state_dict())
-        elif config.place_features == "pixels":
-            self.place_trunks = PixelFeatures(
-                config.place_pixel_stride or config.feature_stride, self.device_, config.place_colour_levels
-            )
+        # what Eq. 4 matches in and what Eq. 3's similarity compares (rearrange.modules.feature_sources)
+        self.eq4_features = EQ4_FEATURE_SOURCES[config.place_features](config, self.features)
+        self.eq3_similarity = EQ3_SIMILARITY_SOURCES[config.grasp_similarity_features](config, self.features)
         self.goal_cache = FeatureCache()
         self.grasp_cache = FeatureCache()
-        self.place_goal_cache = FeatureCache()
-        # what Eq. 3's similarity compares (QNetConfig.grasp_similarity_features): None = the trunks' features
-        self.similarity_features = (
-            PixelFeatures(config.feature_stride, self.device_) if config.grasp_similarity_features == "pixels" else None
-        )
-        self.similarity_goal_cache = FeatureCache()
+        self.register_load_state_dict_pre_hook(_renamed_state_keys)
 
     # ablation switches (QNetConfig's grasp_correlation, place_depth_correlation): read-only here,
     # changed on a built network through set_switches (for good) or switched (for a block)
@@ -199,18 +192,16 @@ class RearrangeQNetwork(nn.Module):
         """Forget cached goal and pre-grasp features (they are also invalidated by content; see
         FeatureCache), and make the trunks' inference copies re-read the weights
         (``Trunk.weights_changed``): a weight sync through ``.data`` ends in this call."""
-        for extractor in (self.features, self.place_trunks):
-            if isinstance(extractor, FeatureExtractor):
-                extractor.weights_changed()
+        self.features.weights_changed()
         self.goal_cache.clear()
         self.grasp_cache.clear()
-        self.place_goal_cache.clear()
-        self.similarity_goal_cache.clear()
+        self.eq4_features.reset()
+        self.eq3_similarity.reset()
 
     @property
     def place_extractor(self) -> FeatureExtractor | PixelFeatures:
         """What Eq. 4 reads (``QNetConfig.place_features``): the shared trunks, their frozen copy, or pixels."""
-        return self.features if self.place_trunks is None else self.place_trunks
+        return self.eq4_features.extractor
 
     def frames(self, height: int, width: int) -> RotationFrames:
         config = self.config
@@ -233,28 +224,23 @@ class RearrangeQNetwork(nn.Module):
         frames = self.frames(height, width)
         n, num_frames, steps = color.shape[0], frames.num_frames, frames.steps_per_frame
 
+        observations = {"current": (color, depth), "goal": (goal_color, goal_depth)}
+
+        def compute(extractor, observation: str, cache):  # an equation's own features of an observation
+            return self._frame_features(*observations[observation], frames, cache, extractor)
+
         current = self._frame_features(color, depth, frames, None)  # [N, F, C, h, w]
         goal = self._frame_features(goal_color, goal_depth, frames, self.goal_cache)
-        place_goal = (
-            goal
-            if self.place_trunks is None
-            else self._frame_features(goal_color, goal_depth, frames, self.place_goal_cache, self.place_trunks)
-        )
+        place_goal = self.eq4_features.goal_features(goal, compute)
         pre_grasp = self._frame_features(grasp_color, grasp_depth, frames, self.grasp_cache, self.place_extractor)
 
         canvas = frames.canvas
-        flat_current, flat_goal = current.flatten(0, 1), goal.flatten(0, 1)
-        correlated = [flat_current, flat_goal]  # the inputs of a head with Eq. 3
-        if self.similarity_features is not None:
-            correlated += [
-                self._frame_features(color, depth, frames, None, self.similarity_features).flatten(0, 1),
-                self._frame_features(
-                    goal_color, goal_depth, frames, self.similarity_goal_cache, self.similarity_features
-                ).flatten(0, 1),
-            ]
-        push_inputs = correlated if self.push_head.goal_correlation else [flat_current]
+        flat_current = current.flatten(0, 1)
+        # what a head with Eq. 3 adds to the current features: the goal's, and the similarity's own maps
+        goal_inputs = [goal.flatten(0, 1)] + [m.flatten(0, 1) for m in self.eq3_similarity.compared_maps(compute)]
+        push_inputs = [flat_current] + self.push_head.goal_input.goal_inputs(lambda: goal_inputs)
         push = evaluate_rotated(self.push_head, push_inputs, frames.step_angles, canvas)
-        grasp = evaluate_rotated(self.grasp_head, correlated, frames.step_angles, canvas)
+        grasp = evaluate_rotated(self.grasp_head, [flat_current] + goal_inputs, frames.step_angles, canvas)
         # [N*F, steps, Hc, Wc] -> heightmap frame; k = f * steps + s is the row-major (f, s) order
         push = frames.from_frames(push.view(n, num_frames, steps, *canvas)).reshape(n, -1, height, width)
         grasp = frames.from_frames(grasp.view(n, num_frames, steps, *canvas)).reshape(n, -1, height, width)
@@ -315,9 +301,9 @@ class RearrangeQNetwork(nn.Module):
             plan,
             frames.steps_per_frame,
             frames.num_frames,
-            push_reads_goal=self.push_head.goal_correlation,
-            grasp_reads_goal=self.grasp_head.grasp_correlation,
-            place_has_own_trunks=self.place_trunks is not None,
+            push_reads_goal=self.push_head.goal_input.reads_goal,
+            grasp_reads_goal=self.grasp_head.goal_input.reads_goal,
+            place_has_own_trunks=self.eq4_features.own_features,
         )
 
         features = self._executed_features(
@@ -342,21 +328,20 @@ class RearrangeQNetwork(nn.Module):
             "current": self._view_features(color, depth, views["current"], frames),
             "goal": self._view_features(goal_color, goal_depth, views["goal"], frames),
         }
-        features["place_goal"] = features["goal"]
-        if self.place_trunks is not None:
-            features["place_goal"] = self._view_features(
-                goal_color, goal_depth, views["place"], frames, self.place_trunks
-            )
+        place_observations = {"goal": (goal_color, goal_depth)}
+        correlated_observations = {"current": (color, depth), "goal": (goal_color, goal_depth)}
+
+        def on_place_views(extractor, observation: str, cache):  # Eq. 4's own features
+            return self._view_features(*place_observations[observation], views["place"], frames, extractor)
+
+        def on_correlated_views(extractor, observation: str, cache):  # Eq. 3's similarity's own maps
+            return self._view_features(*correlated_observations[observation], views["correlated"], frames, extractor)
+
+        features["place_goal"] = self.eq4_features.goal_features(features["goal"], on_place_views)
         features["pre_grasp"] = self._view_features(
             grasp_color, grasp_depth, views["place"], frames, self.place_extractor
         )
-        if self.similarity_features is not None:  # Eq. 3's similarity inputs, where they are not the trunks'
-            features["similarity_current"] = self._view_features(
-                color, depth, views["correlated"], frames, self.similarity_features
-            )
-            features["similarity_goal"] = self._view_features(
-                goal_color, goal_depth, views["correlated"], frames, self.similarity_features
-            )
+        features["similarity"] = self.eq3_similarity.compared_maps(on_correlated_views)
         return features
 
     def _pixel_head_values(self, plan: "ExecutedMaps", features: dict, frames: RotationFrames):
@@ -366,36 +351,21 @@ class RearrangeQNetwork(nn.Module):
         current, current_row = features["current"]
 
         def with_goal(views):  # the inputs a head with Eq. 3 adds to the current features
-            goal, goal_row = features["goal"]
-            extra = [goal[self._rows(goal_row, views)]]
-            if "similarity_current" in features:
-                (sim_current, sim_current_row), (sim_goal, sim_goal_row) = (
-                    features["similarity_current"],
-                    features["similarity_goal"],
-                )
-                extra += [sim_current[self._rows(sim_current_row, views)], sim_goal[self._rows(sim_goal_row, views)]]
-            return extra
+            pairs = [features["goal"]] + features["similarity"]
+            return [maps[self._rows(rows, views)] for maps, rows in pairs]
 
         positions, values = [], []
         # the canvas forward's evaluate_rotated picks for all steps together (it changes the border)
         padded = not all(quarter_turns(a) == 0 for a in frames.step_angles)
         for p, head in ((Primitive.PUSH, self.push_head), (Primitive.GRASP, self.grasp_head)):
-            reads_goal = head.goal_correlation if p == Primitive.PUSH else head.grasp_correlation
             by_step = {}
             for s, k in sorted(plan.pixel[p]):
                 by_step.setdefault(k % steps, []).append((s, k))
             for step, keys in sorted(by_step.items()):
                 views = [(s, k // steps) for s, k in keys]
                 inputs = [current[self._rows(current_row, views)]]
-                fn = head
-                if reads_goal:
-                    inputs += with_goal(views)
-                elif p == Primitive.GRASP:
-
-                    def fn(features, head=head):  # Eq. 3 off: the goal is not looked at
-                        return head(features, None)
-
-                maps = evaluate_rotated(fn, inputs, [frames.step_angles[step]], frames.canvas, padded=padded)
+                inputs += head.goal_input.goal_inputs(lambda views=views: with_goal(views))
+                maps = evaluate_rotated(head, inputs, [frames.step_angles[step]], frames.canvas, padded=padded)
                 for frame in sorted({f for _, f in views}):
                     local = [m for m, (_, f) in enumerate(views) if f == frame]
                     q = frames.from_frame(maps[local], frame)  # [m, 1, H, W] in the heightmap frame
@@ -582,6 +552,17 @@ class RearrangeQNet(TensorDictModule):
 
     def reset_goal_cache(self) -> None:
         self.module.reset_goal_cache()
+
+
+_RENAMED_STATE_KEYS = {"place_trunks.": "eq4_features.extractor."}
+"""Old state-dict prefixes (saved runs, policy files) -> today's module names."""
+
+
+def _renamed_state_keys(module, state_dict, prefix, local_metadata, strict, missing_keys, unexpected_keys, error_msgs):
+    """Load a state dict saved before Eq. 4's features became a part (``place_trunks`` -> ``eq4_features``)."""
+    for old, new in _RENAMED_STATE_KEYS.items():
+        for key in [k for k in state_dict if k.startswith(prefix + old)]:
+            state_dict[prefix + new + key[len(prefix + old) :]] = state_dict.pop(key)
 
 
 def _checked_keys(base: Mapping[str, NestedKey], updates: Mapping[str, NestedKey]) -> dict[str, NestedKey]:

@@ -45,10 +45,22 @@ def reference_inputs(seed: int = 0, batch: int = 2) -> dict[str, torch.Tensor]:
     return maps
 
 
+# module names as the fixtures were made with them (the feature sources became parts later)
+FIXTURE_NAMES = {"eq4_features.extractor.": "place_trunks.", "eq3_similarity.extractor.": "similarity_features."}
+
+
+def fixture_name(name: str) -> str:
+    for new, old in FIXTURE_NAMES.items():
+        if name.startswith(new):
+            return old + name[len(new) :]
+    return name
+
+
 def fill_weights(network: torch.nn.Module, seed: int = 0) -> None:
-    """Every parameter and BatchNorm buffer from a generator seeded by (seed, its name)."""
+    """Every parameter and buffer from a generator seeded by (seed, its name as the fixtures knew it)."""
     with torch.no_grad():
-        for name, tensor in sorted(list(network.named_parameters()) + list(network.named_buffers())):
+        named = [(fixture_name(n), t) for n, t in list(network.named_parameters()) + list(network.named_buffers())]
+        for name, tensor in sorted(named, key=lambda item: item[0]):
             if not tensor.is_floating_point():
                 continue
             g = torch.Generator().manual_seed(seed * 1_000_003 + sum(ord(c) * (i + 1) for i, c in enumerate(name)))
