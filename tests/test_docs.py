@@ -61,7 +61,7 @@ def test_docs_build_strict_without_warnings(tmp_path):
     api = (site / "api.html").read_text()
     for identifier in (
         "envs.torchrl_env.RearrangeEnv",
-        "modules.qnet.RearrangeQNet",
+        "modules.qnet_module.RearrangeQNet",
         "modules.actor.RearrangeActor",
         "objectives.loss.RearrangementLoss",
         "modules.correlation.grasp_correlation_subtraction",

@@ -335,7 +335,7 @@ def _measure_train_step(backbone, mode, size, rotations, fast_frames, device, re
 
     from rearrange.envs.actions import Primitive, encode_action
     from rearrange.modules.config import QNetConfig
-    from rearrange.modules.qnet import RearrangeQNet
+    from rearrange.modules.qnet_module import RearrangeQNet
     from rearrange.objectives.loss import RearrangementLoss
     from rearrange.testing import random_transition
 

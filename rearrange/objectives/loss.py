@@ -26,7 +26,7 @@ tensordict (shape [*B]) for ``TensorDictPrioritizedReplayBuffer.update_tensordic
 
 Executed-only evaluation (``executed_only=True``, the default): the loss needs Q at the executed
 element(s) only, so when the value network offers ``executed_values(tensordict, action)`` and
-``action_value_shape(tensordict)`` (the protocol ``rearrange.modules.qnet.ExecutedValueNetwork``;
+``action_value_shape(tensordict)`` (the protocol ``rearrange.modules.qnet_module.ExecutedValueNetwork``;
 ``RearrangeQNet`` has both) it asks for just those values: per sample one rotation (two with the
 GRASP mirror) of one primitive's head, and only the trunk runs that needs, instead of all 3 heads at
 all R rotations. The values and gradients are those of the full maps at
@@ -52,7 +52,7 @@ from torchrl.objectives.value import TD0Estimator
 
 from rearrange.envs.actions import Primitive, decode_action, encode_action
 from rearrange.modules.config import QNetConfig
-from rearrange.modules.qnet import ExecutedValueNetwork
+from rearrange.modules.qnet_module import ExecutedValueNetwork
 
 _PRIMITIVE_LOSS_KEYS = {Primitive.PUSH: "loss_push", Primitive.GRASP: "loss_grasp", Primitive.PLACE: "loss_place"}
 

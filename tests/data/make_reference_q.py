@@ -124,7 +124,7 @@ def reference_loss() -> dict[str, torch.Tensor]:
     """The loss terms of one learning step (fast mode, train mode, executed-only) on ``reference_batch``,
     and the gradient norm of the shared trunks: what a training iteration computes."""
     from rearrange.modules.config import QNetConfig
-    from rearrange.modules.qnet import RearrangeQNet
+    from rearrange.modules.qnet_module import RearrangeQNet
     from rearrange.objectives import RearrangementLoss
 
     network = RearrangeQNet(QNetConfig(**CONFIGS["fast"]))
