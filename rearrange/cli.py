@@ -56,7 +56,15 @@ def _add_env_arguments(p: argparse.ArgumentParser):
         "--shapes",
         default=EnvConfig.shapes,
         choices=sorted(SHAPE_SETS),
-        help="shape families: 'train', the novel 'test' families, or 'all'",
+        help="shape families: 'train', the novel 'test' families (reported results), the 'dev' families "
+        "(choosing levers), or 'all'",
+    )
+    p.add_argument(
+        "--appearance",
+        type=_appearance,
+        default=EnvConfig.appearance,
+        help="the objects' colours: 'random' (their own; a scene file's), 'one' (grey), 'one:R,G,B', "
+        "'one:random', 'palette:tab10' (held out from training) or 'lookalike' (docs/scenes.md#appearance)",
     )
     p.add_argument("--seed", type=_int_in(0), default=EnvConfig.seed, help="scenario seed of the first episode")
     p.add_argument(
@@ -65,6 +73,16 @@ def _add_env_arguments(p: argparse.ArgumentParser):
         default=EnvConfig.max_steps,
         help="primitives before truncation (default 6 per object)",
     )
+
+
+def _appearance(text: str) -> str:
+    from rearrange.envs.appearance import parse_appearance
+
+    try:
+        parse_appearance(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    return text
 
 
 def _env_kwargs(args) -> dict:
@@ -81,6 +99,7 @@ def _env_kwargs(args) -> dict:
         shapes=args.shapes,
         seed=args.seed,
         max_steps=args.max_steps,
+        appearance=args.appearance,
     )
     scenes = getattr(args, "scenes", None) or ([args.scene] if getattr(args, "scene", None) else None)
     if scenes:
@@ -149,7 +168,12 @@ def _print_header(what: str, opened, kwargs: dict, episodes: int | None = None, 
     from rearrange.envs.objects import SHAPE_SETS
 
     shapes = kwargs.get("shapes")
-    shape_text = {"train": "training shapes", "test": "novel test shapes", "all": "all shapes"}.get(shapes, shapes)
+    shape_text = {
+        "train": "training shapes",
+        "test": "novel test shapes",
+        "dev": "development shapes",
+        "all": "all shapes",
+    }.get(shapes, shapes)
     if "scenes" in kwargs:
         setting = f"{len(kwargs['scenes'])} scene files"
     elif protocol:
@@ -157,6 +181,8 @@ def _print_header(what: str, opened, kwargs: dict, episodes: int | None = None, 
     else:
         setting = f"{kwargs['scenario']}-{kwargs['num_objects']}, {shape_text} ({', '.join(SHAPE_SETS.get(shapes, (shapes,)))})"
     count = "" if episodes is None else f", {episodes} episodes{' per setting' if protocol else ''}"
+    appearance = kwargs.get("appearance", "random")
+    setting += "" if appearance == "random" else f" | appearance {appearance}"
     print(
         f"{what}: {opened.label} | robot: {_robot_text(opened, kwargs['robot'])} | {setting} | "
         f"{'seed base' if episodes is not None else 'scenario seed'} {kwargs['seed']}{count}"
@@ -311,15 +337,20 @@ def cmd_eval(args) -> int:
 
 def _eval_protocol(args, spec, opened, workers: int) -> int:
     from rearrange.evaluation.parallel import EpisodeJournal
-    from rearrange.evaluation.protocol import PROTOCOLS, run_protocol, write_report
+    from rearrange.evaluation.protocol import PROTOCOL_SHAPES, PROTOCOLS, run_protocol, write_report
     from rearrange.policies.spec import PolicySpec
 
     settings = PROTOCOLS[args.protocol]
-    shapes = args.shapes if args.shapes_given else "test"  # the paper tests on novel shapes
+    shapes = args.shapes if args.shapes_given else PROTOCOL_SHAPES[args.protocol]
     out_dir = Path(args.out_dir or (Path(args.checkpoint) / "eval" if args.checkpoint else Path("outputs") / "eval"))
     played = _played_env(args, opened)
     _print_header("eval", opened, {**played, "shapes": shapes}, args.episodes, args.protocol)
-    env_kwargs = {"robot": played["robot"], "max_steps": args.max_steps, **opened.env_overrides}
+    env_kwargs = {
+        "robot": played["robot"],
+        "max_steps": args.max_steps,
+        "appearance": played["appearance"],
+        **opened.env_overrides,
+    }
     header = dict(
         protocol=args.protocol,
         policy=opened.identity,
@@ -494,9 +525,10 @@ def _add_eval_command(sub) -> None:
     ev.add_argument(
         "--protocol",
         default=None,
-        choices=["paper", "ablation"],
-        help="on novel test shapes: 'paper', the paper's settings (general 3/4/6/7, swap, clutter); "
-        "'ablation', the cheaper protocol of docs/ablations.md (general 4 and 7, swap)",
+        choices=["paper", "dev", "ablation"],
+        help="'paper': the paper's settings (general 3/4/6/7, swap, clutter) on the novel test shapes, for "
+        "reported results; on the development shapes, where levers are chosen: 'dev', the same settings, "
+        "and 'ablation', the cheaper protocol of docs/ablations.md (general 4 and 7, swap); --shapes overrides",
     )
     ev.add_argument("--out-dir", default=None, help="with --protocol: where protocol.json/.md/.png go")
     ev.add_argument("--with-oracle", action="store_true", help="with --protocol: add the oracle as a reference row")

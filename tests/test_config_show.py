@@ -22,7 +22,9 @@ def test_config_show_prints_the_frozen_config(path, capsys, monkeypatch):
     monkeypatch.chdir(frozen.REPO)
     assert main(["config", "show", str(path)]) == 0
     shown = yaml.safe_load(capsys.readouterr().out)
-    assert json.loads(json.dumps(shown)) == json.loads(frozen.config_fixture(path).read_text())
+    assert frozen.without_added_keys(json.loads(json.dumps(shown))) == json.loads(
+        frozen.config_fixture(path).read_text()
+    )
 
 
 def test_config_show_applies_overrides_and_diffs_against_a_base(capsys, monkeypatch):

@@ -12,7 +12,7 @@ from rearrange.cli import main
 from rearrange.policies import SHIPPED_POLICY, load_policy
 from rearrange.policies.checkpoint import POLICY_FORMAT
 from rearrange.policies.shipped import card_summary, policy_card
-from rearrange.training.config import RESUME_OVERRIDABLE, config_differences, load_config
+from rearrange.training.config import RESUME_OVERRIDABLE, config_differences, config_from_dict, load_config
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -34,7 +34,8 @@ def test_the_shipped_policy_is_the_readmes_recipe():
     blob = torch.load(SHIPPED_POLICY, weights_only=True)
     recipe = load_config(REPO / "experiments" / "cpu_recipe.yaml").to_dict()
     allowed = tuple(k for k in RESUME_OVERRIDABLE if k != "iterations") + ("name",)
-    assert config_differences(blob["config"], recipe, allowed=allowed) == []
+    # read as the library reads a policy file: keys added since it was exported take their defaults
+    assert config_differences(config_from_dict(blob["config"]).to_dict(), recipe, allowed=allowed) == []
     assert blob["iteration"] == recipe["iterations"]
     card = policy_card(SHIPPED_POLICY)
     assert card["config"] == "experiments/cpu_recipe.yaml" and card["seed"] == blob["config"]["seed"] == 0

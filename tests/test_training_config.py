@@ -109,7 +109,9 @@ def test_the_env_section_is_env_config_but_the_two_fields_the_run_sets():
     assert (env.num_objects, env.rewards.push_idle, env.num_rotations, env.seed) == (4, 0.0, 8, 7)
     assert set(cfg.to_dict()["env"]) == {f.name for f in fields(EnvConfig)} - {"seed", "num_rotations"}
     for key in ("seed", "num_rotations"):
-        with pytest.raises(ValueError, match=rf"unknown key\(s\) \['{key}'\] in env: allowed \['camera_pixels'"):
+        with pytest.raises(
+            ValueError, match=rf"unknown key\(s\) \['{key}'\] in env: allowed \['appearance', 'camera_pixels'"
+        ):
             load_config(None, [f"env.{key}=1"])
     with pytest.raises(ValueError, match="env.camera_pixels='big' must be an integer"):
         load_config(None, ["env.camera_pixels=big"])
@@ -140,6 +142,7 @@ def test_the_env_section_is_env_config_but_the_two_fields_the_run_sets():
     }
     saved = {**load_config(None).to_dict(), "env": saved_env}
     loaded = config_from_dict(saved).to_dict()
+    assert loaded["env"].pop("appearance") == "random"  # added since: the appearance that run trained with
     assert {**loaded["env"], "scenes": list(loaded["env"]["scenes"])} == saved_env
 
 

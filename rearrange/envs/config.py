@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .appearance import parse_appearance
 from .objects import FAMILIES, SHAPE_SETS
 from .rewards import RewardConfig
 from .robots import get_robot
@@ -44,6 +45,9 @@ class EnvConfig:
     scenes: tuple[str, ...] = ()
     # ``put_back_mask`` marks the objects that were put back where they were (module doc)
     tried_put_backs: bool = False
+    # the objects' colours (rearrange.envs.appearance): 'random' (their own, a scene file's included),
+    # 'one', 'one:R,G,B', 'one:random', 'palette:NAME' or 'lookalike'
+    appearance: str = "random"
 
     def __post_init__(self):
         get_robot(self.robot)
@@ -67,6 +71,7 @@ class EnvConfig:
             raise ValueError(f"seed={self.seed!r} must be an integer")
         if not isinstance(self.tried_put_backs, bool):
             raise ValueError(f"tried_put_backs={self.tried_put_backs!r} must be True or False")
+        parse_appearance(self.appearance)
 
     def _check_scenes(self) -> None:
         """``scenes`` is a list of files or directories, every file checked before anything is built."""
@@ -114,10 +119,12 @@ class EnvConfig:
     def episode_scenario(self, scenario_seed: int) -> Scenario:
         """The scenario that the episode with seed ``scenario_seed`` plays: a scene file's, or generated."""
         if self.scenes:
-            return load_scene(self.scenes[int(scenario_seed) % len(self.scenes)], scenario_seed, self.workspace)
-        return make_scenario(
-            self.scenario, self.objects_in_episode(scenario_seed), scenario_seed, self.shapes, self.workspace
-        )
+            scenario = load_scene(self.scenes[int(scenario_seed) % len(self.scenes)], scenario_seed, self.workspace)
+        else:
+            scenario = make_scenario(
+                self.scenario, self.objects_in_episode(scenario_seed), scenario_seed, self.shapes, self.workspace
+            )
+        return parse_appearance(self.appearance).recolour(scenario, scenario_seed)
 
     def objects_in_episode(self, scenario_seed: int) -> int:
         """How many objects the scenario with seed ``scenario_seed`` has."""

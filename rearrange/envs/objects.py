@@ -1,4 +1,4 @@
-"""Objects: ten built-in shape families (random sizes a parallel-jaw gripper can hold, random
+"""Objects: thirteen built-in shape families (random sizes a parallel-jaw gripper can hold, random
 colours) and meshes from files.
 
 Every object is a rigid body described in its own frame. A built-in family is made of boxes,
@@ -9,8 +9,9 @@ its file, and collides as a convex decomposition of it (CoACD, cached on disk by
 that an L-shaped or hollow object does not collide as its convex hull. The object's *position* used
 for goal errors and completion is its origin.
 
-``TRAIN_FAMILIES`` and ``TEST_FAMILIES`` are a fixed split: the paper evaluates on shapes unseen in
-training. Nothing here tells the oracle how to grasp an object: it plans from the geometry
+``TRAIN_FAMILIES``, ``TEST_FAMILIES`` and ``DEV_FAMILIES`` are a fixed split: the paper evaluates
+on shapes unseen in training (the test families, for reported results only); the development
+families are unseen too, and are where levers and settings are chosen. Nothing here tells the oracle how to grasp an object: it plans from the geometry
 (``ObjectSpec.surface_points``) and the simulator's poses.
 """
 
@@ -29,8 +30,10 @@ from .cache import cache_dir, write_folder_once, write_once
 
 TRAIN_FAMILIES = ("cube", "cuboid", "cylinder", "triangular_prism", "arch", "l_block")
 TEST_FAMILIES = ("half_cylinder", "cross", "t_block", "hexagonal_prism")
-FAMILIES = TRAIN_FAMILIES + TEST_FAMILIES
-SHAPE_SETS = {"train": TRAIN_FAMILIES, "test": TEST_FAMILIES, "all": FAMILIES}
+# the development split: shapes for choosing levers and settings, neither trained on nor reported
+DEV_FAMILIES = ("pentagonal_prism", "u_block", "z_block")
+FAMILIES = TRAIN_FAMILIES + TEST_FAMILIES + DEV_FAMILIES
+SHAPE_SETS = {"train": TRAIN_FAMILIES, "test": TEST_FAMILIES, "dev": DEV_FAMILIES, "all": FAMILIES}
 
 
 @dataclass(frozen=True)
@@ -250,35 +253,38 @@ FAMILY_DIMENSIONS = {
     "l_block": ("length", "width_y", "arm", "height"),
     "cross": ("length", "width", "height"),
     "t_block": ("length", "stem", "width", "height"),
+    "pentagonal_prism": ("radius", "height"),
+    "u_block": ("length", "depth", "arm", "height"),
+    "z_block": ("length", "width", "height"),
+}
+
+
+# The range (m) each dimension is drawn from, in ``FAMILY_DIMENSIONS`` order; a cube draws one side.
+# Every size keeps the width across the family's natural grasp between 2 and 6.5 cm, inside a
+# parallel-jaw gripper's 8 cm stroke.
+DIMENSION_RANGES = {
+    "cube": ((0.035, 0.05),),
+    "cuboid": ((0.05, 0.075), (0.03, 0.042), (0.03, 0.05)),
+    "cylinder": ((0.017, 0.025), (0.035, 0.06)),
+    "triangular_prism": ((0.04, 0.06), (0.035, 0.05), (0.025, 0.04)),
+    "half_cylinder": ((0.04, 0.06), (0.018, 0.025)),
+    "hexagonal_prism": ((0.018, 0.025), (0.035, 0.055)),
+    "arch": ((0.045, 0.06), (0.025, 0.035), (0.035, 0.05), (0.012, 0.016)),
+    "l_block": ((0.058, 0.07), (0.035, 0.05), (0.02, 0.025), (0.025, 0.045)),
+    "cross": ((0.045, 0.06), (0.018, 0.025), (0.025, 0.045)),
+    "t_block": ((0.05, 0.06), (0.03, 0.045), (0.018, 0.025), (0.025, 0.045)),
+    "pentagonal_prism": ((0.018, 0.025), (0.035, 0.055)),
+    "u_block": ((0.05, 0.065), (0.035, 0.05), (0.018, 0.024), (0.025, 0.04)),
+    "z_block": ((0.05, 0.065), (0.02, 0.025), (0.025, 0.045)),
 }
 
 
 def _sample_dimensions(family: str, rng: np.random.Generator) -> tuple[float, ...]:
-    """Random dimensions of ``family`` (``FAMILY_DIMENSIONS`` order). Every size keeps the width across
-    the family's natural grasp between 2 and 6.5 cm, inside a parallel-jaw gripper's 8 cm stroke."""
-    u = rng.uniform
-    if family == "cube":
-        s = u(0.035, 0.05)
-        return (s, s, s)
-    if family == "cuboid":
-        return (u(0.05, 0.075), u(0.03, 0.042), u(0.03, 0.05))
-    if family == "cylinder":
-        return (u(0.017, 0.025), u(0.035, 0.06))
-    if family == "triangular_prism":
-        return (u(0.04, 0.06), u(0.035, 0.05), u(0.025, 0.04))
-    if family == "half_cylinder":
-        return (u(0.04, 0.06), u(0.018, 0.025))
-    if family == "hexagonal_prism":
-        return (u(0.018, 0.025), u(0.035, 0.055))
-    if family == "arch":
-        return (u(0.045, 0.06), u(0.025, 0.035), u(0.035, 0.05), u(0.012, 0.016))
-    if family == "l_block":
-        return (u(0.058, 0.07), u(0.035, 0.05), u(0.02, 0.025), u(0.025, 0.045))
-    if family == "cross":
-        return (u(0.045, 0.06), u(0.018, 0.025), u(0.025, 0.045))
-    if family == "t_block":
-        return (u(0.05, 0.06), u(0.03, 0.045), u(0.018, 0.025), u(0.025, 0.045))
-    raise ValueError(f"unknown shape family {family!r}; allowed: {', '.join(FAMILIES)}")
+    """Random dimensions of ``family`` (``FAMILY_DIMENSIONS`` order), each uniform in its ``DIMENSION_RANGES``."""
+    if family not in DIMENSION_RANGES:
+        raise ValueError(f"unknown shape family {family!r}; allowed: {', '.join(FAMILIES)}")
+    drawn = tuple(rng.uniform(low, high) for low, high in DIMENSION_RANGES[family])
+    return drawn * 3 if family == "cube" else drawn
 
 
 def family_object(family: str, size, color) -> ObjectSpec:
@@ -335,6 +341,25 @@ def _family_parts(family: str, size: tuple[float, ...]) -> tuple[Part, ...]:
         a, w, h = size
         parts = (Box((0, 0, h / 2), (a / 2, w / 2, h / 2)), Box((0, 0, h / 2), (w / 2, a / 2, h / 2)))
         return parts
+    if family == "pentagonal_prism":
+        r, h = size
+        shift = r * (1 - math.cos(math.pi / 5)) / 2  # centres the footprint's bounding box in x
+        return (Prism(tuple((x - shift, y) for x, y in _regular_polygon(5, r)), h),)
+    if family == "u_block":  # a base bar along x at -y and two arms along +y at its ends
+        a, b, w, h = size
+        arm = (b - w) / 2
+        return (
+            Box((0, -b / 2 + w / 2, h / 2), (a / 2, w / 2, h / 2)),
+            Box((-a / 2 + w / 2, -b / 2 + w + arm, h / 2), (w / 2, arm, h / 2)),
+            Box((a / 2 - w / 2, -b / 2 + w + arm, h / 2), (w / 2, arm, h / 2)),
+        )
+    if family == "z_block":  # two bars along x, offset by a third of the length and stacked in y
+        a, w, h = size
+        bar = 2 * a / 3
+        return (
+            Box((-a / 2 + bar / 2, w / 2, h / 2), (bar / 2, w / 2, h / 2)),
+            Box((a / 2 - bar / 2, -w / 2, h / 2), (bar / 2, w / 2, h / 2)),
+        )
     # t_block: bar along x at +y, stem along -y
     a, b, w, h = size
     y_bar = b / 2 - w / 2

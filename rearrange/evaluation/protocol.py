@@ -1,7 +1,9 @@
 """The paper's evaluation protocol (Sec. IV) and its report.
 
 Settings: ``general`` with 3, 4, 6 and 7 objects (Table I), ``swap`` with 3 and ``clutter`` with 5
-(Table II), each on ``episodes`` seeded scenarios (50 in the paper) of the *novel test shapes*. Every
+(Table II), each on ``episodes`` seeded scenarios (50 in the paper) of the *novel test shapes*
+(``PROTOCOLS["paper"]``; the same settings on the development shapes are ``"dev"``, and the cheaper
+``"ablation"`` protocol plays three of them there: ``PROTOCOL_SHAPES``). Every
 setting uses the same seed base, so a setting's numbers equal ``rearrange eval`` with that scenario,
 object count and ``--seed``.
 """
@@ -39,7 +41,10 @@ PAPER_SETTINGS = (
 )
 # the cheaper protocol of the ablation rows (docs/ablations.md): the settings the CPU recipe fails most
 ABLATION_SETTINGS = (Setting("general", 4), Setting("general", 7), Setting("swap", 3))
-PROTOCOLS = {"paper": PAPER_SETTINGS, "ablation": ABLATION_SETTINGS}
+PROTOCOLS = {"paper": PAPER_SETTINGS, "dev": PAPER_SETTINGS, "ablation": ABLATION_SETTINGS}
+# the shapes each protocol plays: the paper's on the novel test families (reported results only);
+# 'dev' and 'ablation' on the development families, where levers and settings are chosen
+PROTOCOL_SHAPES = {"paper": "test", "dev": "dev", "ablation": "dev"}
 
 # Published numbers (completion %, planning steps), mean +- spread as printed in the paper.
 PAPER_RESULTS = {
@@ -130,6 +135,7 @@ def run_protocol(
             "num_objects": setting.num_objects,
             "seed": seed,
             "shapes": shapes,
+            "appearance": (env_kwargs or {}).get("appearance", "random"),
             **summarize(setting_records),
             "records": [r.to_dict() for r in setting_records],
         }
@@ -251,7 +257,8 @@ def markdown_report(results: dict, label: str, reference: dict | None = None, re
     rows += [
         "",
         f"Episodes per setting: {', '.join(map(str, sorted(episodes)))} (the paper: 50); "
-        f"shapes: {next(iter(results.values()))['shapes']}; seed base: {next(iter(results.values()))['seed']}.",
+        f"shapes: {next(iter(results.values()))['shapes']}; appearance: "
+        f"{next(iter(results.values())).get('appearance', 'random')}; seed base: {next(iter(results.values()))['seed']}.",
     ]
     return "\n".join(rows) + "\n"
 

@@ -260,7 +260,25 @@ class TrainConfig:
             )
         if self.model.num_rotations % 2 and self.loss.symmetric_grasp:
             raise ValueError("loss.symmetric_grasp needs an even model.num_rotations")
+        self._check_held_out()
         self.env_config(seed=0)  # the env's own checks (robot, object counts, ...), before anything is built
+
+    def _check_held_out(self) -> None:
+        """Training draws only the training families, and never a held-out appearance: the test and
+        development families and ``palette:tab10`` are for evaluation."""
+        from rearrange.envs.appearance import HELD_OUT_APPEARANCES
+        from rearrange.envs.objects import TRAIN_FAMILIES
+
+        if self.env.shapes != "train" and self.env.shapes not in TRAIN_FAMILIES:
+            raise ValueError(
+                f"env.shapes={self.env.shapes!r}: training draws the training families only, "
+                f"'train' or one of {', '.join(TRAIN_FAMILIES)} (the test and dev families are held out)"
+            )
+        if self.env.appearance in HELD_OUT_APPEARANCES:
+            raise ValueError(
+                f"env.appearance={self.env.appearance!r} is held out from training "
+                f"({', '.join(HELD_OUT_APPEARANCES)}): evaluate with it, train with another"
+            )
 
     def env_config(self, seed: int, **overrides):
         """The ``EnvConfig`` of this run's training env (scenario seed ``seed``)."""

@@ -45,6 +45,19 @@ def model_key(model: dict) -> str:
     return hashlib.sha256(json.dumps(model, sort_keys=True).encode()).hexdigest()[:12]
 
 
+# config keys added since the fixtures were made, each at the value that plays as before it existed
+ADDED_SINCE_FROZEN = {("env", "appearance"): "random"}
+
+
+def without_added_keys(resolved: dict) -> dict:
+    """A resolved config as the fixtures knew it; an added key at another value fails here."""
+    resolved = {section: dict(values) if isinstance(values, dict) else values for section, values in resolved.items()}
+    for (section, key), value in ADDED_SINCE_FROZEN.items():
+        found = resolved[section].pop(key)
+        assert found == value, f"{section}.{key}={found!r}, not {value!r}: the frozen behaviour changed"
+    return resolved
+
+
 def model_q_maps(model_config) -> torch.Tensor:
     """The Q maps [1, 3, R, 32, 32] (every other pixel) of ``model_config``'s network on the fixed inputs."""
     from dataclasses import replace
