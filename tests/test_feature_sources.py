@@ -1,5 +1,6 @@
 """The parts that decide what Eq. 3 and Eq. 4 read (feature_sources) and what PUSH/GRASP make of the goal (goal_inputs)."""
 
+import pytest
 import torch
 
 from rearrange.modules import QNetConfig, RearrangeQNet
@@ -115,3 +116,59 @@ def test_the_grasp_head_ignores_the_goal_with_eq3_switched_off():
         off = head(features, goal)
         torch.testing.assert_close(off, head(features, torch.rand(2, 6, 4, 4)))
     assert not torch.allclose(on, off)
+
+
+def _one_colour_block(rows, cols, colour=0.5):
+    """A 64 x 64 heightmap pair: a 4 cm high block of ``colour`` on the grey table."""
+    depth = torch.zeros(1, 1, SIZE, SIZE)
+    depth[..., rows[0] : rows[1], cols[0] : cols[1]] = 0.04
+    color = torch.full((1, 3, SIZE, SIZE), 0.55)
+    color[..., rows[0] : rows[1], cols[0] : cols[1]] = colour
+    return color, depth
+
+
+def test_pixel_shapes_tell_two_one_colour_objects_apart_where_pooled_pixels_cannot():
+    square, bar = _one_colour_block((24, 40), (24, 40)), _one_colour_block((28, 36), (12, 52))
+    red_square = _one_colour_block((24, 40), (24, 40), colour=0.9)
+    config = QNetConfig(backbone="resnet18", feature_stride=8)
+    eq3 = SubtractGoalMatch(window=3, centred=True)
+
+    def s(source_name, current, goal):
+        """Eq. 3's s at the four cells the square covers: 1 - phi'/phi for phi = 1."""
+        source = EQ3_SIMILARITY_SOURCES[source_name](config, None)
+        scenes = {"current": current, "goal": goal}
+        maps = source.compared_maps(lambda extractor, observation, cache: extractor(*scenes[observation]))
+        ones = torch.ones(1, 2, SIZE // 8, SIZE // 8)
+        return (1 - eq3(ones, ones, *maps))[0, 0, 3:5, 3:5].mean().item()
+
+    assert s("pixels", square, bar) > 0.99  # one colour, one height: the pooled cells match
+    assert s("pixel_shapes", square, bar) < 0.7  # the layout of heights around them does not
+    assert s("pixel_shapes", square, square) > 0.99  # the object at its own goal still matches
+    assert s("pixel_shapes", square, red_square) < 0.5  # and colour still counts, as with "pixels"
+    assert abs(s("pixel_shapes", square, red_square) - s("pixels", square, red_square)) < 0.05
+
+
+def _grey_block(height):
+    depth = torch.zeros(1, 1, SIZE, SIZE)
+    depth[..., 24:40, 24:40] = height
+    color = torch.full((1, 3, SIZE, SIZE), 0.55)
+    color[..., 24:40, 24:40] = 0.5
+    return color, depth
+
+
+def test_height_kernels_let_eq4_tell_a_3_cm_block_from_a_4_5_cm_one():
+    from rearrange.modules.correlation import centre, template_similarity
+
+    def match(height_levels, template_height, goal_height):
+        pixels = PixelFeatures(4, None, 6, height_levels)
+        template = centre(pixels(*_grey_block(template_height)))[:, None, :, 4:11, 4:11]  # the block's 7 cells
+        return template_similarity(template, centre(pixels(*_grey_block(goal_height))))[0, 0, 7, 7].item()
+
+    assert match(None, 0.03, 0.045) > 0.95  # one depth channel: a cosine cannot see the scale
+    assert match(7, 0.03, 0.045) < 0.75  # height kernels: 1.5 cm apart no longer match
+    assert match(7, 0.03, 0.03) > 0.99
+    assert PixelFeatures(4, None, 6, 7).out_channels == 216 + 7
+    with pytest.raises(ValueError, match="height_levels=8 is not supported"):
+        PixelFeatures(4, None, 6, 8)
+    with pytest.raises(ValueError, match="place_height_levels=7 is for place_features='pixels'"):
+        QNetConfig(place_height_levels=7)

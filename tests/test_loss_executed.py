@@ -84,7 +84,13 @@ def assert_same_grads(full, executed):
 @pytest.mark.parametrize("settings", MODES, ids=MODE_IDS)
 @pytest.mark.parametrize(
     "grasp_correlation,push_correlation,similarity",
-    [(True, False, "shared"), (False, False, "shared"), (True, True, "shared"), (True, True, "pixels")],
+    [
+        (True, False, "shared"),
+        (False, False, "shared"),
+        (True, True, "shared"),
+        (True, True, "pixels"),
+        (True, True, "pixel_shapes"),
+    ],
 )
 def test_executed_values_equal_the_full_maps(settings, grasp_correlation, push_correlation, similarity):
     size, num_rotations = 32, 8

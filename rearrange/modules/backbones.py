@@ -28,7 +28,7 @@ import torch
 import torchvision
 from torch import nn
 
-from rearrange.modules.config import BACKBONES, COLOUR_LEVELS, FEATURE_STRIDES, PIXEL_STRIDES
+from rearrange.modules.config import BACKBONES, COLOUR_LEVELS, FEATURE_STRIDES, HEIGHT_LEVELS, PIXEL_STRIDES
 
 from .inference_copy import InferenceCopy
 
@@ -313,7 +313,9 @@ class PixelFeatures(nn.Module):
     0.76 against 0.94 with the RGB channels (``tests/test_modules_qnet.py``).
     """
 
-    def __init__(self, stride: int = 32, device=None, colour_levels: int | None = None):
+    def __init__(
+        self, stride: int = 32, device=None, colour_levels: int | None = None, height_levels: int | None = None
+    ):
         super().__init__()
         if isinstance(stride, bool) or stride not in PIXEL_STRIDES:
             raise ValueError(f"PixelFeatures stride={stride!r} is not supported: allowed {list(PIXEL_STRIDES)}")
@@ -323,9 +325,15 @@ class PixelFeatures(nn.Module):
             raise ValueError(
                 f"PixelFeatures colour_levels={colour_levels!r} is not supported: allowed None or {list(COLOUR_LEVELS)}"
             )
+        if height_levels is not None and (isinstance(height_levels, bool) or height_levels not in HEIGHT_LEVELS):
+            raise ValueError(
+                f"PixelFeatures height_levels={height_levels!r} is not supported: allowed None or {list(HEIGHT_LEVELS)}"
+            )
         self.stride = stride
         self.colour_levels = colour_levels
-        self.out_channels = 4 if colour_levels is None else colour_levels**3 + 1
+        self.height_levels = height_levels
+        colour_channels = 3 if colour_levels is None else colour_levels**3
+        self.out_channels = colour_channels + (1 if height_levels is None else height_levels)
         mean = torch.tensor(IMAGENET_MEAN + (DEPTH_MEAN_M,)).view(1, 4, 1, 1)
         std = torch.tensor(IMAGENET_STD + (DEPTH_STD_M,)).view(1, 4, 1, 1)
         self.register_buffer("mean", mean.to(device), persistent=False)
@@ -338,14 +346,19 @@ class PixelFeatures(nn.Module):
         """No weights to re-read (``FeatureExtractor.weights_changed``'s counterpart)."""
 
     def forward(self, color: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+        pool = nn.functional.avg_pool2d
         if self.colour_levels is None:
-            maps = (torch.cat([color, depth], dim=1) - self.mean) / self.std
-            return nn.functional.avg_pool2d(maps, self.stride)
-        depth = nn.functional.avg_pool2d((depth - self.mean[:, 3:]) / self.std[:, 3:], self.stride)
-        return torch.cat([pooled_colour_kernels(color, self.colour_levels, self.stride), depth], dim=1)
+            colour = pool((color - self.mean[:, :3]) / self.std[:, :3], self.stride)
+        else:
+            colour = pooled_colour_kernels(color, self.colour_levels, self.stride)
+        if self.height_levels is None:
+            heights = pool((depth - self.mean[:, 3:]) / self.std[:, 3:], self.stride)
+        else:
+            heights = pool(height_kernels(depth, self.height_levels), self.stride)
+        return torch.cat([colour, heights], dim=1)
 
     def state_key(self) -> tuple:
-        return ("pixels", self.stride, self.colour_levels)
+        return ("pixels", self.stride, self.colour_levels, self.height_levels)
 
 
 def _axis_kernels(color: torch.Tensor, levels: int) -> torch.Tensor:
@@ -355,6 +368,23 @@ def _axis_kernels(color: torch.Tensor, levels: int) -> torch.Tensor:
     offsets = color.permute(0, 2, 3, 1).unsqueeze(-1) - grid  # [N, H, W, 3, L], contiguous: fast in place
     per_axis = offsets.mul_(offsets).mul_(-0.5 / sigma**2).exp_()
     return per_axis / per_axis.norm(dim=-1, keepdim=True).clamp_min(1e-12)
+
+
+HEIGHT_KERNEL_TOP_M = 0.06  # the highest prototype height: the tallest generated objects' 6 cm
+
+
+def height_kernels(depth: torch.Tensor, levels: int) -> torch.Tensor:
+    """Height -> unit vector of Gaussian-kernel responses to ``levels`` prototype heights.
+
+    Prototypes 0, ..., ``HEIGHT_KERNEL_TOP_M`` evenly spaced; sigma half the spacing. Shapes: depth
+    [N, 1, H, W] (metres above the table) -> [N, L, H, W], each pixel's vector of unit length. Two
+    heights a spacing apart have a cosine of about 0.6, two spacings apart about 0.1: unlike one
+    depth channel, whose cosine is the same for any two heights above the table's.
+    """
+    grid = torch.linspace(0.0, HEIGHT_KERNEL_TOP_M, levels, device=depth.device, dtype=depth.dtype).view(1, -1, 1, 1)
+    sigma = 0.5 * HEIGHT_KERNEL_TOP_M / (levels - 1)
+    responses = torch.exp(-0.5 * ((depth.clamp(0.0, HEIGHT_KERNEL_TOP_M) - grid) / sigma) ** 2)
+    return responses / responses.norm(dim=1, keepdim=True).clamp_min(1e-12)
 
 
 def colour_kernels(color: torch.Tensor, levels: int) -> torch.Tensor:

@@ -26,7 +26,7 @@ rotating feature maps and crops (see ``rearrange.modules.rotations.RotationFrame
 FAST_FRAMES = (1, 2, 4)
 
 PLACE_FEATURES = ("shared", "frozen", "pixels")
-SIMILARITY_FEATURES = ("shared", "pixels")
+SIMILARITY_FEATURES = ("shared", "pixels", "pixel_shapes")
 """What Eq. 4 matches in: the shared (trained) trunks' features, a frozen copy of them as initialised, or
 the normalised heightmaps pooled to feature cells (``rearrange.modules.backbones.PixelFeatures``)."""
 
@@ -39,6 +39,7 @@ FEATURE_STRIDES = (8, 16, 32)
 PIXEL_STRIDES = (2, 4, 8, 16, 32)  # what PixelFeatures may pool over (it has no backbone stages)
 """Heightmap pixels per trunk feature cell: 32 is the paper's (whole backbone); 16 and 8 cut it earlier."""
 COLOUR_LEVELS = (2, 3, 4, 5, 6)  # PixelFeatures' colour kernels per RGB axis: 6 gives 216 prototypes, sigma 0.1
+HEIGHT_LEVELS = (3, 4, 5, 7, 9, 13)  # PixelFeatures' height kernels from 0 to 6 cm: 7 gives 1 cm apart, sigma 5 mm
 
 Switch = Union[bool, str]
 
@@ -121,7 +122,10 @@ class QNetConfig:
         grasp_similarity_features: what Eq. 3's similarity s compares: ``"shared"``, the trunks' features
             (the paper's), or ``"pixels"``, the pooled normalised heightmaps at the trunks' stride
             (``PixelFeatures``), whose current/goal match tells a placed object apart without
-            pretrained features; s always scales the trunks' features (this project's lever).
+            pretrained features, or ``"pixel_shapes"``, those pooled heightmaps times the height profile
+            of the 3 x 3 cells around (``feature_sources.PixelShapes``), so that two objects of one
+            colour but of different shapes do not match; s always scales the trunks' features (this
+            project's levers). No weights depend on it.
         push_correlation: Eq. 3's subtraction before the PUSH head too (off: the paper's PUSH head
             does not see the goal). On, the PUSH head can tell objects already at their goals, which
             a push would knock away, from the rest (this project's lever; docs/ablations.md).
@@ -141,6 +145,12 @@ class QNetConfig:
             grid of that many prototype levels per RGB axis (``backbones.colour_kernels``), so that two
             objects of close but different colours no longer match as one (this project's lever;
             docs/ablations.md). No weights depend on it.
+        place_height_levels: with ``place_features="pixels"``, None (the normalised depth channel) or
+            one of ``HEIGHT_LEVELS``: Eq. 4 sees each pixel's height as its Gaussian-kernel responses
+            to that many prototype heights from 0 to 6 cm (``backbones.height_kernels``), averaged over
+            the cell, so that its cosine compares absolute heights and how a cell's pixels split
+            between table and object, which the cosine of one depth channel scales away (this
+            project's lever; docs/ablations.md). No weights depend on it.
         place_crop_cells: odd side, in feature cells, of the template cropped around grasp_pixel.
         place_template: one of ``PLACE_TEMPLATES``. ``"window"`` (the paper's): Eq. 4 matches the
             whole crop, so neighbours that stood inside the window are part of the template and of
@@ -181,6 +191,7 @@ class QNetConfig:
     place_outside_forbidden: bool = False
     place_pixel_stride: Union[int, None] = None
     place_colour_levels: Union[int, None] = None
+    place_height_levels: Union[int, None] = None
     place_crop_cells: int = 3
     place_template: str = "window"
     place_occupancy_weight: float = 1.0
@@ -245,7 +256,11 @@ class QNetConfig:
 
     def _check_eq4(self) -> None:
         """Eq. 4's cells, template crop, occupancy term and own-goal softmax."""
-        for name, allowed in (("place_pixel_stride", PIXEL_STRIDES), ("place_colour_levels", COLOUR_LEVELS)):
+        for name, allowed in (
+            ("place_pixel_stride", PIXEL_STRIDES),
+            ("place_colour_levels", COLOUR_LEVELS),
+            ("place_height_levels", HEIGHT_LEVELS),
+        ):
             _pixels_option(name, getattr(self, name), allowed, self.place_features)
         _odd_positive("place_crop_cells", self.place_crop_cells)
         _non_negative_number("place_occupancy_weight", self.place_occupancy_weight, strictly=True)

@@ -91,6 +91,7 @@ def grasp_correlation_subtraction(
     window: int = 3,
     centred: bool = True,
     similarity_inputs: tuple[torch.Tensor, torch.Tensor] | None = None,
+    gate_inputs: tuple[torch.Tensor, torch.Tensor] | None = None,
 ) -> torch.Tensor:
     """Eq. 3: phi'(o_t) = phi(o_t) - phi_grasp with phi_grasp = s * phi(o_t), s = ``goal_similarity``.
 
@@ -99,10 +100,14 @@ def grasp_correlation_subtraction(
     the goal shows something else they are unchanged (s = 0 for orthogonal or opposite features).
     ``similarity_inputs``: (current, goal) maps [N, C', h, w] to compute s from instead of phi (e.g.
     the pooled heightmaps, ``QNetConfig.grasp_similarity_features="pixels"``); phi is still what
-    is subtracted from.
+    is subtracted from. ``gate_inputs``: a second (current, goal) pair whose uncentred similarity
+    multiplies s (``feature_sources.HeightProfiles``: the layout of heights around an object).
     """
     sim_current, sim_goal = similarity_inputs if similarity_inputs is not None else (current, goal)
-    return current - goal_similarity(sim_current, sim_goal, window, centred) * current
+    s = goal_similarity(sim_current, sim_goal, window, centred)
+    if gate_inputs is not None:
+        s = s * goal_similarity(*gate_inputs, window, centred=False)
+    return current - s * current
 
 
 def template_similarity(templates: torch.Tensor, goal: torch.Tensor, masks: torch.Tensor | None = None) -> torch.Tensor:

@@ -37,8 +37,7 @@ from rearrange.modules.backbones import FeatureExtractor, PixelFeatures
 from rearrange.modules.config import QNetConfig
 from rearrange.modules.feature_cache import FeatureCache
 
-Extractor = FeatureExtractor | PixelFeatures
-Compute = Callable[[Extractor, str, "FeatureCache | None"], torch.Tensor]
+Compute = Callable[[nn.Module, str, "FeatureCache | None"], torch.Tensor]
 
 
 class SharedTrunkFeatures(nn.Module):
@@ -76,7 +75,7 @@ class OwnFeatures(nn.Module):
 
     own_features = True
 
-    def __init__(self, extractor: Extractor):
+    def __init__(self, extractor: nn.Module):
         super().__init__()
         self.extractor = extractor
         self.goal_cache = FeatureCache()
@@ -102,14 +101,89 @@ def frozen_trunk_copy(config: QNetConfig, trunks: FeatureExtractor) -> OwnFeatur
 
 def pooled_pixels(config: QNetConfig, trunks: FeatureExtractor) -> OwnFeatures:
     """Eq. 4's ``"pixels"``: pooled heightmaps at ``place_pixel_stride`` (else the trunks' stride),
-    with ``place_colour_levels`` colour kernels."""
+    with ``place_colour_levels`` colour and ``place_height_levels`` height kernels."""
     stride = config.place_pixel_stride or config.feature_stride
-    return OwnFeatures(PixelFeatures(stride, torch.device(config.device), config.place_colour_levels))
+    device = torch.device(config.device)
+    return OwnFeatures(PixelFeatures(stride, device, config.place_colour_levels, config.place_height_levels))
 
 
 def pooled_pixels_at_trunk_stride(config: QNetConfig, trunks: FeatureExtractor) -> OwnFeatures:
     """Eq. 3's ``"pixels"``: pooled heightmaps at the trunks' stride, so that s lines up with their cells."""
     return OwnFeatures(PixelFeatures(config.feature_stride, torch.device(config.device)))
+
+
+class HeightProfiles(nn.Module):
+    """Where a cell holds an object, the layout of heights around it: [N, 1 + k^2, h, w].
+
+    For each ``stride``-pixel cell whose mean height is above ``SHAPE_MIN_HEIGHT_M``: g = (1, h) with
+    h the heights of the ``cells`` x ``cells``-cell neighbourhood around it at ``resolution``-pixel
+    steps (k = cells * stride / resolution; outside the map counts as the table); elsewhere
+    g = (1, 0, ..., 0). The raw cosine of two such vectors is 1 between two table cells and, between
+    two object cells, about the cosine of their height layouts: an object's footprint outline, which
+    two objects of one colour and height do not share."""
+
+    def __init__(self, stride: int, cells: int = 3, resolution: int = 4, device=None):
+        super().__init__()
+        if stride % resolution:
+            raise ValueError(f"HeightProfiles resolution={resolution} must divide stride={stride}")
+        self.stride, self.cells, self.resolution = stride, cells, resolution
+
+    def is_deterministic(self) -> bool:
+        return True
+
+    def weights_changed(self) -> None:
+        """No weights to re-read."""
+
+    def state_key(self) -> tuple:
+        return ("height profiles", self.stride, self.cells, self.resolution)
+
+    def forward(self, color: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+        heights = nn.functional.avg_pool2d(depth.clamp_min(0.0), self.resolution) / SHAPE_HEIGHT_SCALE_M
+        side, step = self.cells * self.stride // self.resolution, self.stride // self.resolution
+        profiles = nn.functional.unfold(heights, side, padding=(side - step) // 2, stride=step)
+        cell_height = nn.functional.avg_pool2d(depth, self.stride)  # [N, 1, h, w]
+        profiles = profiles.view(*cell_height.shape[:1], side * side, *cell_height.shape[-2:])
+        return torch.cat([torch.ones_like(cell_height), profiles * (cell_height > SHAPE_MIN_HEIGHT_M)], dim=1)
+
+
+SHAPE_HEIGHT_SCALE_M = 0.03  # heights in units of a typical object's (the scale does not change a cosine)
+SHAPE_MIN_HEIGHT_M = 0.01  # a cell whose mean height is above this holds an object
+
+
+class ShapeGatedFeatures(nn.Module):
+    """Eq. 3's similarity as the product of two: of ``extractor``'s maps (as ``OwnFeatures``) and,
+    uncentred, of ``gate``'s (``HeightProfiles``): ``compared_maps`` gives all four, and
+    ``correlation.grasp_correlation_subtraction`` multiplies the two similarities."""
+
+    own_features = True
+
+    def __init__(self, extractor: nn.Module, gate: nn.Module):
+        super().__init__()
+        self.extractor, self.gate = extractor, gate
+        self.goal_cache, self.gate_goal_cache = FeatureCache(), FeatureCache()
+
+    def goal_features(self, shared: torch.Tensor, compute: Compute) -> torch.Tensor:
+        return compute(self.extractor, "goal", self.goal_cache)
+
+    def compared_maps(self, compute: Compute) -> list:
+        return [
+            compute(self.extractor, "current", None),
+            compute(self.extractor, "goal", self.goal_cache),
+            compute(self.gate, "current", None),
+            compute(self.gate, "goal", self.gate_goal_cache),
+        ]
+
+    def reset(self) -> None:
+        self.goal_cache.clear()
+        self.gate_goal_cache.clear()
+
+
+def pixels_gated_by_shape(config: QNetConfig, trunks: FeatureExtractor) -> ShapeGatedFeatures:
+    """Eq. 3's ``"pixel_shapes"``: ``"pixels"``' similarity times the height profiles' (3 x 3 cells)."""
+    device = torch.device(config.device)
+    return ShapeGatedFeatures(
+        PixelFeatures(config.feature_stride, device), HeightProfiles(config.feature_stride, 3, 4, device)
+    )
 
 
 def shared_trunks(config: QNetConfig, trunks: FeatureExtractor) -> SharedTrunkFeatures:
@@ -119,5 +193,9 @@ def shared_trunks(config: QNetConfig, trunks: FeatureExtractor) -> SharedTrunkFe
 EQ4_FEATURE_SOURCES = {"shared": shared_trunks, "frozen": frozen_trunk_copy, "pixels": pooled_pixels}
 """``QNetConfig.place_features`` -> the builder ``(config, trunks) -> source`` of what Eq. 4 matches in."""
 
-EQ3_SIMILARITY_SOURCES = {"shared": shared_trunks, "pixels": pooled_pixels_at_trunk_stride}
+EQ3_SIMILARITY_SOURCES = {
+    "shared": shared_trunks,
+    "pixels": pooled_pixels_at_trunk_stride,
+    "pixel_shapes": pixels_gated_by_shape,
+}
 """``QNetConfig.grasp_similarity_features`` -> the builder of what Eq. 3's similarity compares."""

@@ -1,7 +1,6 @@
 """What a PUSH or GRASP head makes of the goal before its FCN: nothing, or Eq. 3's subtraction.
 
-A goal input is called as ``part(features, goal_features, similarity_current, similarity_goal)`` and
-returns the features the FCN reads ([N, C, h, w]). The Q network asks each head's part which inputs
+A goal input is called as ``part(features, goal_features, *similarity_maps)`` and returns the features the FCN reads ([N, C, h, w]). The Q network asks each head's part which inputs
 to gather with ``goal_inputs(gather)``: ``gather()`` returns the goal features and, where Eq. 3's
 similarity has its own source (``feature_sources``), the two maps it compares.
 
@@ -29,7 +28,7 @@ class IgnoreGoal(nn.Module):
     def goal_inputs(self, gather: Callable[[], list]) -> list:
         return []
 
-    def forward(self, features, goal_features=None, similarity_current=None, similarity_goal=None) -> torch.Tensor:
+    def forward(self, features, goal_features=None, *similarity_maps) -> torch.Tensor:
         return features
 
 
@@ -50,13 +49,17 @@ class SubtractGoalMatch(nn.Module):
     def goal_inputs(self, gather: Callable[[], list]) -> list:
         return gather()
 
-    def forward(self, features, goal_features=None, similarity_current=None, similarity_goal=None) -> torch.Tensor:
+    def forward(self, features, goal_features=None, *similarity_maps) -> torch.Tensor:
+        """``similarity_maps``: none (compare the features), (current, goal) maps to compare instead,
+        or those and a (current, goal) gate pair whose similarity multiplies theirs."""
         if goal_features is None:
             raise ValueError("Eq. 3 (SubtractGoalMatch) needs the goal features")
-        if (similarity_current is None) != (similarity_goal is None):
-            raise ValueError("give both similarity maps (current and goal) or neither")
-        inputs = None if similarity_current is None else (similarity_current, similarity_goal)
-        return grasp_correlation_subtraction(features, goal_features, self.window, self.centred, inputs)
+        maps = [m for m in similarity_maps if m is not None]
+        if len(maps) not in (0, 2, 4):
+            raise ValueError(f"give 0, 2 or 4 similarity maps (pairs of current and goal), got {len(maps)}")
+        inputs = tuple(maps[:2]) or None
+        gates = tuple(maps[2:]) or None
+        return grasp_correlation_subtraction(features, goal_features, self.window, self.centred, inputs, gates)
 
 
 def _ignore_goal(window: int, centred: bool) -> IgnoreGoal:

@@ -79,11 +79,10 @@ class PushHead(_PixelQHead):
         self,
         features: torch.Tensor,
         goal_features: torch.Tensor | None = None,
-        similarity_current: torch.Tensor | None = None,
-        similarity_goal: torch.Tensor | None = None,
+        *similarity_maps: torch.Tensor,
         output_size=None,
     ) -> torch.Tensor:
-        features = self.goal_input(features, goal_features, similarity_current, similarity_goal)
+        features = self.goal_input(features, goal_features, *similarity_maps)
         return self._upsample(self.fcn(features), output_size)
 
 
@@ -128,13 +127,12 @@ class GraspHead(_PixelQHead):
         self,
         features: torch.Tensor,
         goal_features: torch.Tensor | None = None,
-        similarity_current: torch.Tensor | None = None,
-        similarity_goal: torch.Tensor | None = None,
+        *similarity_maps: torch.Tensor,
         output_size=None,
     ) -> torch.Tensor:
-        """``similarity_current``, ``similarity_goal``: maps to compute Eq. 3's similarity from
-        instead of the features (``QNetConfig.grasp_similarity_features``); None: the features."""
-        features = self.goal_input(features, goal_features, similarity_current, similarity_goal)
+        """``similarity_maps``: (current, goal) maps to compute Eq. 3's similarity from instead of the
+        features (``QNetConfig.grasp_similarity_features``), and optionally a gate pair; none: the features."""
+        features = self.goal_input(features, goal_features, *similarity_maps)
         return self._upsample(self.fcn(features), output_size)
 
 

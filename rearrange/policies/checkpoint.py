@@ -23,10 +23,12 @@ DECISION_KEYS = (
     "policy.goal_match_threshold",
     "policy.goal_match_stride",
     "policy.goal_match_window",
+    "model.grasp_similarity_features",
     "model.place_template",
     "model.place_occupancy_weight",
     "model.place_pixel_stride",
     "model.place_colour_levels",
+    "model.place_height_levels",
     "model.place_crop_cells",
     "env.tried_put_backs",
 )

@@ -42,17 +42,21 @@ def config_fixture(path: Path) -> Path:
 
 
 def model_key(model: dict) -> str:
+    """The fixture's name for a model section, keys added since the fixtures left out."""
+    model = without_added_keys({"model": model})["model"]
     return hashlib.sha256(json.dumps(model, sort_keys=True).encode()).hexdigest()[:12]
 
 
 # config keys added since the fixtures were made, each at the value that plays as before it existed
-ADDED_SINCE_FROZEN = {("env", "appearance"): "random"}
+ADDED_SINCE_FROZEN = {("env", "appearance"): "random", ("model", "place_height_levels"): None}
 
 
 def without_added_keys(resolved: dict) -> dict:
     """A resolved config as the fixtures knew it; an added key at another value fails here."""
     resolved = {section: dict(values) if isinstance(values, dict) else values for section, values in resolved.items()}
     for (section, key), value in ADDED_SINCE_FROZEN.items():
+        if section not in resolved:
+            continue
         found = resolved[section].pop(key)
         assert found == value, f"{section}.{key}={found!r}, not {value!r}: the frozen behaviour changed"
     return resolved
