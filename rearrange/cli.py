@@ -64,7 +64,7 @@ def _add_env_arguments(p: argparse.ArgumentParser):
         type=_appearance,
         default=EnvConfig.appearance,
         help="the objects' colours: 'random' (their own; a scene file's), 'one' (grey), 'one:R,G,B', "
-        "'one:random', 'palette:tab10' (held out from training) or 'lookalike' (docs/scenes.md#appearance)",
+        "'one:random', 'palette:tab10' (held out from training), 'lookalike' or 'mixed' (docs/scenes.md#appearance)",
     )
     p.add_argument("--seed", type=_int_in(0), default=EnvConfig.seed, help="scenario seed of the first episode")
     p.add_argument(

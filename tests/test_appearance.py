@@ -116,3 +116,19 @@ def test_eval_takes_an_appearance_and_refuses_a_bad_one(tmp_path, capsys):
     assert main([*args, "--appearance", "palette:viridis"]) == 2
     assert "appearance='palette:viridis' is not an appearance" in capsys.readouterr().err
     assert parse_appearance("one:random").rgb is None
+
+
+def test_mixed_plays_own_colours_one_colour_or_lookalikes_per_episode():
+    kinds = []
+    for seed in range(80):
+        colours = [o.color for o in scenario("mixed", seed=seed).objects]
+        own = [o.color for o in scenario("random", seed=seed).objects]
+        if colours == own:
+            kinds.append("own")
+        elif len(set(colours)) == 1:
+            kinds.append("one")
+        else:
+            assert np.ptp(np.array(colours), axis=0).max() <= 2 * LOOKALIKE_SPREAD, seed
+            kinds.append("lookalike")
+    assert 25 <= kinds.count("own") <= 55 and kinds.count("one") >= 10 and kinds.count("lookalike") >= 10
+    assert config_from_dict({"env": {"appearance": "mixed"}}).env.appearance == "mixed"  # a training appearance

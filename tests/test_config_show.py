@@ -22,9 +22,8 @@ def test_config_show_prints_the_frozen_config(path, capsys, monkeypatch):
     monkeypatch.chdir(frozen.REPO)
     assert main(["config", "show", str(path)]) == 0
     shown = yaml.safe_load(capsys.readouterr().out)
-    assert frozen.without_added_keys(json.loads(json.dumps(shown))) == json.loads(
-        frozen.config_fixture(path).read_text()
-    )
+    expected = json.loads(frozen.config_fixture(path).read_text())
+    assert frozen.as_frozen(json.loads(json.dumps(shown)), expected) == expected
 
 
 def test_config_show_applies_overrides_and_diffs_against_a_base(capsys, monkeypatch):

@@ -26,7 +26,8 @@ def test_every_experiment_file_resolves_to_its_frozen_config(path):
     fixture = frozen.config_fixture(path)
     assert fixture.is_file(), f"{path} has no frozen config: a new experiment file needs its fixture"
     resolved = json.loads(json.dumps(load_config(REPO / path).to_dict()))  # tuples as the fixture's lists
-    assert frozen.without_added_keys(resolved) == json.loads(fixture.read_text())
+    expected = json.loads(fixture.read_text())
+    assert frozen.as_frozen(resolved, expected) == expected
 
 
 def test_every_lever_file_has_its_frozen_model():

@@ -8,7 +8,9 @@
   in [0, 1]; ``one:random`` one random colour per episode, the same for every object;
 - ``palette:NAME``: each object a colour of a named palette (``PALETTES``), drawn per episode.
   ``tab10`` (matplotlib's Tableau 10) is held out from all training (``HELD_OUT_APPEARANCES``);
-- ``lookalike``: one random base colour per episode, each object's RGB within +-0.05 of it per channel.
+- ``lookalike``: one random base colour per episode, each object's RGB within +-0.05 of it per channel;
+- ``mixed``: per episode, the objects' own colours (half the episodes), ``one:random`` or
+  ``lookalike`` (a quarter each): for training that cannot lean on colour alone.
 
 Only the colours change: the same scenario seed gives the same objects, sizes and poses under
 every appearance, so that one set of scenes can be played in each. The colours are drawn from
@@ -23,7 +25,7 @@ import numpy as np
 
 from .objects import _random_color
 
-APPEARANCE_KINDS = ("random", "one", "palette", "lookalike")
+APPEARANCE_KINDS = ("random", "one", "palette", "lookalike", "mixed")
 GREY = (0.5, 0.5, 0.5)
 LOOKALIKE_SPREAD = 0.05  # per RGB channel, around the episode's base colour
 
@@ -43,7 +45,9 @@ PALETTES = {
     ),
 }
 HELD_OUT_APPEARANCES = ("palette:tab10",)  # never drawn in training or pretraining
-APPEARANCE_FORMS = ("random", "one", "one:R,G,B", "one:random", "lookalike") + tuple(f"palette:{p}" for p in PALETTES)
+APPEARANCE_FORMS = ("random", "one", "one:R,G,B", "one:random", "lookalike", "mixed") + tuple(
+    f"palette:{p}" for p in PALETTES
+)
 
 
 @dataclass(frozen=True)
@@ -73,6 +77,9 @@ class Appearance:
 
     def recolour(self, scenario, scenario_seed: int):
         """``scenario`` with its objects in this appearance's colours (unchanged for ``random``)."""
+        if self.kind == "mixed":
+            rng = np.random.default_rng([int(scenario_seed), 0xC0102, APPEARANCE_KINDS.index("mixed")])
+            return MIXED_APPEARANCES[int(rng.integers(len(MIXED_APPEARANCES)))].recolour(scenario, scenario_seed)
         if self.keeps_own_colours:
             return scenario
         colours = self.colours(scenario.num_objects, scenario_seed)
@@ -86,7 +93,7 @@ def parse_appearance(text: str) -> Appearance:
     if not isinstance(text, str):
         raise ValueError(f"appearance={text!r} must be a string; {allowed}")
     kind, _, argument = text.partition(":")
-    if kind in ("random", "lookalike") and not argument:
+    if kind in ("random", "lookalike", "mixed") and not argument:
         return Appearance(kind)
     if kind == "one":
         if argument in ("", "grey", "gray"):
@@ -103,3 +110,7 @@ def parse_appearance(text: str) -> Appearance:
     if kind == "palette" and argument in PALETTES:
         return Appearance("palette", palette=argument)
     raise ValueError(f"appearance={text!r} is not an appearance; {allowed}")
+
+
+# what ``mixed`` plays, one per episode: own colours half the time, one colour or look-alikes a quarter each
+MIXED_APPEARANCES = (Appearance("random"), Appearance("random"), Appearance("one"), Appearance("lookalike"))

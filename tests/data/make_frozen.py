@@ -10,6 +10,10 @@ refactor of the levers must leave unchanged.
 Written once, before the levers were refactored, from the repository itself:
 
     python tests/data/make_frozen.py
+
+An experiment file added later gets its fixtures from the code it is added with (the others stay):
+
+    python tests/data/make_frozen.py --add
 """
 
 from __future__ import annotations
@@ -42,8 +46,12 @@ def config_fixture(path: Path) -> Path:
 
 
 def model_key(model: dict) -> str:
-    """The fixture's name for a model section, keys added since the fixtures left out."""
-    model = without_added_keys({"model": model})["model"]
+    """The fixture's name for a model section; keys added since the freeze count only off their default."""
+    model = {
+        key: value
+        for key, value in model.items()
+        if not (("model", key) in ADDED_SINCE_FROZEN and value == ADDED_SINCE_FROZEN["model", key])
+    }
     return hashlib.sha256(json.dumps(model, sort_keys=True).encode()).hexdigest()[:12]
 
 
@@ -51,15 +59,37 @@ def model_key(model: dict) -> str:
 ADDED_SINCE_FROZEN = {("env", "appearance"): "random", ("model", "place_height_levels"): None}
 
 
-def without_added_keys(resolved: dict) -> dict:
-    """A resolved config as the fixtures knew it; an added key at another value fails here."""
+def as_frozen(resolved: dict, fixture: dict) -> dict:
+    """``resolved`` with the keys added since ``fixture`` was made taken out; an added key that a
+    fixture made before it lacks must be at the value that plays as before it existed."""
     resolved = {section: dict(values) if isinstance(values, dict) else values for section, values in resolved.items()}
     for (section, key), value in ADDED_SINCE_FROZEN.items():
-        if section not in resolved:
+        if key in fixture.get(section, {}):
             continue
         found = resolved[section].pop(key)
         assert found == value, f"{section}.{key}={found!r}, not {value!r}: the frozen behaviour changed"
     return resolved
+
+
+def add_new_files() -> list[Path]:
+    """Fixtures for experiment files added after the freeze, made with today's code; the others stay."""
+    from rearrange.training.config import load_config
+
+    added = []
+    saved = torch.load(FROZEN / "q_maps.pt", weights_only=True)
+    for path in experiment_files():
+        if config_fixture(path).is_file():
+            continue
+        config = load_config(REPO / path)
+        config_fixture(path).write_text(json.dumps(config.to_dict(), indent=1, sort_keys=True) + "\n")
+        if path in lever_files():
+            key = model_key(config.to_dict()["model"])
+            saved["files"][str(path)] = key
+            if key not in saved["q"]:
+                saved["q"][key] = model_q_maps(config.model)
+        added.append(path)
+    torch.save(saved, FROZEN / "q_maps.pt")
+    return added
 
 
 def model_q_maps(model_config) -> torch.Tensor:
@@ -94,4 +124,9 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    if sys.argv[1:] == ["--add"]:
+        sys.path.insert(0, str(DATA))
+        torch.set_num_threads(1)
+        print("\n".join(str(p) for p in add_new_files()) or "no new experiment files")
+    else:
+        main()
