@@ -39,6 +39,7 @@ FEATURE_STRIDES = (8, 16, 32)
 PIXEL_STRIDES = (2, 4, 8, 16, 32)  # what PixelFeatures may pool over (it has no backbone stages)
 """Heightmap pixels per trunk feature cell: 32 is the paper's (whole backbone); 16 and 8 cut it earlier."""
 COLOUR_LEVELS = (2, 3, 4, 5, 6)  # PixelFeatures' colour kernels per RGB axis: 6 gives 216 prototypes, sigma 0.1
+PLACE_VALUES = ("eq4", "learned")  # rearrange.modules.place_values.PLACE_VALUE_PARTS
 HEIGHT_LEVELS = (3, 4, 5, 7, 9, 13)  # PixelFeatures' height kernels from 0 to 6 cm: 7 gives 1 cm apart, sigma 5 mm
 
 Switch = Union[bool, str]
@@ -151,6 +152,10 @@ class QNetConfig:
             the cell, so that its cosine compares absolute heights and how a cell's pixels split
             between table and object, which the cosine of one depth channel scales away (this
             project's lever; docs/ablations.md). No weights depend on it.
+        place_value: one of ``PLACE_VALUES``, what the PLACE head adds to Eq. 4 under its affine map:
+            ``"eq4"`` nothing (the PLACE argmax is Eq. 4's), ``"learned"`` a per-pixel MLP over Eq. 4's
+            terms and the heights, trained by the PLACE loss (``place_values.LearnedResidual``; this
+            project's lever, docs/ablations.md). Weights depend on it.
         place_crop_cells: odd side, in feature cells, of the template cropped around grasp_pixel.
         place_template: one of ``PLACE_TEMPLATES``. ``"window"`` (the paper's): Eq. 4 matches the
             whole crop, so neighbours that stood inside the window are part of the template and of
@@ -192,6 +197,7 @@ class QNetConfig:
     place_pixel_stride: Union[int, None] = None
     place_colour_levels: Union[int, None] = None
     place_height_levels: Union[int, None] = None
+    place_value: str = "eq4"
     place_crop_cells: int = 3
     place_template: str = "window"
     place_occupancy_weight: float = 1.0
@@ -222,6 +228,7 @@ class QNetConfig:
             ("feature_stride", FEATURE_STRIDES),
             ("fast_frames", FAST_FRAMES),
             ("place_template", PLACE_TEMPLATES),
+            ("place_value", PLACE_VALUES),
         ):
             _one_of(name, getattr(self, name), allowed)
         if self.weights is not None and not isinstance(self.weights, (str, Path)):

@@ -30,6 +30,7 @@ from rearrange.modules.correlation import (
 )
 from rearrange.modules.goal_inputs import IgnoreGoal, SubtractGoalMatch
 from rearrange.modules.place_templates import WindowTemplate
+from rearrange.modules.place_values import NoResidual
 from rearrange.modules.rotations import RotationFrames, rotation_angles, sample_patches
 
 
@@ -153,11 +154,14 @@ class PlaceHead(nn.Module):
         similarity_k(p) = mean over frames a of template_similarity(template of frame a turned by
         theta_s, goal features of frame a + f) brought back to the heightmap frame. With F = R (faithful)
         no crop is turned: the yaw change comes from pairing frames; with F = 1 it is all crop turning.
-        Q_k(p) = scale * place_value_map(similarity_k(p), depth_occupancy_k(p), occupancy_weight) + bias.
+        Q_k(p) = scale * place_value_map(similarity_k(p), depth_occupancy_k(p), occupancy_weight) + bias
+        + residual_k(p).
         ``centred``: templates and goal windows are cut from ``centre``-d feature maps.
         ``outside_forbidden``: cells beyond the heightmap count as forbidden in the occupancy term.
         ``template``: a part of ``rearrange.modules.place_templates`` (default ``WindowTemplate``, the
         paper's crop window): which pixels of the pre-grasp view the template and the footprint hold.
+        ``residual``: a part of ``rearrange.modules.place_values`` added to the value (default
+        ``NoResidual``, the paper's Eq. 4 alone; ``LearnedResidual`` learns from the PLACE loss).
 
     Rotation semantics: rotating every input (and grasp_pixel) by a frame angle rotates each Q_k in
     the plane and leaves k unchanged (k is a change of yaw, not an absolute angle).
@@ -178,10 +182,12 @@ class PlaceHead(nn.Module):
         outside_forbidden: bool = False,
         template: WindowTemplate = PAPER_TEMPLATE,
         occupancy_weight: float = 1.0,
+        residual: nn.Module | None = None,
     ):
         super().__init__()
         self.num_rotations = num_rotations
         self.template = template
+        self.residual = NoResidual() if residual is None else residual  # place_values: a learned term, or none
         self.occupancy_weight = occupancy_weight
         self.outside_forbidden = outside_forbidden
         self.normalise = FEATURE_NORMALISATIONS[centred]  # what the template match compares
@@ -223,7 +229,8 @@ class PlaceHead(nn.Module):
             # the footprint window covers the template's window on the heightmap
             window_px = self.crop_cells * frames.canvas[0] / grasp_features.shape[-2]
             occupancy = self.depth_occupancy(similarity, grasp_pixel, depth, goal_depth, held_depth, window_px)
-        return self.scale * place_value_map(similarity, occupancy, self.occupancy_weight) + self.bias
+        residual = self.residual(similarity, occupancy, depth, goal_depth)
+        return self.scale * place_value_map(similarity, occupancy, self.occupancy_weight) + self.bias + residual
 
     def similarity(
         self, grasp_features, goal_features, grasp_pixel, frames: RotationFrames, held: torch.Tensor | None = None

@@ -59,6 +59,7 @@ from rearrange.modules.feature_sources import EQ3_SIMILARITY_SOURCES, EQ4_FEATUR
 from rearrange.modules.goal_inputs import PUSH_GOAL_INPUTS
 from rearrange.modules.heads import GraspHead, PlaceHead, PushHead
 from rearrange.modules.place_templates import PLACE_TEMPLATE_PARTS
+from rearrange.modules.place_values import PLACE_VALUE_PARTS
 from rearrange.modules.rotations import RotationFrames, evaluate_rotated, pad_center, quarter_turns, rotate
 
 
@@ -110,6 +111,7 @@ class RearrangeQNetwork(nn.Module):
             outside_forbidden=config.place_outside_forbidden,
             template=PLACE_TEMPLATE_PARTS[config.place_template](),
             occupancy_weight=config.place_occupancy_weight,
+            residual=PLACE_VALUE_PARTS[config.place_value](self.device_),
         )
         # what Eq. 4 matches in and what Eq. 3's similarity compares (rearrange.modules.feature_sources)
         self.eq4_features = EQ4_FEATURE_SOURCES[config.place_features](config, self.features)

@@ -56,7 +56,11 @@ def model_key(model: dict) -> str:
 
 
 # config keys added since the fixtures were made, each at the value that plays as before it existed
-ADDED_SINCE_FROZEN = {("env", "appearance"): "random", ("model", "place_height_levels"): None}
+ADDED_SINCE_FROZEN = {
+    ("env", "appearance"): "random",
+    ("model", "place_height_levels"): None,
+    ("model", "place_value"): "eq4",
+}
 
 
 def as_frozen(resolved: dict, fixture: dict) -> dict:
