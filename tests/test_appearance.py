@@ -132,3 +132,13 @@ def test_mixed_plays_own_colours_one_colour_or_lookalikes_per_episode():
             kinds.append("lookalike")
     assert 25 <= kinds.count("own") <= 55 and kinds.count("one") >= 10 and kinds.count("lookalike") >= 10
     assert config_from_dict({"env": {"appearance": "mixed"}}).env.appearance == "mixed"  # a training appearance
+
+
+def test_the_ablation_protocol_plays_the_development_shapes_in_the_given_appearance(tmp_path, capsys):
+    args = ["eval", "--policy", "oracle", "--protocol", "ablation", "--episodes", "1", "--max-steps", "1"]
+    assert main([*args, "--appearance", "one", "--out-dir", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "protocol ablation, development shapes (pentagonal_prism, u_block, z_block) | appearance one" in out
+    results = json.loads((tmp_path / "protocol.json").read_text())["results"]
+    assert {r["shapes"] for r in results.values()} == {"dev"} and {r["appearance"] for r in results.values()} == {"one"}
+    assert "shapes: dev; appearance: one" in (tmp_path / "protocol.md").read_text()
