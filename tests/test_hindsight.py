@@ -72,3 +72,34 @@ def test_grasps_relabelled_with_earlier_scenes_get_the_reward_of_that_goal():
         assert GraspHindsight(0, rewards).relabelled(grasp_again, Primitive.GRASP, copy, threshold, 0) == []
     finally:
         env.close()
+
+
+def test_a_place_relabelled_with_the_scene_it_produced_gets_the_reward_of_that_goal():
+    """The oracle grasps an object and places it: relabelled with the scene after the PLACE as its
+    goal, the PLACE put the object exactly at its goal, so its Eq. 1 reward is the object's whole
+    displacement since its GRASP over N (at least the env's, which measures against the true goal)."""
+    from rearrange.training.hindsight import PlaceHindsight
+
+    rewards = RewardConfig()
+    env = RearrangeEnv(num_objects=3, seed=11, rewards=rewards)
+    hindsight = PlaceHindsight(True, rewards)
+    try:
+        policy = OraclePolicy(env)
+        first = env.reset()
+        grasp = env.step(policy(first))
+        assert hindsight.relabelled(grasp, Primitive.GRASP, compress(grasp, False)) == []
+        held = env.held_object
+        place = env.step(policy(grasp["next"]))
+        stored = compress(place, with_next_observation=False)
+        (copy,) = hindsight.relabelled(place, Primitive.PLACE, stored)
+        moved = (place["next", "object_positions"][held] - first["object_positions"][held]).norm().item()
+        assert abs(copy["next", "reward"].item() - moved / 3) < 1e-6
+        assert copy["next", "reward"].item() >= place["next", "reward"].item() > 0
+        assert torch.equal(copy["goal_depth_heightmap"], place["next", "depth_heightmap"].to(torch.float16))
+        for key in ("action", "depth_heightmap", "color_heightmap", "grasp_depth_heightmap"):
+            assert torch.equal(copy[key], stored[key]), key
+        assert hindsight.state() is None  # one copy per PLACE: the GRASP it followed is used up
+        assert hindsight.relabelled(place, Primitive.PLACE, stored) == []
+        assert PlaceHindsight(False, rewards).relabelled(grasp, Primitive.GRASP, stored) == []
+    finally:
+        env.close()

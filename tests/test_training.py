@@ -39,9 +39,10 @@ def test_resume_is_exact_against_an_uninterrupted_run(tmp_path):
 
     def config(iterations):
         # with the actor's skip rule on, the env's record of tried actions must survive the resume too,
-        # and with hindsight GRASPs the episode's earlier scenes (the copies in the replay are compared)
+        # with hindsight GRASPs the episode's earlier scenes, with hindsight PLACEs where the held object
+        # lay before its GRASP (the copies in the replay are compared), and a PLACE value that learns
         overrides = [f"iterations={iterations}", "checkpoint_every=4", "policy.skip_tried_radius=0.02"]
-        overrides += ["replay.hindsight_grasps=2"]
+        overrides += ["replay.hindsight_grasps=2", "replay.hindsight_places=true", "model.place_value=learned"]
         return load_config(CPU_YAML, SMALL + overrides)
 
     whole = Trainer(config(10), tmp_path / "whole")

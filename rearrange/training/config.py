@@ -95,10 +95,14 @@ class ReplaySection:
     # copies of each GRASP stored with an earlier scene of its episode as the goal (rearrange.training.hindsight);
     # 0: off (the paper)
     hindsight_grasps: int = 0
+    # a second copy of each PLACE with the scene it produced as the goal (rearrange.training.hindsight); off: the paper
+    hindsight_places: bool = False
 
     def __post_init__(self):
         _at_least("replay.", self, 1, "capacity", "batch_size")
         _at_least("replay.", self, 0, "hindsight_grasps")
+        if not isinstance(self.hindsight_places, bool):
+            raise ValueError(f"replay.hindsight_places={self.hindsight_places!r} must be true or false")
         _probability("replay.", self, "alpha", "beta")
 
 
@@ -252,6 +256,11 @@ class TrainConfig:
         if self.replay.capacity < self.replay.batch_size:
             raise ValueError(
                 f"replay.batch_size={self.replay.batch_size} must be in [1, replay.capacity={self.replay.capacity}]"
+            )
+        if self.replay.hindsight_places and self.collection.workers > 1:
+            raise ValueError(
+                f"replay.hindsight_places=true needs collection.workers=1 (the learner follows one episode's "
+                f"GRASP to its PLACE; workers={self.collection.workers})"
             )
         if self.replay.hindsight_grasps and self.collection.workers > 1:
             raise ValueError(

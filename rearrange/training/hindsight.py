@@ -1,4 +1,5 @@
-"""Hindsight goals for GRASP: an earlier scene of the same episode is a valid goal image.
+"""Hindsight goals: an earlier scene of the same episode (GRASP), or the scene a PLACE produced (PLACE),
+is a valid goal image.
 
 A goal image is an overhead view of every object at rest, nothing in the gripper. Every earlier
 scene of an episode in which nothing was held is such a view, and the simulator knows where each
@@ -14,6 +15,13 @@ episode by the iteration number, so the choice is deterministic and a resumed ru
 ones). The copies join the replay buffer only: the number of gradient steps per iteration is
 unchanged. The scenes are the pre-states of the episode's earlier PUSHes and GRASPs (exactly its
 nothing-held observations before the current one), kept compressed as the replay stores them.
+
+PLACE (``replay.hindsight_places``): the scene right after a PLACE is a goal image too (everything
+at rest, nothing held), and for that goal the executed PLACE was the best PLACE there is: it put
+the held object exactly at its goal. Each PLACE is stored a second time with that scene as its goal
+and the reward that goal gives (Eq. 1, every object at its goal after it: the held object's
+distance from where its GRASP lifted it, over N), so that a PLACE value that learns
+(``QNetConfig.place_value="learned"``) sees where PLACEs belong, not only how far Eq. 4 missed.
 """
 
 from __future__ import annotations
@@ -22,7 +30,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 
 from rearrange.envs.actions import Primitive
-from rearrange.envs.rewards import RewardConfig, StepFacts, goal_distances, step_reward
+from rearrange.envs.rewards import RewardConfig, StepFacts, goal_distances, place_reward, step_reward
 
 SCENE_KEYS = ("color_heightmap", "depth_heightmap", "object_positions", "object_mask")
 GOAL_KEYS = {"color_heightmap": "goal_color_heightmap", "depth_heightmap": "goal_depth_heightmap"}
@@ -99,3 +107,63 @@ class GraspHindsight:
 
     def load(self, state: list[dict]) -> None:
         self.scenes = [TensorDict(scene, batch_size=[]) for scene in state]
+
+
+def hindsight_place_reward(transition: TensorDictBase, lifted_from: torch.Tensor, rewards: RewardConfig) -> float:
+    """The reward of a PLACE ``transition`` had its goal been the scene it produced: Eq. 1 with every
+    object at its goal after it, from the positions ``lifted_from`` [N, 3] before the GRASP that
+    picked the object (as ``RearrangeEnv.step`` measures a PLACE)."""
+    mask = transition["object_mask"].bool()
+    after = transition["next", "object_positions"][mask].double().numpy()
+    before = lifted_from[mask].double().numpy()
+    progress = place_reward(goal_distances(before, after), goal_distances(after, after))
+    return step_reward(Primitive.PLACE, StepFacts(place_progress=progress), rewards)
+
+
+def relabel_place(
+    stored: TensorDictBase, transition: TensorDictBase, lifted_from: torch.Tensor, rewards: RewardConfig
+) -> TensorDict:
+    """A copy of ``stored`` (a PLACE's stored transition) with the scene after the PLACE as its goal
+    (of the observation and of ``next`` where that is stored), and the reward that goal gives."""
+    from rearrange.training.replay import compress_observation
+
+    after = compress_observation(transition["next"])
+    out = stored.clone()
+    for key, goal_key in GOAL_KEYS.items():
+        out[goal_key] = after[key].clone()
+        if goal_key in out["next"].keys():
+            out["next", goal_key] = after[key].clone()
+    reward = hindsight_place_reward(transition, lifted_from, rewards)
+    out["next", "reward"] = torch.full_like(out["next", "reward"], reward)
+    return out
+
+
+class PlaceHindsight:
+    """Where the held object lay before its GRASP, and the relabelled copy of the PLACE that follows."""
+
+    def __init__(self, enabled: bool, rewards: RewardConfig):
+        if not isinstance(enabled, bool):
+            raise ValueError(f"hindsight places={enabled!r} must be True or False")
+        self.enabled, self.rewards = enabled, rewards
+        self.lifted_from: torch.Tensor | None = None
+
+    def relabelled(self, transition: TensorDictBase, primitive: int, stored: TensorDictBase) -> list[TensorDict]:
+        """The relabelled copy of ``transition`` if it is a PLACE of an object whose GRASP this episode
+        saw (else none); remember the positions before a successful GRASP; forget at the episode's end."""
+        if not self.enabled:
+            return []
+        out = []
+        if primitive == Primitive.GRASP and int(transition["next", "held_object"].reshape(-1)[0]) >= 0:
+            self.lifted_from = transition["object_positions"].clone()
+        elif primitive == Primitive.PLACE and self.lifted_from is not None:
+            out = [relabel_place(stored, transition, self.lifted_from, self.rewards)]
+            self.lifted_from = None
+        if bool(transition["next", "done"]):
+            self.lifted_from = None
+        return out
+
+    def state(self) -> torch.Tensor | None:
+        return self.lifted_from
+
+    def load(self, state: torch.Tensor | None) -> None:
+        self.lifted_from = state

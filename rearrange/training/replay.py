@@ -24,7 +24,7 @@ OTHER_KEYS = ("grasp_pixel", "holding", "primitive_mask")
 NEXT_KEYS = ("reward", "done", "terminated", "grasp_success", "push_success")
 
 
-def _compress_obs(td: TensorDictBase) -> dict:
+def compress_observation(td: TensorDictBase) -> dict:
     out = {k: (td[k].clamp(0, 1) * 255).round().to(torch.uint8) for k in COLOR_KEYS}
     out.update({k: td[k].to(torch.float16) for k in DEPTH_KEYS})
     out.update({k: td[k] for k in OTHER_KEYS})
@@ -36,8 +36,8 @@ def compress(transition: TensorDictBase, with_next_observation: bool) -> TensorD
     nxt = transition["next"]
     next_part = {k: nxt[k] for k in NEXT_KEYS}
     if with_next_observation:  # only a discounted (TD(0)) target needs s'
-        next_part.update(_compress_obs(nxt))
-    data = {**_compress_obs(transition), "action": transition["action"], "next": next_part}
+        next_part.update(compress_observation(nxt))
+    data = {**compress_observation(transition), "action": transition["action"], "next": next_part}
     return TensorDict(data, batch_size=transition.batch_size).cpu()
 
 

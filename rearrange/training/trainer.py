@@ -38,7 +38,7 @@ from rearrange.objectives import RearrangementLoss
 from .checkpoint import CheckpointManager
 from .collection import SEEDS_PER_RUN, ParallelCollection, worker_seeds
 from .config import RESUME_OVERRIDABLE, TrainConfig, config_differences, config_from_dict
-from .hindsight import GraspHindsight
+from .hindsight import GraspHindsight, PlaceHindsight
 from .replay import compress, decompress, make_replay_buffer
 from .tracking import RunLogger
 
@@ -125,6 +125,7 @@ class Trainer:
         )
         self.replay = make_replay_buffer(cfg.replay.capacity, cfg.replay.alpha, cfg.replay.beta)
         self.hindsight = GraspHindsight(cfg.replay.hindsight_grasps, cfg.env.rewards)
+        self.place_hindsight = PlaceHindsight(cfg.replay.hindsight_places, cfg.env.rewards)
         self.checkpoints = CheckpointManager(self.run_dir, keep=cfg.keep_checkpoints)
 
         self.iteration = 0
@@ -170,6 +171,7 @@ class Trainer:
             env=None if self.env is None else self.env.save_episode(),
             previous_primitive=self.previous_primitive,
             hindsight_scenes=self.hindsight.state(),
+            hindsight_lifted_from=self.place_hindsight.state(),
             windows=dict(**self.tally.state(), episode_outcomes=list(self.episode_outcomes)),
             rng=dict(
                 torch=torch.get_rng_state(),
@@ -211,6 +213,7 @@ class Trainer:
         self.iteration, self.episodes = state["iteration"], state["episodes"]
         self.previous_primitive = state["previous_primitive"]
         self.hindsight.load(state.get("hindsight_scenes", []))  # absent from checkpoints that predate it
+        self.place_hindsight.load(state.get("hindsight_lifted_from"))
         w = state["windows"]
         self.tally.load(w)
         self.episode_outcomes.extend(w["episode_outcomes"])
@@ -261,7 +264,8 @@ class Trainer:
         # hindsight copies (none unless replay.hindsight_grasps, which needs this process's env) are
         # stored, not learned from now: they wait for the replay at its highest priority
         threshold = self.env.completion_threshold if self.env is not None else None
-        for copy in self.hindsight.relabelled(transition, primitive, stored, threshold, self.iteration):
+        copies = self.hindsight.relabelled(transition, primitive, stored, threshold, self.iteration)
+        for copy in copies + self.place_hindsight.relabelled(transition, primitive, stored):
             copy["td_error"] = torch.tensor(float(self.replay.sampler.default_priority))
             self.replay.add(copy)
         stored["td_error"] = td_error[0]

@@ -60,6 +60,7 @@ ADDED_SINCE_FROZEN = {
     ("env", "appearance"): "random",
     ("model", "place_height_levels"): None,
     ("model", "place_value"): "eq4",
+    ("replay", "hindsight_places"): False,
 }
 
 
@@ -128,7 +129,11 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    if sys.argv[1:] == ["--add"]:
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--add", action="store_true", help="fixtures for new experiment files only")
+    if parser.parse_args().add:
         sys.path.insert(0, str(DATA))
         torch.set_num_threads(1)
         print("\n".join(str(p) for p in add_new_files()) or "no new experiment files")
