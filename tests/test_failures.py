@@ -1,6 +1,8 @@
 """Failure causes: each cause of the documented list on an episode built for it, their precedence,
 and the same records from a plain ``env.rollout`` as from ``run_episode``."""
 
+from pathlib import Path
+
 import pytest
 import torch
 from tensordict import TensorDict
@@ -258,12 +260,23 @@ def test_a_plain_rollout_gives_the_records_of_run_episode(small_env):
         assert sum(summary["failure_causes"].values()) == (not played.completed)
 
 
-def test_privileged_keys_are_never_inputs_of_the_policy():
+@pytest.mark.parametrize("experiment", [None, "cpu_recipe.yaml", "levers/learned_place.yaml"])
+def test_privileged_keys_are_never_inputs_of_the_policy(experiment):
+    """Nor of a trained run's actor, skip rules and shape-aware parts included: simulator object ids
+    and positions may label training (hindsight), never reach the policy."""
     from rearrange.envs.torchrl_env import PRIVILEGED_KEYS
     from rearrange.modules import QNetConfig, RearrangeActor, RearrangeQNet, action_spec
 
-    qnet = RearrangeQNet(QNetConfig(backbone="resnet18", num_rotations=4, mode="fast"))
-    actor = RearrangeActor(qnet, action_spec(4, 64, 64))
+    if experiment is None:
+        qnet = RearrangeQNet(QNetConfig(backbone="resnet18", num_rotations=4, mode="fast"))
+        actor = RearrangeActor(qnet, action_spec(4, 64, 64))
+    else:
+        from rearrange.training.config import load_config
+        from rearrange.training.trainer import build_actor, build_qnet
+
+        cfg = load_config(Path(__file__).parents[1] / "experiments" / experiment)
+        qnet = build_qnet(cfg.model, torch.device("cpu"))
+        actor = build_actor(cfg, qnet, torch.device("cpu"))
     for module in (qnet, actor):
         inputs = {k if isinstance(k, str) else k[-1] for k in module.in_keys}
         assert inputs and not inputs & set(PRIVILEGED_KEYS), inputs & set(PRIVILEGED_KEYS)
