@@ -31,6 +31,7 @@ from tensordict import TensorDict, TensorDictBase
 
 from rearrange.envs.actions import Primitive
 from rearrange.envs.rewards import RewardConfig, StepFacts, goal_distances, place_reward, step_reward
+from rearrange.training.replay import compress_observation
 
 SCENE_KEYS = ("color_heightmap", "depth_heightmap", "object_positions", "object_mask")
 GOAL_KEYS = {"color_heightmap": "goal_color_heightmap", "depth_heightmap": "goal_depth_heightmap"}
@@ -61,12 +62,17 @@ def relabel_grasp(
     that goal gives (``hindsight_grasp_reward``)."""
     if not bool(scene["object_mask"].eq(transition["object_mask"]).all()):
         raise ValueError("a hindsight scene must come from the same episode as the GRASP it relabels")
+    return with_goal(stored, scene, hindsight_grasp_reward(transition, scene["object_positions"], rewards, threshold))
+
+
+def with_goal(stored: TensorDictBase, scene, reward: float) -> TensorDict:
+    """A copy of the stored transition ``stored`` whose goal heightmaps (of the observation, and of
+    ``next`` where that is stored) are ``scene``'s compressed ones, and whose reward is ``reward``."""
     out = stored.clone()
     for key, goal_key in GOAL_KEYS.items():
         out[goal_key] = scene[key].clone()
         if goal_key in out["next"].keys():
             out["next", goal_key] = scene[key].clone()
-    reward = hindsight_grasp_reward(transition, scene["object_positions"], rewards, threshold)
     out["next", "reward"] = torch.full_like(out["next", "reward"], reward)
     return out
 
@@ -125,17 +131,8 @@ def relabel_place(
 ) -> TensorDict:
     """A copy of ``stored`` (a PLACE's stored transition) with the scene after the PLACE as its goal
     (of the observation and of ``next`` where that is stored), and the reward that goal gives."""
-    from rearrange.training.replay import compress_observation
-
     after = compress_observation(transition["next"])
-    out = stored.clone()
-    for key, goal_key in GOAL_KEYS.items():
-        out[goal_key] = after[key].clone()
-        if goal_key in out["next"].keys():
-            out["next", goal_key] = after[key].clone()
-    reward = hindsight_place_reward(transition, lifted_from, rewards)
-    out["next", "reward"] = torch.full_like(out["next", "reward"], reward)
-    return out
+    return with_goal(stored, after, hindsight_place_reward(transition, lifted_from, rewards))
 
 
 class PlaceHindsight:
