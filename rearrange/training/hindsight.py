@@ -26,6 +26,8 @@ distance from where its GRASP lifted it, over N), so that a PLACE value that lea
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import torch
 from tensordict import TensorDict, TensorDictBase
 
@@ -65,7 +67,7 @@ def relabel_grasp(
     return with_goal(stored, scene, hindsight_grasp_reward(transition, scene["object_positions"], rewards, threshold))
 
 
-def with_goal(stored: TensorDictBase, scene, reward: float) -> TensorDict:
+def with_goal(stored: TensorDictBase, scene: Mapping, reward: float) -> TensorDict:
     """A copy of the stored transition ``stored`` whose goal heightmaps (of the observation, and of
     ``next`` where that is stored) are ``scene``'s compressed ones, and whose reward is ``reward``."""
     out = stored.clone()

@@ -261,8 +261,8 @@ class Trainer:
         if self.target_updater is not None:
             self.target_updater.step()
         td_error = batch["td_error"].detach().cpu()
-        # hindsight copies (none unless replay.hindsight_grasps, which needs this process's env) are
-        # stored, not learned from now: they wait for the replay at its highest priority
+        # hindsight copies (none unless replay.hindsight_grasps or replay.hindsight_places, which need
+        # this process's env) are stored, not learned from now: they wait for the replay at its highest priority
         threshold = self.env.completion_threshold if self.env is not None else None
         copies = self.hindsight.relabelled(transition, primitive, stored, threshold, self.iteration)
         for copy in copies + self.place_hindsight.relabelled(transition, primitive, stored):
