@@ -3,4 +3,5 @@ base: paper.yaml
 name: ablation_no_grasp_correlation
 model:
   weights: imagenet    # as the paper (explicit: every config names its weights)
-  grasp_correlation: off
+  eq3:
+    grasp: off

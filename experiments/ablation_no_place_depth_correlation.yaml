@@ -3,4 +3,5 @@ base: paper.yaml
 name: ablation_no_place_depth_correlation
 model:
   weights: imagenet    # as the paper (explicit: every config names its weights)
-  place_depth_correlation: off
+  eq4:
+    occupancy: off

@@ -10,7 +10,7 @@
 #   is 8 px = 2.8 cm instead of 11 cm (a 128 px map has 16 x 16 cells, not 4 x 4). At stride 32 the
 #   Eq. 4 template (3 x 3 cells) spans most of the workspace, too coarse to land a PLACE within 5 cm
 #   (and at stride 8 the trunks are cheaper);
-# - Eq. 4 matches in the pooled colour and depth heightmaps (model.place_features: pixels), not in
+# - Eq. 4 matches in the pooled colour and depth heightmaps (model.eq4.features: pixels), not in
 #   the trunks' features: without ImageNet weights (no downloads here) the trunks start random, and
 #   a random ResNet18's PLACE argmax lands far less often within 5 cm of the goal than the pixels'
 #   (docs/reproduction.md); training the shared trunks (mostly on GRASP) made it worse;
@@ -32,7 +32,8 @@ model:
   backbone: resnet18
   weights: null          # random initialisation: no ImageNet weights reach these machines
   feature_stride: 8
-  place_features: pixels
+  eq4:
+    features: pixels
   mode: fast
   num_rotations: 8
   fast_frames: 4

@@ -20,8 +20,10 @@ model:
   weights: imagenet      # torchvision's IMAGENET1K_V1 file in $TORCH_HOME/hub/checkpoints
   mode: faithful
   num_rotations: 16
-  grasp_correlation: on
-  place_depth_correlation: on
+  eq3:
+    grasp: on
+  eq4:
+    occupancy: on
 replay:
   capacity: 3000
   batch_size: 2

@@ -234,13 +234,13 @@ def _add_policy_arguments(p: argparse.ArgumentParser):
         type=_decision_item,
         metavar="KEY=VALUE",
         help="a trained policy plays with another value of one of its run's decision keys, the config values "
-        "no weight depends on (rearrange.policies.checkpoint.DECISION_KEYS), e.g. model.place_template=lifted, "
-        "policy.skip_tried_radius=null (off), env.tried_put_backs=true or policy.goal_match_threshold=0.9; repeatable",
+        "no weight depends on (rearrange.policies.checkpoint.DECISION_KEYS), e.g. model.eq4.template=lifted, "
+        "policy.skips.tried_radius=null (off), env.tried_put_backs=true or policy.skips.goal_match_threshold=0.9; repeatable",
     )
 
 
 def _decision_item(text: str) -> tuple:
-    """``"model.place_pixel_stride=2"`` -> ("model.place_pixel_stride", 2): the value read as YAML, as
+    """``"model.eq4.pixel_stride=2"`` -> ("model.eq4.pixel_stride", 2): the value read as YAML, as
     a config override's is (the config checks it)."""
     import yaml
 
@@ -679,9 +679,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 REMOVED_FLAGS = {
-    "--skip-tried-radius": "policy.skip_tried_radius=M (or null: off)",
-    "--place-template": "model.place_template=NAME",
-    "--place-occupancy-weight": "model.place_occupancy_weight=W",
+    "--skip-tried-radius": "policy.skips.tried_radius=M (or null: off)",
+    "--place-template": "model.eq4.template=NAME",
+    "--place-occupancy-weight": "model.eq4.occupancy_weight=W",
     "--tried-put-backs": "env.tried_put_backs=true (or false)",
 }
 """Flags that duplicated ``--decision``: each is refused, naming its ``--decision`` form."""

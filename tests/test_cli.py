@@ -125,16 +125,18 @@ def test_bad_configuration_is_a_clear_error(capsys):
     assert "exactly 3" in capsys.readouterr().err
     # the flags that duplicated --decision are refused, naming their --decision form
     for flag, form in (
-        ("--skip-tried-radius", "--decision policy.skip_tried_radius="),
-        ("--place-template", "--decision model.place_template="),
-        ("--place-occupancy-weight", "--decision model.place_occupancy_weight="),
+        ("--skip-tried-radius", "--decision policy.skips.tried_radius="),
+        ("--place-template", "--decision model.eq4.template="),
+        ("--place-occupancy-weight", "--decision model.eq4.occupancy_weight="),
         ("--tried-put-backs", "--decision env.tried_put_backs="),
     ):
         assert main(["eval", flag, "3", "--episodes", "1"]) == 2
         assert f"{flag} was removed: give {form}" in capsys.readouterr().err
-    assert main(["eval", "--decision", "policy.skip_tried_radius=0.02", "--episodes", "1"]) == 2  # oracle: no rule
+    assert main(["eval", "--decision", "policy.skips.tried_radius=0.02", "--episodes", "1"]) == 2  # oracle: no rule
     assert "is for a trained policy" in capsys.readouterr().err
-    assert main(["eval", "--decision", "policy.goal_match_threshold=0.95", "--episodes", "1"]) == 2  # grasps by state
+    assert (
+        main(["eval", "--decision", "policy.skips.goal_match_threshold=0.95", "--episodes", "1"]) == 2
+    )  # grasps by state
     assert "is for a trained policy" in capsys.readouterr().err
     assert main(["eval", "--decision", "place_pixel_stride", "--episodes", "1"]) == 2
     assert "'place_pixel_stride' must look like section.key=value" in capsys.readouterr().err

@@ -40,15 +40,15 @@ def test_config_show_applies_overrides_and_diffs_against_a_base(capsys, monkeypa
         "env.num_objects_max",
         "env.rewards.push_harmful",
         "env.rewards.push_idle",
-        "model.grasp_similarity_features",
-        "model.place_colour_levels",
-        "model.place_crop_cells",
-        "model.place_outside_forbidden",
-        "model.place_pixel_stride",
-        "model.place_template",
-        "policy.skip_tried_radius",
+        "model.eq3.similarity",
+        "model.eq4.colour_levels",
+        "model.eq4.crop_cells",
+        "model.eq4.outside_forbidden",
+        "model.eq4.pixel_stride",
+        "model.eq4.template",
+        "policy.skips.tried_radius",
     }
-    assert "model.place_template: outlined   # experiments/cpu.yaml: window" in lines
+    assert "model.eq4.template: outlined   # experiments/cpu.yaml: window" in lines
 
 
 def test_config_show_refuses_an_unknown_key(capsys, monkeypatch):

@@ -44,7 +44,7 @@ def test_the_shared_source_reads_the_trunks_and_owns_nothing():
 
 
 def test_an_own_source_computes_current_and_goal_with_its_extractor_and_caches_the_goal():
-    config = QNetConfig(backbone="resnet18", feature_stride=8, grasp_similarity_features="pixels")
+    config = QNetConfig(backbone="resnet18", feature_stride=8, eq3=dict(similarity="pixels"))
     source = EQ3_SIMILARITY_SOURCES["pixels"](config, FeatureExtractor("resnet18", stride=8))
     assert isinstance(source, OwnFeatures) and isinstance(source.extractor, PixelFeatures)
     assert source.extractor.stride == 8
@@ -54,7 +54,7 @@ def test_an_own_source_computes_current_and_goal_with_its_extractor_and_caches_t
 
 
 def test_the_frozen_source_is_a_copy_of_the_trunks_as_built():
-    config = QNetConfig(backbone="resnet18", feature_stride=8, place_features="frozen")
+    config = QNetConfig(backbone="resnet18", feature_stride=8, eq4=dict(features="frozen"))
     trunks = FeatureExtractor("resnet18", stride=8)
     source = EQ4_FEATURE_SOURCES["frozen"](config, trunks)
     assert source.extractor is not trunks and source.extractor.frozen
@@ -64,7 +64,7 @@ def test_the_frozen_source_is_a_copy_of_the_trunks_as_built():
 
 def test_a_state_dict_saved_with_place_trunks_loads_into_eq4_features():
     # saved runs and policy files from before the sources became parts name Eq. 4's trunks place_trunks
-    saved = network(place_features="frozen")
+    saved = network(eq4=dict(features="frozen"))
     with torch.no_grad():
         for p in saved.network.eq4_features.extractor.parameters():
             p.mul_(1.1)  # unlike the seeded copy a fresh network builds
@@ -73,7 +73,7 @@ def test_a_state_dict_saved_with_place_trunks_loads_into_eq4_features():
         for key, value in saved.state_dict().items()
     }
     assert any(key.startswith("module.place_trunks.") for key in old_keys)
-    loaded = network(place_features="frozen")
+    loaded = network(eq4=dict(features="frozen"))
     loaded.load_state_dict(old_keys)  # strict: every key found its module
     td = random_observation(1, SIZE, holding=True, generator=torch.Generator().manual_seed(3))
     with torch.no_grad():
@@ -148,6 +148,30 @@ def test_pixel_shapes_tell_two_one_colour_objects_apart_where_pooled_pixels_cann
     assert abs(s("pixel_shapes", square, red_square) - s("pixels", square, red_square)) < 0.05
 
 
+def test_eq3_on_height_kernels_tells_two_one_colour_heights_apart_where_pooled_pixels_cannot():
+    tall, low = _one_colour_block((24, 40), (24, 40)), _one_colour_block((24, 40), (24, 40))
+    low[1][low[1] > 0] = 0.025  # the same square of the same colour, 2.5 cm high instead of 4
+    bar, red = _one_colour_block((28, 36), (12, 52)), _one_colour_block((24, 40), (24, 40), colour=0.9)
+    config = QNetConfig(backbone="resnet18", feature_stride=8)
+    eq3 = SubtractGoalMatch(window=3, centred=True)
+
+    def s(source_name, current, goal):
+        """Eq. 3's s at the four cells the square covers."""
+        source = EQ3_SIMILARITY_SOURCES[source_name](config, None)
+        scenes = {"current": current, "goal": goal}
+        maps = source.compared_maps(lambda extractor, observation, cache: extractor(*scenes[observation]))
+        ones = torch.ones(1, 2, SIZE // 8, SIZE // 8)
+        return (1 - eq3(ones, ones, *maps))[0, 0, 3:5, 3:5].mean().item()
+
+    assert s("pixels", tall, low) > 0.98  # one depth channel, centred: the heights scale away
+    for name in ("pixel_heights", "pixel_shape_heights"):
+        assert s(name, tall, low) < 0.7, name  # as kernel responses they do not
+        assert s(name, tall, tall) > 0.99, name  # the object at its own goal still matches
+        assert s(name, tall, red) < 0.5, name  # and colour still counts
+    assert s("pixel_heights", tall, bar) > 0.99  # one height, one colour: only the shape gate
+    assert s("pixel_shape_heights", tall, bar) < 0.7  # ... tells the square from the bar
+
+
 def _grey_block(height):
     depth = torch.zeros(1, 1, SIZE, SIZE)
     depth[..., 24:40, 24:40] = height
@@ -170,5 +194,5 @@ def test_height_kernels_let_eq4_tell_a_3_cm_block_from_a_4_5_cm_one():
     assert PixelFeatures(4, None, 6, 7).out_channels == 216 + 7
     with pytest.raises(ValueError, match="height_levels=8 is not supported"):
         PixelFeatures(4, None, 6, 8)
-    with pytest.raises(ValueError, match="place_height_levels=7 is for place_features='pixels'"):
-        QNetConfig(place_height_levels=7)
+    with pytest.raises(ValueError, match="eq4.height_levels=7 is for eq4.features='pixels'"):
+        QNetConfig(eq4=dict(height_levels=7))

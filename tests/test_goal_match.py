@@ -1,4 +1,4 @@
-"""``GoalMatch`` (``policy.goal_match_threshold``) on the simulator's heightmaps: after the oracle
+"""``GoalMatch`` (``policy.skips.goal_match_threshold``) on the simulator's heightmaps: after the oracle
 places an object at its goal, the mask covers that object and none of the misplaced ones."""
 
 from rearrange.envs import RearrangeEnv

@@ -53,9 +53,18 @@ def test_no_function_in_the_package_is_longer_than_80_lines():
     assert not long, "\n".join(long)
 
 
-# what the levers were called as settings or attributes of the heads and the Q network (QNetConfig
-# fields, their old flag and attribute names); the paper's two switches and the rotation mode aside
+# what the levers are and were called as settings or attributes of the heads and the Q network
+# (QNetConfig's fields, in its eq3 / eq4 sections and by their old flat, flag and attribute names); the
+# paper's two switches and the rotation mode aside
 LEVER_NAMES = {
+    "similarity",
+    "push",
+    "features",
+    "pixel_stride",
+    "colour_levels",
+    "height_levels",
+    "skips",
+    "tried_radius",
     "place_features",
     "grasp_similarity_features",
     "push_correlation",
@@ -108,5 +117,5 @@ def test_the_lever_branch_check_sees_a_branch():
     # the check above would pass on anything if it could not see a lever's `if`
     import ast
 
-    branch = ast.parse("if self.config.place_template == 'lifted':\n    pass").body[0]
-    assert _names_in(branch.test) & LEVER_NAMES == {"place_template", "config"} & LEVER_NAMES
+    branch = ast.parse("if self.config.eq4.template == 'lifted':\n    pass").body[0]
+    assert _names_in(branch.test) & LEVER_NAMES == {"template"}

@@ -22,9 +22,9 @@ MODES = [
     dict(mode="fast", fast_frames=4),
     dict(mode="fast", fast_frames=1),
     dict(mode="fast", fast_frames=4, feature_stride=8),
-    dict(mode="faithful", place_features="frozen"),
-    dict(mode="fast", fast_frames=4, place_features="frozen"),
-    dict(mode="fast", fast_frames=4, place_features="pixels"),
+    dict(mode="faithful", eq4=dict(features="frozen")),
+    dict(mode="fast", fast_frames=4, eq4=dict(features="frozen")),
+    dict(mode="fast", fast_frames=4, eq4=dict(features="pixels")),
 ]
 MODE_IDS = [
     "faithful",
@@ -97,9 +97,7 @@ def test_executed_values_equal_the_full_maps(settings, grasp_correlation, push_c
     net = with_bn_statistics(
         qnet(
             num_rotations,
-            grasp_correlation=grasp_correlation,
-            push_correlation=push_correlation,
-            grasp_similarity_features=similarity,
+            eq3=dict(grasp=grasp_correlation, push=push_correlation, similarity=similarity),
             **settings,
         )
     )

@@ -164,8 +164,8 @@ def test_the_place_head_weighs_its_occupancy_term():
     # Q = similarity - w * occupancy (scale 1, bias 0 as built): the heavy head subtracts it three times
     assert torch.allclose(q_heavy - similarity, 3 * (q_paper - similarity), atol=1e-5)
     assert (q_paper < similarity - 0.1).any()  # the occupied spot is in view: the term is not zero
-    with pytest.raises(ValueError, match="place_occupancy_weight=0"):  # checked once, by the config
-        QNetConfig(place_occupancy_weight=0)
+    with pytest.raises(ValueError, match="eq4.occupancy_weight=0"):  # checked once, by the config
+        QNetConfig(eq4=dict(occupancy_weight=0))
 
 
 def test_the_template_parts_are_the_configs_template_names():

@@ -113,7 +113,7 @@ def test_faithful_and_fast_modes_score_the_same_directions():
     # out, because they centre over the whole map, padding included
     size = 128
     td = random_observation(1, size, generator=torch.Generator().manual_seed(0))
-    settings = dict(num_rotations=4, head_kernel_size=1, feature_stride=8, grasp_correlation=False)
+    settings = dict(num_rotations=4, head_kernel_size=1, feature_stride=8, eq3=dict(grasp=False))
     faithful, fast = qnet(mode="faithful", **settings), qnet(mode="fast", fast_frames=4, **settings)
     for name, value in faithful.state_dict().items():
         assert torch.equal(value, fast.state_dict()[name]), name  # the same weights
@@ -178,9 +178,9 @@ def test_keys_can_be_renamed_and_switches_toggled():
         q_on = net(td.clone())["q"]
         with net.switched(grasp_correlation="off", place_depth_correlation=False):
             q_off = net(td.clone())["q"]
-            assert net.config.grasp_correlation is False and net.network.place_head.place_depth_correlation is False
+            assert net.config.eq3.grasp is False and net.network.place_head.place_depth_correlation is False
         assert net.grasp_correlation and net.place_depth_correlation  # restored after the block
-        with pytest.raises(ValueError, match="grasp_correlation"):
+        with pytest.raises(ValueError, match="eq3.grasp='sometimes' is not a switch"):  # the config's name
             net.set_switches(grasp_correlation="sometimes")
         assert net.grasp_correlation  # a bad value changes nothing
         with pytest.raises(AttributeError, match="grasp_correlation"):
@@ -202,7 +202,7 @@ def test_device_argument_places_every_parameter():
 @pytest.mark.parametrize("mode", ["faithful", "fast"])
 @pytest.mark.parametrize("place_features", ["frozen", "pixels"])
 def test_own_place_features_keep_eq4_off_the_trained_trunks(mode, place_features):
-    shared, own = qnet(mode=mode), qnet(mode=mode, place_features=place_features)
+    shared, own = qnet(mode=mode), qnet(mode=mode, eq4=dict(features=place_features))
     place_trunks = own.network.eq4_features.extractor
     assert shared.network.place_extractor is shared.network.features and own.network.place_extractor is place_trunks
     assert not shared.network.eq4_features.own_features and own.network.eq4_features.own_features
@@ -301,11 +301,7 @@ def test_eq4_with_colour_kernels_prefers_the_own_goal_over_a_close_colour():
         net = qnet(
             mode="fast",
             feature_stride=8,
-            place_features="pixels",
-            place_pixel_stride=4,
-            place_crop_cells=5,
-            place_template="lifted",
-            place_colour_levels=levels,
+            eq4=dict(features="pixels", pixel_stride=4, crop_cells=5, template="lifted", colour_levels=levels),
         )
         with torch.no_grad():
             place = net(td.clone())["action_value"].view(3, 4, SIZE, SIZE)[2].amax(0)
@@ -317,7 +313,7 @@ def test_frozen_place_trunks_are_cached_and_untouched_by_training():
     from rearrange.objectives import RearrangementLoss
     from rearrange.testing import random_transition
 
-    net = qnet(mode="fast", place_features="frozen")
+    net = qnet(mode="fast", eq4=dict(features="frozen"))
     network = net.network
     frozen_state = {k: v.clone() for k, v in network.eq4_features.extractor.state_dict().items()}
     td = random_transition(4, SIZE, 4, generator=torch.Generator().manual_seed(0))
@@ -340,14 +336,14 @@ def test_frozen_place_trunks_are_cached_and_untouched_by_training():
 
 @pytest.mark.parametrize("mode", ["faithful", "fast"])
 def test_push_correlation_makes_push_q_depend_on_the_goal(mode):
-    """Eq. 3 before the PUSH head (push_correlation): a new goal changes PUSH Q; off (the paper's
+    """Eq. 3 before the PUSH head (eq3.push): a new goal changes PUSH Q; off (the paper's
     PUSH head), it cannot."""
     td = observation()
     other_goal = td.clone()
     other_goal["goal_color_heightmap"] = td["goal_color_heightmap"].flip(-1)
     other_goal["goal_depth_heightmap"] = td["goal_depth_heightmap"].flip(-1)
     for on in (False, True):
-        net = qnet(mode=mode, push_correlation=on, feature_stride=8)
+        net = qnet(mode=mode, eq3=dict(push=on), feature_stride=8)
         with torch.no_grad():
             push = net(td.clone())["action_value"][:, 0]
             push_other = net(other_goal.clone())["action_value"][:, 0]
@@ -360,13 +356,13 @@ def test_push_correlation_makes_push_q_depend_on_the_goal(mode):
 
 @pytest.mark.parametrize("mode", ["faithful", "fast"])
 def test_eq3_on_pixels_reads_the_heightmaps_similarity(mode):
-    """grasp_similarity_features="pixels": Eq. 3's similarity compares the pooled heightmaps (4
+    """eq3.similarity="pixels": Eq. 3's similarity compares the pooled heightmaps (4
     channels), so a goal equal to the current scene gives other GRASP Q than a different goal, and
     the network differs from one whose similarity compares the trunks' features ("shared")."""
     td = observation()
     same_goal = td.clone()
     same_goal["goal_color_heightmap"], same_goal["goal_depth_heightmap"] = td["color_heightmap"], td["depth_heightmap"]
-    pixels = qnet(mode=mode, feature_stride=8, grasp_similarity_features="pixels")
+    pixels = qnet(mode=mode, feature_stride=8, eq3=dict(similarity="pixels"))
     shared = qnet(mode=mode, feature_stride=8)
     with torch.no_grad():
         grasp_same = pixels(same_goal.clone())["action_value"][:, 1]
@@ -402,13 +398,13 @@ def test_q_maps_equal_the_reference_computed_before_the_speed_ups(mode):
 
 @pytest.mark.parametrize("mode", ["faithful", "fast"])
 def test_lifted_template_changes_only_place_and_keeps_its_rotation_semantics(mode):
-    """Eq. 4 on the lifted pixels (place_template="lifted"): PUSH and GRASP Q are the window
+    """Eq. 4 on the lifted pixels (eq4.template="lifted"): PUSH and GRASP Q are the window
     template's, PLACE Q differs, and quarter turns of every input still permute the PLACE maps as
     they do with the window template (the mask is cut in each frame as the template is)."""
     td = observation()
     left = torch.rand(td["depth_heightmap"].shape, generator=torch.Generator().manual_seed(1)) < 0.5
     td["depth_heightmap"] = td["grasp_depth_heightmap"] * left  # the other pixels were lifted
-    window, lifted = (qnet(mode=mode, place_template=t, feature_stride=8) for t in ("window", "lifted"))
+    window, lifted = (qnet(mode=mode, eq4=dict(template=t), feature_stride=8) for t in ("window", "lifted"))
     with torch.no_grad():
         q_window, q_lifted = window(td.clone())["action_value"], lifted(td.clone())["action_value"]
         q_turned = lifted(rotated(td, math.pi / 2))["action_value"]

@@ -14,8 +14,8 @@ SIZE, R = 64, 4
 
 def network(place_value: str) -> RearrangeQNet:
     torch.manual_seed(0)
-    config = QNetConfig(backbone="resnet18", num_rotations=R, mode="fast", feature_stride=8, place_features="pixels")
-    return RearrangeQNet(config, place_value=place_value)
+    eq4 = dict(features="pixels", value=place_value)
+    return RearrangeQNet(QNetConfig(backbone="resnet18", num_rotations=R, mode="fast", feature_stride=8, eq4=eq4))
 
 
 def holding_observation():

@@ -41,8 +41,8 @@ def test_resume_is_exact_against_an_uninterrupted_run(tmp_path):
         # with the actor's skip rule on, the env's record of tried actions must survive the resume too,
         # with hindsight GRASPs the episode's earlier scenes, with hindsight PLACEs where the held object
         # lay before its GRASP (the copies in the replay are compared), and a PLACE value that learns
-        overrides = [f"iterations={iterations}", "checkpoint_every=4", "policy.skip_tried_radius=0.02"]
-        overrides += ["replay.hindsight_grasps=2", "replay.hindsight_places=true", "model.place_value=learned"]
+        overrides = [f"iterations={iterations}", "checkpoint_every=4", "policy.skips.tried_radius=0.02"]
+        overrides += ["replay.hindsight_grasps=2", "replay.hindsight_places=true", "model.eq4.value=learned"]
         return load_config(CPU_YAML, SMALL + overrides)
 
     whole = Trainer(config(10), tmp_path / "whole")

@@ -25,21 +25,21 @@ def test_paper_and_ablation_settings():
         224,
         3000,
     )
-    assert paper.model.grasp_correlation and paper.model.place_depth_correlation and paper.env.num_objects == 5
+    assert paper.model.eq3.grasp and paper.model.eq4.occupancy and paper.env.num_objects == 5
     assert load_config(EXPERIMENTS / "ablation_resnet50.yaml").model.backbone == "resnet50"
     assert load_config(EXPERIMENTS / "ablation_vgg16.yaml").model.backbone == "vgg16"
-    assert not load_config(EXPERIMENTS / "ablation_no_grasp_correlation.yaml").model.grasp_correlation
+    assert not load_config(EXPERIMENTS / "ablation_no_grasp_correlation.yaml").model.eq3.grasp
     no_place = load_config(EXPERIMENTS / "ablation_no_place_depth_correlation.yaml")
-    assert not no_place.model.place_depth_correlation and no_place.model.grasp_correlation
+    assert not no_place.model.eq4.occupancy and no_place.model.eq3.grasp
 
 
 def test_overrides_apply_with_yaml_types():
     cfg = load_config(
         EXPERIMENTS / "cpu.yaml",
-        ["iterations=7", "model.backbone=resnet50", "optim.lr=0.01", "model.grasp_correlation=off"],
+        ["iterations=7", "model.backbone=resnet50", "optim.lr=0.01", "model.eq3.grasp=off"],
     )
     assert cfg.iterations == 7 and cfg.model.backbone == "resnet50" and cfg.optim.lr == 0.01
-    assert cfg.model.grasp_correlation is False
+    assert cfg.model.eq3.grasp is False
 
 
 @pytest.mark.parametrize(
@@ -52,12 +52,15 @@ def test_overrides_apply_with_yaml_types():
         (["model.backbone=alexnet"], "backbone='alexnet' is not supported"),
         (["loss.gamma=1.5"], r"loss.gamma=1.5 must be in \[0, 1\)"),
         (["logging.wandb=sometimes"], "logging.wandb='sometimes'"),
-        (["policy.skip_tried_radius=-0.01"], "policy.skip_tried_radius=-0.01 must be >= 0"),
-        (["policy.skip_tried_radius=near"], "policy.skip_tried_radius='near' has the wrong type"),
-        (["policy.goal_match_threshold=0"], r"policy.goal_match_threshold=0.0 must be in \(0, 1\]"),
-        (["policy.goal_match_threshold=1.5"], r"policy.goal_match_threshold=1.5 must be in \(0, 1\]"),
-        (["policy.goal_match_stride=3"], r"policy.goal_match_stride=3 is not allowed: one of \[2, 4, 8, 16, 32\]"),
-        (["policy.goal_match_window=4"], "policy.goal_match_window=4 must be an odd number of cells"),
+        (["policy.skips.tried_radius=-0.01"], "policy.skips.tried_radius=-0.01 must be >= 0"),
+        (["policy.skips.tried_radius=near"], "policy.skips.tried_radius='near' has the wrong type"),
+        (["policy.skips.goal_match_threshold=0"], r"policy.skips.goal_match_threshold=0.0 must be in \(0, 1\]"),
+        (["policy.skips.goal_match_threshold=1.5"], r"policy.skips.goal_match_threshold=1.5 must be in \(0, 1\]"),
+        (
+            ["policy.skips.goal_match_stride=3"],
+            r"policy.skips.goal_match_stride=3 is not allowed: one of \[2, 4, 8, 16, 32\]",
+        ),
+        (["policy.skips.goal_match_window=4"], "policy.skips.goal_match_window=4 must be an odd number of cells"),
         (["iterations"], "must look like section.key=value"),
         (["replay.hindsight_grasps=-1"], "replay.hindsight_grasps=-1 must be >= 0"),
         (["replay.hindsight_grasps=1", "collection.workers=2"], "replay.hindsight_grasps=1 needs collection.workers=1"),
@@ -87,7 +90,7 @@ def test_sweep_runs_trains_every_grid_point_and_summarizes(tmp_path):
     from rearrange.training.sweep import run_sweep
 
     summary = run_sweep(EXPERIMENTS / "sweeps" / "cpu_smoke.yaml", tmp_path)
-    assert set(summary) == {"cpu_grasp_correlationTrue", "cpu_grasp_correlationFalse"}
+    assert set(summary) == {"cpu_eq3_graspTrue", "cpu_eq3_graspFalse"}
     assert all(s["iteration"] == 4.0 for s in summary.values())
     assert (tmp_path / "summary.md").read_text().count("| cpu_") == 2
     again = run_sweep(EXPERIMENTS / "sweeps" / "cpu_smoke.yaml", tmp_path)  # finished runs are skipped

@@ -70,13 +70,22 @@ def test_refused_resume_leaves_the_run_byte_identical(run_copy, capsys, override
 
 
 def test_a_run_saved_before_a_config_field_existed_resumes_with_its_default(run_copy):
-    """A checkpoint written by an earlier version lacks the config fields added since (here
-    ``model.place_occupancy_weight``, whose default changes nothing): the resume takes the default."""
+    """A checkpoint written by an earlier version has the flat key names of that time
+    (``model.place_template``, ``RENAMED_KEYS``) and lacks the config fields added since (here
+    ``model.place_occupancy_weight``, whose default changes nothing): the resume maps the names and
+    takes the default."""
     from rearrange.training.checkpoint import load_tensors, save_tensors
+    from rearrange.training.config import RENAMED_KEYS
 
     for checkpoint in (run_copy / "checkpoints").iterdir():
         state = load_tensors(checkpoint / "state.pt")
-        del state["config"]["model"]["place_occupancy_weight"]
+        config = state["config"]
+        for old, new in RENAMED_KEYS.items():
+            (section, name), (_, nested, leaf) = old.split("."), new.split(".")
+            config[section][name] = config[section][nested].pop(leaf)
+        for section, nested in (("model", "eq3"), ("model", "eq4"), ("policy", "skips")):
+            assert config[section].pop(nested) == {}
+        del config["model"]["place_occupancy_weight"]
         save_tensors(state, checkpoint / "state.pt")
         _rewrite_manifest(checkpoint)
     assert main(["train", "--resume", str(run_copy), "iterations=5"]) == 0
@@ -341,7 +350,7 @@ def test_export_writes_a_small_policy_file_that_eval_and_demo_use(trained_run, t
 
 
 def _decided(trained_run, **decision):
-    """The PolicySpec of ``trained_run`` playing with ``decision`` ({"model.place_template": ...})."""
+    """The PolicySpec of ``trained_run`` playing with ``decision`` ({"model.eq4.template": ...})."""
     from rearrange.policies.spec import PolicySpec
 
     return PolicySpec(checkpoint=str(trained_run), decision_overrides=tuple(decision.items()))
@@ -356,15 +365,15 @@ def test_a_trained_policy_plays_with_the_skip_tried_radius_it_is_given(trained_r
         rules = [m for m in opened.for_env(None).actor.modules() if isinstance(m, SkipTriedRepeats)]
         return (rules[0].skip_tried_radius if rules else None), opened.identity
 
-    off = _decided(trained_run, **{"policy.skip_tried_radius": None})
+    off = _decided(trained_run, **{"policy.skips.tried_radius": None})
     assert skip_radius(PolicySpec(checkpoint=str(trained_run))) == (None, skip_radius(off)[1])
-    radius, identity = skip_radius(_decided(trained_run, **{"policy.skip_tried_radius": 0.014}))
+    radius, identity = skip_radius(_decided(trained_run, **{"policy.skips.tried_radius": 0.014}))
     assert radius == pytest.approx(0.014 * 64 / 0.448)  # metres -> pixels of the run's 64-pixel heightmaps
     assert "skipping tried actions within 0.014 m" in identity  # a resumed protocol will not mix the two
     with pytest.raises(ValueError, match="is for a trained policy"):
-        PolicySpec("oracle", decision_overrides=(("policy.skip_tried_radius", 0.02),))
-    with pytest.raises(ValueError, match="policy.skip_tried_radius='near' has the wrong type"):
-        _decided(trained_run, **{"policy.skip_tried_radius": "near"}).open()
+        PolicySpec("oracle", decision_overrides=(("policy.skips.tried_radius", 0.02),))
+    with pytest.raises(ValueError, match="policy.skips.tried_radius='near' has the wrong type"):
+        _decided(trained_run, **{"policy.skips.tried_radius": "near"}).open()
     from rearrange.policies import TrainedPolicy
 
     with pytest.raises(ValueError, match=r"\['model.backbone'\] cannot change without retraining"):
@@ -376,18 +385,20 @@ def test_a_trained_policy_plays_with_the_place_template_it_is_given(trained_run)
 
     trained = PolicySpec(checkpoint=str(trained_run)).open()
     assert trained.for_env(None).qnet.place_head.template.name == "window"  # the run's (cpu.yaml's default)
-    lifted = _decided(trained_run, **{"model.place_template": "lifted"}).open()
+    lifted = _decided(trained_run, **{"model.eq4.template": "lifted"}).open()
     assert lifted.for_env(None).qnet.place_head.template.name == "lifted"
     assert "Eq. 4 template 'lifted'" in lifted.identity and "template" not in trained.identity
-    outlined = _decided(trained_run, **{"model.place_template": "outlined"}).open()
+    old_name = _decided(trained_run, **{"model.place_template": "lifted"}).open()  # the flat name of before
+    assert old_name.for_env(None).qnet.place_head.template.name == "lifted" and old_name.identity == lifted.identity
+    outlined = _decided(trained_run, **{"model.eq4.template": "outlined"}).open()
     assert outlined.for_env(None).qnet.place_head.template.name == "outlined"
-    colours = _decided(trained_run, **{"model.place_colour_levels": 6}).open()
+    colours = _decided(trained_run, **{"model.eq4.colour_levels": 6}).open()
     assert colours.for_env(None).qnet.network.eq4_features.extractor.colour_levels == 6
     assert trained.for_env(None).qnet.network.eq4_features.extractor.colour_levels is None
     with pytest.raises(
-        ValueError, match=r"place_template='object' is not supported: allowed \['window', 'lifted', 'outlined'\]"
+        ValueError, match=r"eq4.template='object' is not supported: allowed \['window', 'lifted', 'outlined'\]"
     ):
-        _decided(trained_run, **{"model.place_template": "object"}).open()
+        _decided(trained_run, **{"model.eq4.template": "object"}).open()
 
 
 def test_a_trained_policy_plays_with_the_place_occupancy_weight_it_is_given(trained_run):
@@ -395,12 +406,12 @@ def test_a_trained_policy_plays_with_the_place_occupancy_weight_it_is_given(trai
 
     trained = PolicySpec(checkpoint=str(trained_run)).open()
     assert trained.for_env(None).qnet.place_head.occupancy_weight == 1.0  # the run's (the paper's)
-    heavy = _decided(trained_run, **{"model.place_occupancy_weight": 3.0}).open()
+    heavy = _decided(trained_run, **{"model.eq4.occupancy_weight": 3.0}).open()
     assert heavy.for_env(None).qnet.place_head.occupancy_weight == 3.0
     assert "occupancy weight 3" in heavy.identity and "occupancy" not in trained.identity
     for bad in (0.0, -1.0, float("inf")):
-        with pytest.raises(ValueError, match="place_occupancy_weight"):
-            _decided(trained_run, **{"model.place_occupancy_weight": bad}).open()
+        with pytest.raises(ValueError, match="eq4.occupancy_weight"):
+            _decided(trained_run, **{"model.eq4.occupancy_weight": bad}).open()
 
 
 def test_a_trained_policy_skips_grasps_where_the_goal_matches_when_told(trained_run):
@@ -409,7 +420,7 @@ def test_a_trained_policy_skips_grasps_where_the_goal_matches_when_told(trained_
 
     def spec(**decision):
         return PolicySpec(
-            checkpoint=str(trained_run), decision_overrides=tuple((f"policy.{k}", v) for k, v in decision.items())
+            checkpoint=str(trained_run), decision_overrides=tuple((f"policy.skips.{k}", v) for k, v in decision.items())
         )
 
     def goal_matches(opened):
@@ -426,38 +437,38 @@ def test_a_trained_policy_skips_grasps_where_the_goal_matches_when_told(trained_
     for given in (dict(goal_match_stride=4), dict(goal_match_window=1)):
         with pytest.raises(ValueError, match="change nothing for a policy that skips no GRASPs"):
             spec(**given).open()
-    with pytest.raises(ValueError, match="policy.goal_match_stride=5 is not allowed"):
+    with pytest.raises(ValueError, match="policy.skips.goal_match_stride=5 is not allowed"):
         spec(goal_match_threshold=0.9, goal_match_stride=5).open()
-    with pytest.raises(ValueError, match="policy.goal_match_window=2 must be an odd number"):
+    with pytest.raises(ValueError, match="policy.skips.goal_match_window=2 must be an odd number"):
         spec(goal_match_threshold=0.9, goal_match_window=2).open()
     for bad in (0.0, 1.5):
-        with pytest.raises(ValueError, match=r"policy.goal_match_threshold=.* must be in \(0, 1\]"):
+        with pytest.raises(ValueError, match=r"policy.skips.goal_match_threshold=.* must be in \(0, 1\]"):
             spec(goal_match_threshold=bad).open()
     with pytest.raises(ValueError, match="goal_match_threshold='high' has the wrong type"):
         spec(goal_match_threshold="high").open()
     with pytest.raises(ValueError, match="is for a trained policy"):
-        PolicySpec("oracle", decision_overrides=(("policy.goal_match_threshold", 0.9),))
+        PolicySpec("oracle", decision_overrides=(("policy.skips.goal_match_threshold", 0.9),))
 
 
 def test_a_trained_policy_plays_with_any_decision_key_it_is_given(trained_run):
     from rearrange.policies.spec import PolicySpec
 
-    finer = (("model.place_pixel_stride", 2), ("model.place_crop_cells", 9))
+    finer = (("model.eq4.pixel_stride", 2), ("model.eq4.crop_cells", 9))
     opened = PolicySpec(checkpoint=str(trained_run), decision_overrides=finer).open()
     policy = opened.for_env(None)
-    assert policy.qnet.eq4_features.extractor.stride == 2 and policy.config.model.place_crop_cells == 9
-    assert "with model.place_pixel_stride=2, model.place_crop_cells=9" in opened.identity
-    with pytest.raises(ValueError, match=r"model.backbone: not a decision key; allowed \['policy.skip_tried_radius'"):
+    assert policy.qnet.eq4_features.extractor.stride == 2 and policy.config.model.eq4.crop_cells == 9
+    assert "with model.eq4.pixel_stride=2, model.eq4.crop_cells=9" in opened.identity
+    with pytest.raises(ValueError, match=r"model.backbone: not a decision key; allowed \['policy.skips.tried_radius'"):
         PolicySpec(checkpoint=str(trained_run), decision_overrides=(("model.backbone", "resnet50"),))
     with pytest.raises(ValueError, match="given twice"):
         PolicySpec(
             checkpoint=str(trained_run),
-            decision_overrides=(("model.place_template", "lifted"), ("model.place_template", "window")),
+            decision_overrides=(("model.eq4.template", "lifted"), ("model.eq4.template", "window")),
         )
-    with pytest.raises(ValueError, match=r"place_crop_cells=4 must be an odd integer"):
-        PolicySpec(checkpoint=str(trained_run), decision_overrides=(("model.place_crop_cells", 4),)).open()
+    with pytest.raises(ValueError, match=r"eq4.crop_cells=4 must be an odd integer"):
+        PolicySpec(checkpoint=str(trained_run), decision_overrides=(("model.eq4.crop_cells", 4),)).open()
     with pytest.raises(ValueError, match="is for a trained policy"):
-        PolicySpec("oracle", decision_overrides=(("model.place_pixel_stride", 2),))
+        PolicySpec("oracle", decision_overrides=(("model.eq4.pixel_stride", 2),))
 
 
 def test_a_trained_policy_plays_in_envs_with_the_tried_put_backs_it_is_given(trained_run):
@@ -467,7 +478,7 @@ def test_a_trained_policy_plays_in_envs_with_the_tried_put_backs_it_is_given(tra
     assert trained.env_overrides["tried_put_backs"] is False and "put-backs" not in trained.identity
     with pytest.raises(ValueError, match="changes nothing for a policy that skips no tried actions"):
         _decided(trained_run, **{"env.tried_put_backs": True}).open()  # cpu.yaml skips none
-    on = _decided(trained_run, **{"env.tried_put_backs": True, "policy.skip_tried_radius": 0.02}).open()
+    on = _decided(trained_run, **{"env.tried_put_backs": True, "policy.skips.tried_radius": 0.02}).open()
     assert on.env_overrides["tried_put_backs"] is True and "put-back footprints skipped" in on.identity
     with pytest.raises(ValueError, match="env.tried_put_backs='yes' must be true or false"):
         _decided(trained_run, **{"env.tried_put_backs": "yes"}).open()

@@ -11,9 +11,12 @@ env:
     push_harmful: 0.0               # row 2 (levers/push_harmful.yaml)
     push_idle: 0.0                  # row 7 (levers/push_idle.yaml)
 model:
-  grasp_similarity_features: pixels # row 8 (levers/push_idle_eq3_pixels.yaml)
-  place_outside_forbidden: true     # row 10 (levers/place_outside.yaml)
+  eq3:
+    similarity: pixels              # row 8 (levers/push_idle_eq3_pixels.yaml)
+  eq4:
+    outside_forbidden: true         # row 10 (levers/place_outside.yaml)
 policy:
-  skip_tried_radius: 0.02           # row 9 (levers/skip_tried.yaml)
+  skips:
+    tried_radius: 0.02              # row 9 (levers/skip_tried.yaml)
 loss:
   gamma: 0.5                        # this lever (row 13)

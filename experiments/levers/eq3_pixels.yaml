@@ -1,6 +1,6 @@
 # Lever row 5 of docs/ablations.md (Levers for the CPU recipe).
 # Eq. 3's similarity compares the pooled heightmaps instead of the randomly initialised trunks'
-# features (model.grasp_similarity_features: pixels), so that GRASP tells a placed object from a
+# features (model.eq3.similarity: pixels), so that GRASP tells a placed object from a
 # misplaced one.
 # Stated over experiments/cpu.yaml: every key it changes, each marked with the lever row that
 # introduced it; its own change is marked "this lever".
@@ -10,4 +10,5 @@ env:
   rewards:
     push_harmful: 0.0               # row 2 (levers/push_harmful.yaml)
 model:
-  grasp_similarity_features: pixels # this lever (row 5)
+  eq3:
+    similarity: pixels              # this lever (row 5)

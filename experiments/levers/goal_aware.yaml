@@ -10,5 +10,6 @@ env:
   rewards:
     push_harmful: 0.0               # row 2 (levers/push_harmful.yaml)
 model:
-  grasp_similarity_features: pixels # this lever (row 6)
-  push_correlation: true            # this lever (row 6)
+  eq3:
+    similarity: pixels              # this lever (row 6)
+    push: true                      # this lever (row 6)

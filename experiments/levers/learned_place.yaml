@@ -7,8 +7,10 @@ iterations: 1500                     # shortened for choosing: the recipe's 3500
 env:
   appearance: mixed                  # as shape_features: half the episodes one colour or look-alikes
 model:
-  grasp_similarity_features: pixel_shapes  # as shape_features
-  place_height_levels: 7             # as shape_features
-  place_value: learned               # this lever: a per-pixel MLP over Eq. 4's inputs added to Eq. 4
+  eq3:
+    similarity: pixel_shapes               # as shape_features
+  eq4:
+    height_levels: 7                 # as shape_features
+    value: learned                   # this lever: a per-pixel MLP over Eq. 4's inputs added to Eq. 4
 replay:
   hindsight_places: true             # this lever: each PLACE again with the scene it produced as the goal

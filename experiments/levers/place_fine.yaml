@@ -11,9 +11,12 @@ env:
     push_harmful: 0.0               # row 2 (levers/push_harmful.yaml)
     push_idle: 0.0                  # row 7 (levers/push_idle.yaml)
 model:
-  grasp_similarity_features: pixels # row 8 (levers/push_idle_eq3_pixels.yaml)
-  place_crop_cells: 5               # this lever (row 14)
-  place_outside_forbidden: true     # row 10 (levers/place_outside.yaml)
-  place_pixel_stride: 4             # this lever (row 14)
+  eq3:
+    similarity: pixels              # row 8 (levers/push_idle_eq3_pixels.yaml)
+  eq4:
+    crop_cells: 5                   # this lever (row 14)
+    outside_forbidden: true         # row 10 (levers/place_outside.yaml)
+    pixel_stride: 4                 # this lever (row 14)
 policy:
-  skip_tried_radius: 0.02           # row 9 (levers/skip_tried.yaml)
+  skips:
+    tried_radius: 0.02              # row 9 (levers/skip_tried.yaml)

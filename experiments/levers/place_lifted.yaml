@@ -1,5 +1,5 @@
 # Lever row 15 of docs/ablations.md (Levers for the CPU recipe).
-# Eq. 4's template and footprint keep only the pixels the GRASP lifted (model.place_template:
+# Eq. 4's template and footprint keep only the pixels the GRASP lifted (model.eq4.template:
 # lifted: where the pre-grasp depth stands above the depth after the grasp), not the neighbours
 # inside the crop window.
 # Stated over experiments/cpu.yaml: every key it changes, each marked with the lever row that
@@ -12,10 +12,13 @@ env:
     push_harmful: 0.0               # row 2 (levers/push_harmful.yaml)
     push_idle: 0.0                  # row 7 (levers/push_idle.yaml)
 model:
-  grasp_similarity_features: pixels # row 8 (levers/push_idle_eq3_pixels.yaml)
-  place_crop_cells: 5               # row 14 (levers/place_fine.yaml)
-  place_outside_forbidden: true     # row 10 (levers/place_outside.yaml)
-  place_pixel_stride: 4             # row 14 (levers/place_fine.yaml)
-  place_template: lifted            # this lever (row 15)
+  eq3:
+    similarity: pixels              # row 8 (levers/push_idle_eq3_pixels.yaml)
+  eq4:
+    crop_cells: 5                   # row 14 (levers/place_fine.yaml)
+    outside_forbidden: true         # row 10 (levers/place_outside.yaml)
+    pixel_stride: 4                 # row 14 (levers/place_fine.yaml)
+    template: lifted                # this lever (row 15)
 policy:
-  skip_tried_radius: 0.02           # row 9 (levers/skip_tried.yaml)
+  skips:
+    tried_radius: 0.02              # row 9 (levers/skip_tried.yaml)

@@ -1,6 +1,6 @@
 # Lever row 21 of docs/ablations.md (Levers for the CPU recipe).
 # Eq. 4's lifted template with a one-cell ring of bare table around the object
-# (model.place_template: outlined), so that a larger object of the same colour does not match the
+# (model.eq4.template: outlined), so that a larger object of the same colour does not match the
 # held one in full.
 # Stated over experiments/cpu.yaml: every key it changes, each marked with the lever row that
 # introduced it; its own change is marked "this lever".
@@ -12,11 +12,14 @@ env:
     push_harmful: 0.0               # row 2 (levers/push_harmful.yaml)
     push_idle: 0.0                  # row 7 (levers/push_idle.yaml)
 model:
-  grasp_similarity_features: pixels # row 8 (levers/push_idle_eq3_pixels.yaml)
-  place_colour_levels: 6            # row 20 (levers/place_colours.yaml)
-  place_crop_cells: 5               # row 14 (levers/place_fine.yaml)
-  place_outside_forbidden: true     # row 10 (levers/place_outside.yaml)
-  place_pixel_stride: 4             # row 14 (levers/place_fine.yaml)
-  place_template: outlined          # this lever (row 21)
+  eq3:
+    similarity: pixels              # row 8 (levers/push_idle_eq3_pixels.yaml)
+  eq4:
+    colour_levels: 6                # row 20 (levers/place_colours.yaml)
+    crop_cells: 5                   # row 14 (levers/place_fine.yaml)
+    outside_forbidden: true         # row 10 (levers/place_outside.yaml)
+    pixel_stride: 4                 # row 14 (levers/place_fine.yaml)
+    template: outlined              # this lever (row 21)
 policy:
-  skip_tried_radius: 0.02           # row 9 (levers/skip_tried.yaml)
+  skips:
+    tried_radius: 0.02              # row 9 (levers/skip_tried.yaml)

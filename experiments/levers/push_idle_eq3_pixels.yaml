@@ -11,4 +11,5 @@ env:
     push_harmful: 0.0               # row 2 (levers/push_harmful.yaml)
     push_idle: 0.0                  # row 7 (levers/push_idle.yaml)
 model:
-  grasp_similarity_features: pixels # this lever (row 8)
+  eq3:
+    similarity: pixels              # this lever (row 8)

@@ -13,10 +13,13 @@ env:
     push_idle: 0.0                  # row 7 (levers/push_idle.yaml)
   tried_put_backs: true             # this lever (row 16')
 model:
-  grasp_similarity_features: pixels # row 8 (levers/push_idle_eq3_pixels.yaml)
-  place_crop_cells: 5               # row 14 (levers/place_fine.yaml)
-  place_outside_forbidden: true     # row 10 (levers/place_outside.yaml)
-  place_pixel_stride: 4             # row 14 (levers/place_fine.yaml)
-  place_template: lifted            # row 15 (levers/place_lifted.yaml)
+  eq3:
+    similarity: pixels              # row 8 (levers/push_idle_eq3_pixels.yaml)
+  eq4:
+    crop_cells: 5                   # row 14 (levers/place_fine.yaml)
+    outside_forbidden: true         # row 10 (levers/place_outside.yaml)
+    pixel_stride: 4                 # row 14 (levers/place_fine.yaml)
+    template: lifted                # row 15 (levers/place_lifted.yaml)
 policy:
-  skip_tried_radius: 0.02           # row 9 (levers/skip_tried.yaml)
+  skips:
+    tried_radius: 0.02              # row 9 (levers/skip_tried.yaml)

@@ -10,11 +10,14 @@ env:
     push_harmful: 0.0                # no pay for pushing a placed object off its goal or out of view (row 2)
     push_idle: 0.0                   # a PUSH is paid only when it singulates (row 7)
 model:
-  grasp_similarity_features: pixels  # Eq. 3 on the pooled heightmaps: GRASP leaves placed objects alone (row 8)
-  place_outside_forbidden: true      # Eq. 4 counts the cells beyond the workspace as occupied (row 10)
-  place_pixel_stride: 4              # Eq. 4 on 4 x 4-pixel (1.4 cm) cells instead of the trunks' 8 x 8 (row 14)
-  place_crop_cells: 5                # ... with a 5-cell (7 cm) template (row 14)
-  place_colour_levels: 6             # colour as kernel responses to 216 prototype colours (row 20)
-  place_template: outlined           # the pixels the GRASP lifted, ringed by bare table (rows 15, 21)
+  eq3:
+    similarity: pixels               # Eq. 3 on the pooled heightmaps: GRASP leaves placed objects alone (row 8)
+  eq4:
+    outside_forbidden: true          # Eq. 4 counts the cells beyond the workspace as occupied (row 10)
+    pixel_stride: 4                  # Eq. 4 on 4 x 4-pixel (1.4 cm) cells instead of the trunks' 8 x 8 (row 14)
+    crop_cells: 5                    # ... with a 5-cell (7 cm) template (row 14)
+    colour_levels: 6                 # colour as kernel responses to 216 prototype colours (row 20)
+    template: outlined               # the pixels the GRASP lifted, ringed by bare table (rows 15, 21)
 policy:
-  skip_tried_radius: 0.02            # no repeat, within 2 cm, of an action taken from a like-looking scene (row 9)
+  skips:
+    tried_radius: 0.02               # no repeat, within 2 cm, of an action taken from a like-looking scene (row 9)

@@ -7,5 +7,7 @@ iterations: 1500                     # shortened for choosing: the recipe's 3500
 env:
   appearance: mixed                  # this lever: half the episodes one colour or look-alikes
 model:
-  grasp_similarity_features: pixel_shapes  # this lever: Eq. 3 gated by the height profile around objects
-  place_height_levels: 7             # this lever: Eq. 4 sees heights as kernel responses (decision-time row)
+  eq3:
+    similarity: pixel_shapes               # this lever: Eq. 3 gated by the height profile around objects
+  eq4:
+    height_levels: 7                 # this lever: Eq. 4 sees heights as kernel responses (decision-time row)

@@ -1,5 +1,5 @@
 # Lever row 9 of docs/ablations.md (Levers for the CPU recipe).
-# The actor skips tried actions (policy.skip_tried_radius): no action within 2 cm, same primitive
+# The actor skips tried actions (policy.skips.tried_radius): no action within 2 cm, same primitive
 # and rotation, of one already taken from a scene that looks like the current one, in training and
 # in evaluation: a deterministic simulation and a greedy policy otherwise repeat what changed nothing.
 # Stated over experiments/cpu.yaml: every key it changes, each marked with the lever row that
@@ -12,6 +12,8 @@ env:
     push_harmful: 0.0               # row 2 (levers/push_harmful.yaml)
     push_idle: 0.0                  # row 7 (levers/push_idle.yaml)
 model:
-  grasp_similarity_features: pixels # row 8 (levers/push_idle_eq3_pixels.yaml)
+  eq3:
+    similarity: pixels              # row 8 (levers/push_idle_eq3_pixels.yaml)
 policy:
-  skip_tried_radius: 0.02           # this lever (row 9)
+  skips:
+    tried_radius: 0.02              # this lever (row 9)

@@ -3,6 +3,6 @@ name: cpu_smoke
 runs:
   - config: ../cpu.yaml
 grid:
-  model.grasp_correlation: [true, false]
+  model.eq3.grasp: [true, false]
 overrides: [iterations=4, checkpoint_every=2, logging.wandb=disabled, env.num_objects=2,
             env.heightmap_pixels=64, model.num_rotations=4, model.fast_frames=1, replay.batch_size=2]

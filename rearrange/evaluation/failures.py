@@ -10,7 +10,7 @@ within ``PUT_BACK_RADIUS`` (x, y) of where it lay before the GRASP that lifted i
 that moved nothing), and ``longest_repeat``, the most times one action was taken in a row: an
 episode that ends repeating an action (``LOOP_REPEATS`` times or more) is stuck in a loop whatever
 its cause, since the simulation is deterministic and a greedy policy that sees the
-same scene takes the same action (``policy.skip_tried_radius`` breaks such loops).
+same scene takes the same action (``policy.skips.tried_radius`` breaks such loops).
 
 Beside them too, ``lookalike_misplaced``: the misplaced objects that another object of the episode
 looks like (``lookalikes``: colours within ``LOOKALIKE_COLOR_DISTANCE``, from the privileged

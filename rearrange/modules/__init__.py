@@ -29,6 +29,8 @@ _LAZY = {
     "FEATURE_STRIDES": "config",
     "MODES": "config",
     "QNetConfig": "config",
+    "Eq3Config": "config",
+    "Eq4Config": "config",
     "depth_occupancy_correlation": "correlation",
     "goal_similarity": "correlation",
     "grasp_correlation_subtraction": "correlation",

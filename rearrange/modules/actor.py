@@ -94,7 +94,7 @@ class GoalMatch(nn.Module):
 
     Shapes: colour [*B, 3, H, W], depth [*B, 1, H, W], the goal's the same -> bool [*B, 1, H, W].
     ``stride`` and ``window`` are Eq. 3's cell size and window (``QNetConfig.feature_stride``,
-    ``grasp_similarity_window``); it has no weights.
+    ``eq3.window``); it has no weights.
     """
 
     def __init__(self, threshold: float, stride: int = 8, window: int = 3):

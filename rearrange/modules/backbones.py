@@ -300,7 +300,7 @@ class PixelFeatures(nn.Module):
 
     Shapes: colour [N, 3, H, W], depth [N, 1, H, W] -> [N, 4, H/s, W/s] (colour normalised with the
     ImageNet mean and std, depth as VPG's ``(d - 0.01) / 0.03``, as ``Trunk`` feeds its backbone).
-    ``QNetConfig.place_features="pixels"`` gives these to Eq. 4: without pretrained weights, the raw
+    ``Eq4Config.features="pixels"`` gives these to Eq. 4: without pretrained weights, the raw
     appearance of an object is a better template than random convolutional features.
 
     ``colour_levels`` L (None: the three normalised channels above) replaces the colour by its

@@ -1,15 +1,18 @@
 """Typed, validated configuration of the Q network (every bad value raises a ValueError that names it).
 
-``QNetConfig`` is the single place where the network's knobs live: the backbone, how the R rotations
-are computed (``mode``), the two ablation switches of the paper (``grasp_correlation``,
-``place_depth_correlation``) and the sizes of the correlation windows. ``dataclasses.replace``
-re-validates, so ``replace(config, backbone="vgg16")`` is the way to derive an ablation.
+``QNetConfig`` is the single place where the network's knobs live: the backbone and how the R
+rotations are computed (``mode``), and two sections, ``eq3`` (``Eq3Config``) and ``eq4``
+(``Eq4Config``), with the paper's two ablation switches (``eq3.grasp``, ``eq4.occupancy``) and
+everything else each equation reads. ``dataclasses.replace`` re-validates, so
+``replace(config, backbone="vgg16")`` or ``replace(config, eq4=replace(config.eq4, template="lifted"))``
+derives an ablation. The fields' old flat names (``place_template``, ...; ``RENAMED_FIELDS``) still
+load from mappings (``QNetConfig.from_dict``).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Union
 
@@ -26,9 +29,10 @@ rotating feature maps and crops (see ``rearrange.modules.rotations.RotationFrame
 FAST_FRAMES = (1, 2, 4)
 
 PLACE_FEATURES = ("shared", "frozen", "pixels")
-SIMILARITY_FEATURES = ("shared", "pixels", "pixel_shapes")
-"""What Eq. 4 matches in: the shared (trained) trunks' features, a frozen copy of them as initialised, or
-the normalised heightmaps pooled to feature cells (``rearrange.modules.backbones.PixelFeatures``)."""
+"""What Eq. 4 matches in (``Eq4Config.features``): the shared (trained) trunks' features, a frozen copy of
+them as initialised, or the normalised heightmaps pooled to cells (``backbones.PixelFeatures``)."""
+SIMILARITY_FEATURES = ("shared", "pixels", "pixel_shapes", "pixel_heights", "pixel_shape_heights")
+"""What Eq. 3's similarity compares (``Eq3Config.similarity``; ``feature_sources.EQ3_SIMILARITY_SOURCES``)."""
 
 PLACE_TEMPLATES = ("window", "lifted", "outlined")
 """What Eq. 4's template holds: the whole crop window around the grasp pixel (the paper's), the
@@ -59,14 +63,14 @@ def _switch(name: str, value: Switch) -> bool:
     raise ValueError(f"{name}={value!r} is not a switch: allowed True/False or 'on'/'off'")
 
 
-def _pixels_option(name: str, value, allowed, place_features: str) -> None:
-    """An option of Eq. 4's pooled heightmaps: None, or one of ``allowed`` with place_features='pixels'."""
+def _pixels_option(name: str, value, allowed, features: str) -> None:
+    """An option of Eq. 4's pooled heightmaps: None, or one of ``allowed`` with eq4.features='pixels'."""
     if value is None:
         return
     if isinstance(value, bool) or value not in allowed:
         raise ValueError(f"{name}={value!r} is not supported: allowed {list(allowed)} or None")
-    if place_features != "pixels":
-        raise ValueError(f"{name}={value} is for place_features='pixels', not {place_features!r}")
+    if features != "pixels":
+        raise ValueError(f"{name}={value} is for eq4.features='pixels', not {features!r}")
 
 
 def _odd_positive(name: str, value) -> None:
@@ -87,8 +91,193 @@ def _non_negative_number(name: str, value, strictly: bool = False) -> None:
 
 
 @dataclass
+class Eq3Config:
+    """``model.eq3``: Eq. 3, the current/goal correlation a head subtracts from its features.
+
+    Attributes:
+        grasp: Eq. 3 before the GRASP head on/off (the paper's ablation switch; YAML ``on``/``off``).
+        push: Eq. 3 before the PUSH head too (off: the paper's PUSH head does not see the goal). On,
+            the PUSH head can tell objects already at their goals, which a push would knock away, from
+            the rest (this project's lever; docs/ablations.md).
+        window: odd window, in feature cells, over which Eq. 3 looks for the best goal match of each
+            location (its tolerance to small offsets).
+        similarity: one of ``SIMILARITY_FEATURES``, what Eq. 3's similarity s compares
+            (``feature_sources.EQ3_SIMILARITY_SOURCES``): ``"shared"``, the trunks' features (the
+            paper's); ``"pixels"``, the pooled normalised heightmaps at the trunks' stride
+            (``PixelFeatures``), whose current/goal match tells a placed object apart without
+            pretrained features; ``"pixel_shapes"``, those times the height profile of the 3 x 3 cells
+            around (``HeightProfiles``), so that two objects of one colour but of different shapes do
+            not match; ``"pixel_heights"``, the pooled heightmaps with height kernels, so that they
+            match only where the heights agree; ``"pixel_shape_heights"``, both. s always scales the
+            trunks' features (this project's levers). No weights depend on it.
+    """
+
+    grasp: Switch = True
+    push: Switch = False
+    window: int = 3
+    similarity: str = "shared"
+
+    def __post_init__(self) -> None:
+        self.grasp = _switch("eq3.grasp", self.grasp)
+        self.push = _switch("eq3.push", self.push)
+        _odd_positive("eq3.window", self.window)
+        _one_of("eq3.similarity", self.similarity, SIMILARITY_FEATURES)
+
+
+@dataclass
+class Eq4Config:
+    """``model.eq4``: Eq. 4, the PLACE value: the held object's template matched in the goal, minus
+    the occupancy term.
+
+    Attributes:
+        occupancy: the occupancy term of Eq. 4 on/off (the paper's ablation switch; YAML ``on``/``off``).
+        features: one of ``PLACE_FEATURES``, what the template is matched in
+            (``feature_sources.EQ4_FEATURE_SOURCES``). ``"shared"`` (the paper's Fig. 2): the features
+            of the trunks that all heads share and train. ``"frozen"``: a frozen copy of the trunks as
+            they were initialised (``weights``, or the seeded random initialisation), so that training
+            the shared trunks on the GRASP and PUSH losses cannot wear down the template match.
+            ``"pixels"``: the normalised colour and depth heightmaps averaged over cells
+            (``PixelFeatures``, no parameters). PUSH and GRASP keep the shared trunks in every case.
+            Without ImageNet weights, random trunks match far worse than the pixels (docs/reproduction.md).
+        pixel_stride: with ``features="pixels"``, heightmap pixels per cell of the pooled heightmaps
+            (one of ``PIXEL_STRIDES``); None: ``feature_stride``. Finer cells place more precisely
+            (this project's lever; docs/ablations.md); ``crop_cells`` counts these cells.
+        colour_levels: with ``features="pixels"``, None (the normalised RGB channels) or one of
+            ``COLOUR_LEVELS``: each pixel's colour as its Gaussian-kernel responses to a grid of that
+            many prototype levels per RGB axis (``backbones.colour_kernels``), so that two objects of
+            close but different colours no longer match as one (this project's lever). No weights
+            depend on it.
+        height_levels: with ``features="pixels"``, None (the normalised depth channel) or one of
+            ``HEIGHT_LEVELS``: each pixel's height as its Gaussian-kernel responses to that many
+            prototype heights from 0 to 6 cm (``backbones.height_kernels``), averaged over the cell, so
+            that the cosine compares absolute heights and how a cell's pixels split between table and
+            object, which the cosine of one depth channel scales away (this project's lever). No
+            weights depend on it.
+        value: one of ``PLACE_VALUES``, what the PLACE head adds to Eq. 4 under its affine map:
+            ``"eq4"`` nothing (the PLACE argmax is Eq. 4's), ``"learned"`` a per-pixel MLP over Eq. 4's
+            terms and the heights, trained by the PLACE loss (``place_values.LearnedResidual``; this
+            project's lever). Weights depend on it.
+        crop_cells: odd side, in cells, of the template cropped around grasp_pixel.
+        template: one of ``PLACE_TEMPLATES`` (``place_templates.PLACE_TEMPLATE_PARTS``). ``"window"``
+            (the paper's): the whole crop, neighbours inside the window included. ``"lifted"``: only
+            the pixels that the grasp emptied (the held object, seen leaving). ``"outlined"``:
+            ``"lifted"`` with a one-cell ring of bare table around the object, so that a larger object
+            of the same colour does not match as well as the object's own goal (this project's levers).
+        occupancy_weight: the weight w of the occupancy term, Q = similarity - w * occupancy (> 0; 1
+            is the paper's). Larger, a look-alike's template match no longer outweighs landing on an
+            object that is there now or on another object's goal (this project's lever).
+        outside_forbidden: the occupancy term counts the cells beyond the heightmap as forbidden
+            (off: as free, so that a PLACE half over the workspace's edge looks free; this project's lever).
+        occupancy_height: metres above the table from which a heightmap cell counts as occupied.
+        occupancy_stride: heightmap pixels per cell of the occupancy grid.
+        own_goal_temperature: softmax temperature that locates the held object's own goal (the
+            template's best match) so that its goal footprint is not counted as occupied.
+        own_goal_dilation: occupancy cells by which that located footprint is grown.
+    """
+
+    occupancy: Switch = True
+    features: str = "shared"
+    pixel_stride: Union[int, None] = None
+    colour_levels: Union[int, None] = None
+    height_levels: Union[int, None] = None
+    value: str = "eq4"
+    crop_cells: int = 3
+    template: str = "window"
+    occupancy_weight: float = 1.0
+    outside_forbidden: bool = False
+    occupancy_height: float = 0.01
+    occupancy_stride: int = 4
+    own_goal_temperature: float = 0.02
+    own_goal_dilation: int = 1
+
+    def __post_init__(self) -> None:
+        self.occupancy = _switch("eq4.occupancy", self.occupancy)
+        for name, allowed in (("features", PLACE_FEATURES), ("template", PLACE_TEMPLATES), ("value", PLACE_VALUES)):
+            _one_of(f"eq4.{name}", getattr(self, name), allowed)
+        for name, allowed in (
+            ("pixel_stride", PIXEL_STRIDES),
+            ("colour_levels", COLOUR_LEVELS),
+            ("height_levels", HEIGHT_LEVELS),
+        ):
+            _pixels_option(f"eq4.{name}", getattr(self, name), allowed, self.features)
+        _odd_positive("eq4.crop_cells", self.crop_cells)
+        _non_negative_number("eq4.occupancy_weight", self.occupancy_weight, strictly=True)
+        if self.occupancy_weight != 1.0 and not self.occupancy:
+            raise ValueError(
+                f"eq4.occupancy_weight={self.occupancy_weight!r} weighs Eq. 4's occupancy term, which "
+                "eq4.occupancy='off' leaves out: keep the weight 1.0 or turn the term on"
+            )
+        if not isinstance(self.outside_forbidden, bool):
+            raise ValueError(f"eq4.outside_forbidden={self.outside_forbidden!r} must be True or False")
+        _non_negative_number("eq4.occupancy_height", self.occupancy_height)
+        _positive_int("eq4.occupancy_stride", self.occupancy_stride)
+        _non_negative_number("eq4.own_goal_temperature", self.own_goal_temperature, strictly=True)
+        dilation = self.own_goal_dilation
+        if isinstance(dilation, bool) or not isinstance(dilation, int) or dilation < 0:
+            raise ValueError(f"eq4.own_goal_dilation={dilation!r} must be an integer >= 0")
+
+
+SECTIONS = {"eq3": Eq3Config, "eq4": Eq4Config}
+"""``QNetConfig``'s nested sections: ``model.eq3``, ``model.eq4``."""
+
+RENAMED_FIELDS = {
+    "grasp_correlation": ("eq3", "grasp"),
+    "push_correlation": ("eq3", "push"),
+    "grasp_similarity_window": ("eq3", "window"),
+    "grasp_similarity_features": ("eq3", "similarity"),
+    "place_depth_correlation": ("eq4", "occupancy"),
+    "place_features": ("eq4", "features"),
+    "place_pixel_stride": ("eq4", "pixel_stride"),
+    "place_colour_levels": ("eq4", "colour_levels"),
+    "place_height_levels": ("eq4", "height_levels"),
+    "place_value": ("eq4", "value"),
+    "place_crop_cells": ("eq4", "crop_cells"),
+    "place_template": ("eq4", "template"),
+    "place_occupancy_weight": ("eq4", "occupancy_weight"),
+    "place_outside_forbidden": ("eq4", "outside_forbidden"),
+    "occupancy_height": ("eq4", "occupancy_height"),
+    "occupancy_stride": ("eq4", "occupancy_stride"),
+    "goal_match_temperature": ("eq4", "own_goal_temperature"),
+    "goal_match_dilation": ("eq4", "own_goal_dilation"),
+}
+"""The flat names of the fields now in ``model.eq3`` / ``model.eq4`` -> (section, name): saved runs,
+policy files, config files and overrides that use them still load (``nest_renamed_fields``)."""
+
+
+def nest_renamed_fields(values: dict, where: str = "model") -> dict:
+    """``values`` (a mapping of ``QNetConfig``'s fields) with every old flat name of
+    ``RENAMED_FIELDS`` moved into its section; a value given under both names is an error."""
+    values = dict(values)
+    for old, (section, name) in RENAMED_FIELDS.items():
+        if old not in values:
+            continue
+        nested = values.get(section) or {}
+        if not isinstance(nested, dict):
+            raise ValueError(f"{where}.{section} must be a mapping, got {nested!r}")
+        if name in nested:
+            raise ValueError(f"{where}.{old} and {where}.{section}.{name} are one setting: give it once")
+        values[section] = {**nested, name: values.pop(old)}
+    return values
+
+
+def _section(name: str, value):
+    """A nested section given as its dataclass or as a mapping (strictly: unknown keys raise)."""
+    cls = SECTIONS[name]
+    if isinstance(value, cls):
+        return value
+    if not isinstance(value, dict):
+        raise ValueError(f"{name}={value!r} must be a mapping of {cls.__name__}'s fields")
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(value) - known)
+    if unknown:
+        raise ValueError(f"unknown {name} field(s) {unknown}: allowed {sorted(known)}")
+    return cls(**value)
+
+
+@dataclass
 class QNetConfig:
-    """Everything that defines a ``RearrangeQNet``.
+    """Everything that defines a ``RearrangeQNet``; Eq. 3's and Eq. 4's settings are its sections
+    ``eq3`` (``Eq3Config``) and ``eq4`` (``Eq4Config``), given as those or as mappings.
 
     Attributes:
         backbone: one of ``BACKBONES``. Two trunks of it (colour, depth) are shared by all heads.
@@ -96,14 +285,6 @@ class QNetConfig:
             torch hub cache ``$TORCH_HOME/hub/checkpoints``; never downloaded) or a path to a ``.pth``
             state dict of the torchvision classification model.
         freeze_trunks: keep the trunks fixed (no gradient, BatchNorm in eval mode).
-        place_features: one of ``PLACE_FEATURES``, what Eq. 4 matches the template in.
-            ``"shared"`` (the paper's Fig. 2): the features of the trunks that all heads share and
-            train. ``"frozen"``: a frozen copy of the trunks as they were initialised (``weights``,
-            or the seeded random initialisation), so that training the shared trunks on the GRASP
-            and PUSH losses cannot wear down the template match. ``"pixels"``: the normalised colour
-            and depth heightmaps averaged over feature cells (``PixelFeatures``, no parameters).
-            PUSH and GRASP (with Eq. 3) keep the shared trunks in every case. Without ImageNet
-            weights, random trunks match far worse than the pixels (docs/reproduction.md measures it).
         feature_stride: one of ``FEATURE_STRIDES``, heightmap pixels per feature cell. 32 (the
             paper's) runs the whole backbone; 8 stops after its second stage, so cells are 4x finer
             (what the Eq. 3 window and the Eq. 4 template crop measure in) and the trunks cheaper.
@@ -117,100 +298,33 @@ class QNetConfig:
         head_kernel_size: kernel of the heads' first convolution. ``None``: 1 in faithful mode (the
             paper's 1x1), 3 in fast mode (a 1x1 head commutes with rotating a feature map, so it could
             not tell the rotations inside a quarter turn apart).
-        grasp_correlation: Eq. 3 on/off (the ablation switch).
-        grasp_similarity_window: odd window, in feature cells, over which Eq. 3 looks for the best
-            goal match of each location (its tolerance to small offsets).
-        grasp_similarity_features: what Eq. 3's similarity s compares: ``"shared"``, the trunks' features
-            (the paper's), or ``"pixels"``, the pooled normalised heightmaps at the trunks' stride
-            (``PixelFeatures``), whose current/goal match tells a placed object apart without
-            pretrained features, or ``"pixel_shapes"``, those pooled heightmaps times the height profile
-            of the 3 x 3 cells around (``feature_sources.PixelShapes``), so that two objects of one
-            colour but of different shapes do not match; s always scales the trunks' features (this
-            project's levers). No weights depend on it.
-        push_correlation: Eq. 3's subtraction before the PUSH head too (off: the paper's PUSH head
-            does not see the goal). On, the PUSH head can tell objects already at their goals, which
-            a push would knock away, from the rest (this project's lever; docs/ablations.md).
-        place_depth_correlation: the occupancy term of Eq. 4 on/off (the ablation switch).
         centre_correlations: compare centred features (each map minus its per-channel spatial mean) in
             Eq. 3's similarity and Eq. 4's template match, as zero-mean normalised cross-correlation;
             False compares the raw post-ReLU features (see ``rearrange.modules.correlation``).
-        place_outside_forbidden: Eq. 4's occupancy term counts the cells beyond the heightmap as
-            forbidden (off: as free, so that a PLACE half over the workspace's edge looks free; this
-            project's lever, docs/ablations.md).
-        place_pixel_stride: with ``place_features="pixels"``, heightmap pixels per cell of the pooled
-            heightmaps Eq. 4 matches in (one of ``PIXEL_STRIDES``); None: ``feature_stride``. Finer
-            cells place more precisely (this project's lever; docs/ablations.md); ``place_crop_cells``
-            counts these cells.
-        place_colour_levels: with ``place_features="pixels"``, None (the normalised RGB channels) or one
-            of ``COLOUR_LEVELS``: Eq. 4 sees each pixel's colour as its Gaussian-kernel responses to a
-            grid of that many prototype levels per RGB axis (``backbones.colour_kernels``), so that two
-            objects of close but different colours no longer match as one (this project's lever;
-            docs/ablations.md). No weights depend on it.
-        place_height_levels: with ``place_features="pixels"``, None (the normalised depth channel) or
-            one of ``HEIGHT_LEVELS``: Eq. 4 sees each pixel's height as its Gaussian-kernel responses
-            to that many prototype heights from 0 to 6 cm (``backbones.height_kernels``), averaged over
-            the cell, so that its cosine compares absolute heights and how a cell's pixels split
-            between table and object, which the cosine of one depth channel scales away (this
-            project's lever; docs/ablations.md). No weights depend on it.
-        place_value: one of ``PLACE_VALUES``, what the PLACE head adds to Eq. 4 under its affine map:
-            ``"eq4"`` nothing (the PLACE argmax is Eq. 4's), ``"learned"`` a per-pixel MLP over Eq. 4's
-            terms and the heights, trained by the PLACE loss (``place_values.LearnedResidual``; this
-            project's lever, docs/ablations.md). Weights depend on it.
-        place_crop_cells: odd side, in feature cells, of the template cropped around grasp_pixel.
-        place_template: one of ``PLACE_TEMPLATES``. ``"window"`` (the paper's): Eq. 4 matches the
-            whole crop, so neighbours that stood inside the window are part of the template and of
-            the footprint. ``"lifted"``: both keep only the pixels that the grasp emptied (the
-            pre-grasp depth heightmap above the current one: the held object, seen leaving), so that
-            Eq. 4 compares the object alone (this project's lever; docs/ablations.md). ``"outlined"``:
-            ``"lifted"`` with a one-cell ring of bare table around the object
-            (``correlation.outlined_template``), so that a larger object of the same colour does not
-            match as well as the object's own goal (this project's lever; docs/ablations.md).
-        place_occupancy_weight: the weight w of Eq. 4's occupancy term, Q = similarity - w * occupancy
-            (> 0; 1 is the paper's). Larger, a look-alike's template match no longer outweighs
-            landing on an object that is there now or on another object's goal (this project's
-            lever; docs/ablations.md). Eq. 4 has no weights that depend on it.
-        occupancy_height: metres above the table from which a heightmap cell counts as occupied.
-        occupancy_stride: heightmap pixels per cell of the occupancy grid Eq. 4's depth term uses.
-        goal_match_temperature: softmax temperature that locates the held object's own goal (the
-            template's best match) so that its goal footprint is not counted as occupied.
-        goal_match_dilation: occupancy cells by which that located footprint is grown.
+        eq3: ``Eq3Config``, Eq. 3's switch, window and what its similarity compares.
+        eq4: ``Eq4Config``, Eq. 4's switch, template, cells, occupancy term and PLACE value.
         device: where parameters live (``"cpu"``, ``"cuda"``, ``"cuda:1"``, a ``torch.device``).
     """
 
     backbone: str = "densenet121"
     weights: Union[str, Path, None] = None
     freeze_trunks: bool = False
-    place_features: str = "shared"
     feature_stride: int = 32
     num_rotations: int = 16
     mode: str = "faithful"
     fast_frames: int = 4
     head_hidden: int = 64
     head_kernel_size: Union[int, None] = None
-    grasp_correlation: Switch = True
-    grasp_similarity_window: int = 3
-    push_correlation: Switch = False
-    grasp_similarity_features: str = "shared"
-    place_depth_correlation: Switch = True
     centre_correlations: bool = True
-    place_outside_forbidden: bool = False
-    place_pixel_stride: Union[int, None] = None
-    place_colour_levels: Union[int, None] = None
-    place_height_levels: Union[int, None] = None
-    place_value: str = "eq4"
-    place_crop_cells: int = 3
-    place_template: str = "window"
-    place_occupancy_weight: float = 1.0
-    occupancy_height: float = 0.01
-    occupancy_stride: int = 4
-    goal_match_temperature: float = 0.02
-    goal_match_dilation: int = 1
+    eq3: Eq3Config = field(default_factory=Eq3Config)
+    eq4: Eq4Config = field(default_factory=Eq4Config)
     device: Union[str, torch.device] = "cpu"
 
     def __post_init__(self) -> None:
+        self.eq3 = _section("eq3", self.eq3)
+        self.eq4 = _section("eq4", self.eq4)
         self._check_choices()
         self._check_rotations_and_heads()
-        self._check_eq4()
         import torch
 
         try:
@@ -223,12 +337,8 @@ class QNetConfig:
         for name, allowed in (
             ("backbone", BACKBONES),
             ("mode", MODES),
-            ("grasp_similarity_features", SIMILARITY_FEATURES),
-            ("place_features", PLACE_FEATURES),
             ("feature_stride", FEATURE_STRIDES),
             ("fast_frames", FAST_FRAMES),
-            ("place_template", PLACE_TEMPLATES),
-            ("place_value", PLACE_VALUES),
         ):
             _one_of(name, getattr(self, name), allowed)
         if self.weights is not None and not isinstance(self.weights, (str, Path)):
@@ -237,7 +347,7 @@ class QNetConfig:
             raise ValueError(f"freeze_trunks={self.freeze_trunks!r} must be True or False")
 
     def _check_rotations_and_heads(self) -> None:
-        """R, the fast frames that divide it, the heads' sizes and the ablation switches."""
+        """R, the fast frames that divide it and the heads' sizes."""
         _positive_int("num_rotations", self.num_rotations)
         if self.mode == "fast" and self.num_rotations % self.fast_frames:
             raise ValueError(
@@ -254,37 +364,8 @@ class QNetConfig:
                     "a frame (a 1x1 head commutes with rotating the feature map): allowed 3, 5, ... "
                     "or None"
                 )
-        self.grasp_correlation = _switch("grasp_correlation", self.grasp_correlation)
-        self.push_correlation = _switch("push_correlation", self.push_correlation)
-        self.place_depth_correlation = _switch("place_depth_correlation", self.place_depth_correlation)
-        _odd_positive("grasp_similarity_window", self.grasp_similarity_window)
         if not isinstance(self.centre_correlations, bool):
             raise ValueError(f"centre_correlations={self.centre_correlations!r} must be True or False")
-
-    def _check_eq4(self) -> None:
-        """Eq. 4's cells, template crop, occupancy term and own-goal softmax."""
-        for name, allowed in (
-            ("place_pixel_stride", PIXEL_STRIDES),
-            ("place_colour_levels", COLOUR_LEVELS),
-            ("place_height_levels", HEIGHT_LEVELS),
-        ):
-            _pixels_option(name, getattr(self, name), allowed, self.place_features)
-        _odd_positive("place_crop_cells", self.place_crop_cells)
-        _non_negative_number("place_occupancy_weight", self.place_occupancy_weight, strictly=True)
-        if self.place_occupancy_weight != 1.0 and not self.place_depth_correlation:
-            raise ValueError(
-                f"place_occupancy_weight={self.place_occupancy_weight!r} weighs Eq. 4's occupancy term, which "
-                "place_depth_correlation='off' leaves out: keep the weight 1.0 or turn the term on"
-            )
-        _non_negative_number("occupancy_height", self.occupancy_height)
-        _positive_int("occupancy_stride", self.occupancy_stride)
-        _non_negative_number("goal_match_temperature", self.goal_match_temperature, strictly=True)
-        if (
-            isinstance(self.goal_match_dilation, bool)
-            or not isinstance(self.goal_match_dilation, int)
-            or self.goal_match_dilation < 0
-        ):
-            raise ValueError(f"goal_match_dilation={self.goal_match_dilation!r} must be an integer >= 0")
 
     @property
     def kernel_size(self) -> int:
@@ -295,7 +376,9 @@ class QNetConfig:
 
     @classmethod
     def from_dict(cls, values: dict) -> "QNetConfig":
-        """Build from a plain mapping (e.g. a YAML section); unknown names raise a ValueError."""
+        """Build from a plain mapping (e.g. a YAML section, nested or with the old flat names of
+        ``RENAMED_FIELDS``); unknown names raise a ValueError."""
+        values = nest_renamed_fields(values)
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:

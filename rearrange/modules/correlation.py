@@ -99,7 +99,7 @@ def grasp_correlation_subtraction(
     goal agree within ``window`` cells (an object at its goal) the features shrink towards 0; where
     the goal shows something else they are unchanged (s = 0 for orthogonal or opposite features).
     ``similarity_inputs``: (current, goal) maps [N, C', h, w] to compute s from instead of phi (e.g.
-    the pooled heightmaps, ``QNetConfig.grasp_similarity_features="pixels"``); phi is still what
+    the pooled heightmaps, ``Eq3Config.similarity="pixels"``); phi is still what
     is subtracted from. ``gate_inputs``: a second (current, goal) pair whose uncentred similarity
     multiplies s (``feature_sources.HeightProfiles``: the layout of heights around an object).
     """
@@ -229,7 +229,7 @@ def place_value_map(
 
     The paper's ``w`` is 1. A larger ``occupancy_weight`` lets a look-alike's template match no longer
     outweigh landing on an object that is there now, or on another object's goal (this project's
-    lever, ``QNetConfig.place_occupancy_weight``). Shapes: both [N, R, H, W] -> [N, R, H, W].
+    lever, ``Eq4Config.occupancy_weight``). Shapes: both [N, R, H, W] -> [N, R, H, W].
     """
     if depth_occupancy is None:
         return similarity

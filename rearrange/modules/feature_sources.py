@@ -7,7 +7,7 @@ extractor, so that it compares something the PUSH and GRASP losses do not train:
 - ``"frozen"``: a frozen copy of the trunks as they were built (their ``weights``, or the seeded
   random initialisation);
 - ``"pixels"``: ``PixelFeatures``, the normalised heightmaps averaged over cells (no parameters),
-  optionally with colour kernels (``QNetConfig.place_colour_levels``).
+  optionally with colour kernels (``Eq4Config.colour_levels``).
 
 A source answers two questions the Q network asks, the same way in ``forward`` and in
 ``executed_values``:
@@ -21,8 +21,8 @@ A source answers two questions the Q network asks, the same way in ``forward`` a
 ``extractor`` is what runs on the pre-grasp view for Eq. 4's template, and ``own_features`` says
 whether the source computes anything the shared trunks do not (``executed_plan.needed_views``).
 
-``EQ4_FEATURE_SOURCES`` (``QNetConfig.place_features``) and ``EQ3_SIMILARITY_SOURCES``
-(``QNetConfig.grasp_similarity_features``) name the sources for configs. A new source is a new
+``EQ4_FEATURE_SOURCES`` (``Eq4Config.features``) and ``EQ3_SIMILARITY_SOURCES``
+(``Eq3Config.similarity``) name the sources for configs. A new source is a new
 entry here, with its own test and a row in ``docs/ablations.md``.
 """
 
@@ -100,11 +100,11 @@ def frozen_trunk_copy(config: QNetConfig, trunks: FeatureExtractor) -> OwnFeatur
 
 
 def pooled_pixels(config: QNetConfig, trunks: FeatureExtractor) -> OwnFeatures:
-    """Eq. 4's ``"pixels"``: pooled heightmaps at ``place_pixel_stride`` (else the trunks' stride),
-    with ``place_colour_levels`` colour and ``place_height_levels`` height kernels."""
-    stride = config.place_pixel_stride or config.feature_stride
+    """Eq. 4's ``"pixels"``: pooled heightmaps at ``eq4.pixel_stride`` (else the trunks' stride),
+    with ``eq4.colour_levels`` colour and ``eq4.height_levels`` height kernels."""
+    stride = config.eq4.pixel_stride or config.feature_stride
     device = torch.device(config.device)
-    return OwnFeatures(PixelFeatures(stride, device, config.place_colour_levels, config.place_height_levels))
+    return OwnFeatures(PixelFeatures(stride, device, config.eq4.colour_levels, config.eq4.height_levels))
 
 
 def pooled_pixels_at_trunk_stride(config: QNetConfig, trunks: FeatureExtractor) -> OwnFeatures:
@@ -186,16 +186,33 @@ def pixels_gated_by_shape(config: QNetConfig, trunks: FeatureExtractor) -> Shape
     )
 
 
+def pixels_with_height_kernels(config: QNetConfig, trunks: FeatureExtractor) -> OwnFeatures:
+    """Eq. 3's ``"pixel_heights"``: ``"pixels"`` with each pixel's height as its responses to 7 height
+    kernels (``backbones.height_kernels``), so that an object on another's goal matches it only where
+    their heights agree to about a centimetre, in one colour too."""
+    return OwnFeatures(PixelFeatures(config.feature_stride, torch.device(config.device), None, 7))
+
+
+def height_kernels_gated_by_shape(config: QNetConfig, trunks: FeatureExtractor) -> ShapeGatedFeatures:
+    """Eq. 3's ``"pixel_shape_heights"``: ``"pixel_heights"``' similarity times the height profiles'."""
+    device = torch.device(config.device)
+    return ShapeGatedFeatures(
+        PixelFeatures(config.feature_stride, device, None, 7), HeightProfiles(config.feature_stride, 3, 4, device)
+    )
+
+
 def shared_trunks(config: QNetConfig, trunks: FeatureExtractor) -> SharedTrunkFeatures:
     return SharedTrunkFeatures(trunks)
 
 
 EQ4_FEATURE_SOURCES = {"shared": shared_trunks, "frozen": frozen_trunk_copy, "pixels": pooled_pixels}
-"""``QNetConfig.place_features`` -> the builder ``(config, trunks) -> source`` of what Eq. 4 matches in."""
+"""``Eq4Config.features`` -> the builder ``(config, trunks) -> source`` of what Eq. 4 matches in."""
 
 EQ3_SIMILARITY_SOURCES = {
     "shared": shared_trunks,
     "pixels": pooled_pixels_at_trunk_stride,
     "pixel_shapes": pixels_gated_by_shape,
+    "pixel_heights": pixels_with_height_kernels,
+    "pixel_shape_heights": height_kernels_gated_by_shape,
 }
-"""``QNetConfig.grasp_similarity_features`` -> the builder of what Eq. 3's similarity compares."""
+"""``Eq3Config.similarity`` -> the builder of what Eq. 3's similarity compares."""

@@ -7,7 +7,7 @@ similarity has its own source (``feature_sources``), the two maps it compares.
 - ``IgnoreGoal``: the paper's PUSH head, and GRASP with the Eq. 3 switch off;
 - ``SubtractGoalMatch``: Eq. 3 (``correlation.grasp_correlation_subtraction``), the paper's GRASP.
 
-``PUSH_GOAL_INPUTS`` names the PUSH head's part by ``QNetConfig.push_correlation``.
+``PUSH_GOAL_INPUTS`` names the PUSH head's part by ``Eq3Config.push``.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ class SubtractGoalMatch(nn.Module):
     """Eq. 3: the features minus their similarity to the goal within ``window`` cells, times themselves.
 
     ``centred``: the similarity compares centred maps (``correlation.centre``). The similarity maps,
-    when given, replace the features as what is compared (``QNetConfig.grasp_similarity_features``).
+    when given, replace the features as what is compared (``Eq3Config.similarity``).
     """
 
     reads_goal = True
@@ -67,5 +67,5 @@ def _ignore_goal(window: int, centred: bool) -> IgnoreGoal:
 
 
 PUSH_GOAL_INPUTS = {False: _ignore_goal, True: SubtractGoalMatch}
-"""``QNetConfig.push_correlation`` -> the builder ``(window, centred) -> part`` of the PUSH head's goal input:
+"""``Eq3Config.push`` -> the builder ``(window, centred) -> part`` of the PUSH head's goal input:
 off, the paper's PUSH head; on, Eq. 3 before PUSH too (this project's lever; docs/ablations.md)."""

@@ -10,7 +10,7 @@ part of ``rearrange.modules.goal_inputs``.
 PLACE has no FCN: its Q map is Eq. 4 (template similarity minus depth occupancy) under a learnable
 affine map ``scale * phi_place + bias`` (initialised to 1 and 0) that brings the unit-free Eq. 4 to
 the scale of the PLACE reward; the trunks learn through the similarity when they are not frozen
-(and when Eq. 4 reads the shared trunks, ``QNetConfig.place_features="shared"``).
+(and when Eq. 4 reads the shared trunks, ``Eq4Config.features="shared"``).
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ class PushHead(_PixelQHead):
 
     ``goal_input``: a part of ``rearrange.modules.goal_inputs``; the default ``IgnoreGoal`` is the
     paper's PUSH head, which does not see the goal. ``SubtractGoalMatch`` applies Eq. 3 to PUSH too
-    (``QNetConfig.push_correlation``), so that it can tell objects already at their goals (which a
+    (``Eq3Config.push``), so that it can tell objects already at their goals (which a
     push would knock away) from the rest; ``forward`` then takes the goal features as its second argument.
     """
 
@@ -132,7 +132,7 @@ class GraspHead(_PixelQHead):
         output_size=None,
     ) -> torch.Tensor:
         """``similarity_maps``: (current, goal) maps to compute Eq. 3's similarity from instead of the
-        features (``QNetConfig.grasp_similarity_features``), and optionally a gate pair; none: the features."""
+        features (``Eq3Config.similarity``), and optionally a gate pair; none: the features."""
         features = self.goal_input(features, goal_features, *similarity_maps)
         return self._upsample(self.fcn(features), output_size)
 

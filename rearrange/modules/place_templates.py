@@ -11,7 +11,7 @@ the same way for every part:
   [N, R, C, c, c] and their per-cell weights [N, R, c, c] (None: every cell alike) that
   ``template_similarity`` compares with the goal.
 
-``PLACE_TEMPLATE_PARTS`` names them for configs (``QNetConfig.place_template``). A new template is a
+``PLACE_TEMPLATE_PARTS`` names them for configs (``Eq4Config.template``). A new template is a
 new part here, with its own test and a row in ``docs/ablations.md``.
 """
 
@@ -83,4 +83,4 @@ class OutlinedTemplate(LiftedTemplate):
 
 
 PLACE_TEMPLATE_PARTS = {part.name: part for part in (WindowTemplate, LiftedTemplate, OutlinedTemplate)}
-"""``QNetConfig.place_template`` -> its part (``rearrange.modules.config.PLACE_TEMPLATES`` lists the names)."""
+"""``Eq4Config.template`` -> its part (``rearrange.modules.config.PLACE_TEMPLATES`` lists the names)."""

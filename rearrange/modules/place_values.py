@@ -1,7 +1,7 @@
 """What the PLACE head adds to Eq. 4 under its affine map: nothing (the paper's), or a learned term.
 
 ``PlaceHead`` computes Q_k(p) = scale * phi_k(p) + bias + residual_k(p), phi = Eq. 4
-(``correlation.place_value_map``). The residual is a part (``QNetConfig.place_value``):
+(``correlation.place_value_map``). The residual is a part (``Eq4Config.value``):
 
 - ``NoResidual`` (``"eq4"``, the paper's head here): the PLACE argmax is Eq. 4's, whatever the PLACE
   loss does to the two scalars (short of turning the scale negative);
@@ -60,4 +60,4 @@ def _none(device=None) -> NoResidual:
 
 
 PLACE_VALUE_PARTS = {"eq4": _none, "learned": _learned}
-"""``QNetConfig.place_value`` -> the builder ``(device) -> residual`` (``rearrange.modules.config.PLACE_VALUES``)."""
+"""``Eq4Config.value`` -> the builder ``(device) -> residual`` (``rearrange.modules.config.PLACE_VALUES``)."""

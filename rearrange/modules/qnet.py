@@ -20,7 +20,7 @@ Modes (``QNetConfig.mode``; geometry in ``rearrange.modules.rotations``):
   mode and without gradient to the trunks); ``reset_goal_cache()`` empties the caches.
 
 What Eq. 4 matches in and what Eq. 3's similarity compares are parts of
-``rearrange.modules.feature_sources`` (``QNetConfig.place_features``, ``grasp_similarity_features``):
+``rearrange.modules.feature_sources`` (``Eq4Config.features``, ``Eq3Config.similarity``):
 by default the shared pair of trunks that every head reads (the paper's Fig. 2); a source of its own
 (a frozen copy of the trunks, the pooled heightmaps) computes the goal and pre-grasp features for
 Eq. 4 (cached in fast mode even while the network trains, since they are deterministic), or the
@@ -68,7 +68,8 @@ class RearrangeQNetwork(nn.Module):
 
     Args:
         config: a ``QNetConfig`` (default: the paper's DenseNet121 network, faithful mode).
-        **overrides: fields of ``QNetConfig`` to replace, e.g. ``backbone="resnet18", mode="fast"``.
+        **overrides: fields of ``QNetConfig`` to replace, e.g. ``backbone="resnet18", mode="fast"``
+            or ``eq4=dict(features="pixels")`` (a section given as a mapping starts from its defaults).
     """
 
     def __init__(self, config: QNetConfig | None = None, **overrides):
@@ -85,42 +86,40 @@ class RearrangeQNetwork(nn.Module):
             hidden=config.head_hidden,
             kernel_size=config.kernel_size,
             device=self.device_,
-            goal_input=PUSH_GOAL_INPUTS[config.push_correlation](
-                config.grasp_similarity_window, config.centre_correlations
-            ),
+            goal_input=PUSH_GOAL_INPUTS[config.eq3.push](config.eq3.window, config.centre_correlations),
         )
         self.grasp_head = GraspHead(
             channels,
             hidden=config.head_hidden,
             kernel_size=config.kernel_size,
-            grasp_correlation=config.grasp_correlation,
-            similarity_window=config.grasp_similarity_window,
+            grasp_correlation=config.eq3.grasp,
+            similarity_window=config.eq3.window,
             device=self.device_,
             centred=config.centre_correlations,
         )
         self.place_head = PlaceHead(
             config.num_rotations,
-            crop_cells=config.place_crop_cells,
-            place_depth_correlation=config.place_depth_correlation,
-            occupancy_height=config.occupancy_height,
-            occupancy_stride=config.occupancy_stride,
-            goal_match_temperature=config.goal_match_temperature,
-            goal_match_dilation=config.goal_match_dilation,
+            crop_cells=config.eq4.crop_cells,
+            place_depth_correlation=config.eq4.occupancy,
+            occupancy_height=config.eq4.occupancy_height,
+            occupancy_stride=config.eq4.occupancy_stride,
+            goal_match_temperature=config.eq4.own_goal_temperature,
+            goal_match_dilation=config.eq4.own_goal_dilation,
             device=self.device_,
             centred=config.centre_correlations,
-            outside_forbidden=config.place_outside_forbidden,
-            template=PLACE_TEMPLATE_PARTS[config.place_template](),
-            occupancy_weight=config.place_occupancy_weight,
-            residual=PLACE_VALUE_PARTS[config.place_value](self.device_),
+            outside_forbidden=config.eq4.outside_forbidden,
+            template=PLACE_TEMPLATE_PARTS[config.eq4.template](),
+            occupancy_weight=config.eq4.occupancy_weight,
+            residual=PLACE_VALUE_PARTS[config.eq4.value](self.device_),
         )
         # what Eq. 4 matches in and what Eq. 3's similarity compares (rearrange.modules.feature_sources)
-        self.eq4_features = EQ4_FEATURE_SOURCES[config.place_features](config, self.features)
-        self.eq3_similarity = EQ3_SIMILARITY_SOURCES[config.grasp_similarity_features](config, self.features)
+        self.eq4_features = EQ4_FEATURE_SOURCES[config.eq4.features](config, self.features)
+        self.eq3_similarity = EQ3_SIMILARITY_SOURCES[config.eq3.similarity](config, self.features)
         self.goal_cache = FeatureCache()
         self.grasp_cache = FeatureCache()
         self.register_load_state_dict_pre_hook(_renamed_state_keys)
 
-    # ablation switches (QNetConfig's grasp_correlation, place_depth_correlation): read-only here,
+    # ablation switches (QNetConfig's eq3.grasp, eq4.occupancy): read-only here,
     # changed on a built network through set_switches (for good) or switched (for a block)
     @property
     def grasp_correlation(self) -> bool:
@@ -134,17 +133,14 @@ class RearrangeQNetwork(nn.Module):
         """Turn the ablation switches of a built network on or off (None: keep): Eq. 3's subtraction in
         the GRASP head, Eq. 4's occupancy term in the PLACE head. Validated like ``QNetConfig``
         (a bad value raises ValueError and changes nothing); the config follows. Returns ``self``."""
-        changes = {
-            name: value
-            for name, value in (
-                ("grasp_correlation", grasp_correlation),
-                ("place_depth_correlation", place_depth_correlation),
-            )
-            if value is not None
-        }
-        self.config = replace(self.config, **changes)
-        self.grasp_head.grasp_correlation = self.config.grasp_correlation
-        self.place_head.place_depth_correlation = self.config.place_depth_correlation
+        eq3, eq4 = self.config.eq3, self.config.eq4
+        if grasp_correlation is not None:
+            eq3 = replace(eq3, grasp=grasp_correlation)
+        if place_depth_correlation is not None:
+            eq4 = replace(eq4, occupancy=place_depth_correlation)
+        self.config = replace(self.config, eq3=eq3, eq4=eq4)
+        self.grasp_head.grasp_correlation = self.config.eq3.grasp
+        self.place_head.place_depth_correlation = self.config.eq4.occupancy
         return self
 
     @contextmanager
@@ -174,7 +170,7 @@ class RearrangeQNetwork(nn.Module):
 
     @property
     def place_extractor(self) -> FeatureExtractor | PixelFeatures:
-        """What Eq. 4 reads (``QNetConfig.place_features``): the shared trunks, their frozen copy, or pixels."""
+        """What Eq. 4 reads (``Eq4Config.features``): the shared trunks, their frozen copy, or pixels."""
         return self.eq4_features.extractor
 
     def frames(self, height: int, width: int) -> RotationFrames:

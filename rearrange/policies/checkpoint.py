@@ -19,17 +19,17 @@ from tensordict import TensorDictBase
 
 POLICY_FORMAT = "rearrange-policy-1"
 DECISION_KEYS = (
-    "policy.skip_tried_radius",
-    "policy.goal_match_threshold",
-    "policy.goal_match_stride",
-    "policy.goal_match_window",
-    "model.grasp_similarity_features",
-    "model.place_template",
-    "model.place_occupancy_weight",
-    "model.place_pixel_stride",
-    "model.place_colour_levels",
-    "model.place_height_levels",
-    "model.place_crop_cells",
+    "policy.skips.tried_radius",
+    "policy.skips.goal_match_threshold",
+    "policy.skips.goal_match_stride",
+    "policy.skips.goal_match_window",
+    "model.eq3.similarity",
+    "model.eq4.template",
+    "model.eq4.occupancy_weight",
+    "model.eq4.pixel_stride",
+    "model.eq4.colour_levels",
+    "model.eq4.height_levels",
+    "model.eq4.crop_cells",
     "env.tried_put_backs",
 )
 """The config values a trained policy may play with other than its run's: no weight depends on them
@@ -65,16 +65,20 @@ def load_policy(source: str | Path, device: str = "auto", decision: dict | None 
 def with_decision(config, decision: dict):
     """``config`` (a ``TrainConfig``) with the ``DECISION_KEYS`` of ``decision`` replaced, the whole
     config checked again as a config file's is (types, ranges, combinations):
-    ``{"model.place_template": "lifted"}``."""
-    from rearrange.training.config import config_from_dict
+    ``{"model.eq4.template": "lifted"}``."""
+    from rearrange.training.config import config_from_dict, current_key
 
+    decision = {current_key(key): value for key, value in decision.items()}
     unknown = sorted(set(decision) - set(DECISION_KEYS))
     if unknown:
         raise ValueError(f"{unknown} cannot change without retraining: allowed {list(DECISION_KEYS)}")
     data = config.to_dict()
     for key, value in decision.items():
-        section, name = key.split(".")
-        data[section][name] = value
+        *sections, name = key.split(".")
+        values = data
+        for section in sections:
+            values = values[section]
+        values[name] = value
     return config_from_dict(data)
 
 

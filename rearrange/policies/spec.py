@@ -18,7 +18,7 @@ POLICY_NAMES = ("oracle", "random", "shipped")
 (``rearrange.policies.shipped``: ``name="shipped"`` is ``policy_file=SHIPPED_POLICY``)."""
 
 
-LISTED_DECISION_KEYS = ("model.place_pixel_stride", "model.place_colour_levels", "model.place_crop_cells")
+LISTED_DECISION_KEYS = ("model.eq4.pixel_stride", "model.eq4.colour_levels", "model.eq4.crop_cells")
 """The decision keys that ``OpenPolicy.identity`` lists by their values; it describes the others by
 what they make the policy do (skipping tried actions, Eq. 4's template, ...)."""
 
@@ -28,8 +28,8 @@ class PolicySpec:
     """``name`` ('oracle', 'random' or 'shipped'), unless ``checkpoint`` (a run directory) or
     ``policy_file`` (of ``rearrange export``) is given; ``seed`` seeds the random policy.
     ``decision_overrides``: ((key, value), ...) of ``DECISION_KEYS`` that a trained policy plays with
-    instead of its run's (``--decision KEY=VALUE``, e.g. ``("model.place_template", "lifted")`` or
-    ``("policy.skip_tried_radius", None)``); the run's config checks the values as a config file's."""
+    instead of its run's (``--decision KEY=VALUE``, e.g. ``("model.eq4.template", "lifted")`` or
+    ``("policy.skips.tried_radius", None)``); the run's config checks the values as a config file's."""
 
     name: str = "oracle"
     checkpoint: str | None = None
@@ -48,8 +48,14 @@ class PolicySpec:
             object.__setattr__(self, "policy_file", str(shipped_policy()))
         if not (self.checkpoint or self.policy_file) and self.name not in POLICY_NAMES:
             raise ValueError(f"policy {self.name!r} is unknown: choose one of {', '.join(POLICY_NAMES)}")
+        from rearrange.training.config import current_key
+
         from .checkpoint import DECISION_KEYS
 
+        # an old flat key (model.place_template) plays as its key now (model.eq4.template)
+        object.__setattr__(
+            self, "decision_overrides", tuple((current_key(key), value) for key, value in self.decision_overrides)
+        )
         for key, _ in self.decision_overrides:
             if key not in DECISION_KEYS:
                 raise ValueError(f"--decision {key}: not a decision key; allowed {list(DECISION_KEYS)}")
@@ -87,25 +93,25 @@ class PolicySpec:
             kind = "shipped policy" if self.name == "shipped" else "policy file"
             label = f"{kind} {Path(self.policy_file).name}"
             card = policy_card(self.policy_file)
-        if self.decision().get("env.tried_put_backs") and trained.config.policy.skip_tried_radius is None:
+        if self.decision().get("env.tried_put_backs") and trained.config.policy.skips.tried_radius is None:
             raise ValueError(
                 "env.tried_put_backs=true changes nothing for a policy that skips no tried actions "
-                f"({trained.checkpoint} has policy.skip_tried_radius=None): give --decision policy.skip_tried_radius=M too"
+                f"({trained.checkpoint} has policy.skips.tried_radius=None): give --decision policy.skips.tried_radius=M too"
             )
-        cells_given = {"policy.goal_match_stride", "policy.goal_match_window"} & set(self.decision())
-        if cells_given and trained.config.policy.goal_match_threshold is None:
+        cells_given = {"policy.skips.goal_match_stride", "policy.skips.goal_match_window"} & set(self.decision())
+        if cells_given and trained.config.policy.skips.goal_match_threshold is None:
             raise ValueError(
                 f"{sorted(cells_given)} change nothing for a policy that skips no GRASPs where the goal matches "
-                f"({trained.checkpoint} has policy.goal_match_threshold=None): give policy.goal_match_threshold too"
+                f"({trained.checkpoint} has policy.skips.goal_match_threshold=None): give policy.skips.goal_match_threshold too"
             )
         identity = f"{trained.checkpoint} (iteration {trained.iteration})"
-        if trained.config.policy.skip_tried_radius is not None:
-            identity += f", skipping tried actions within {trained.config.policy.skip_tried_radius} m"
-        if trained.config.model.place_template != "window":
-            identity += f", Eq. 4 template {trained.config.model.place_template!r}"
-        if trained.config.model.place_occupancy_weight != 1.0:
-            identity += f", Eq. 4 occupancy weight {trained.config.model.place_occupancy_weight:g}"
-        if trained.config.env.tried_put_backs and trained.config.policy.skip_tried_radius is not None:
+        if trained.config.policy.skips.tried_radius is not None:
+            identity += f", skipping tried actions within {trained.config.policy.skips.tried_radius} m"
+        if trained.config.model.eq4.template != "window":
+            identity += f", Eq. 4 template {trained.config.model.eq4.template!r}"
+        if trained.config.model.eq4.occupancy_weight != 1.0:
+            identity += f", Eq. 4 occupancy weight {trained.config.model.eq4.occupancy_weight:g}"
+        if trained.config.env.tried_put_backs and trained.config.policy.skips.tried_radius is not None:
             identity += ", put-back footprints skipped"
         match = trained.config.policy.goal_match(trained.config.model)
         if match is not None:

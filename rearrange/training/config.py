@@ -22,7 +22,7 @@ import yaml
 
 from rearrange.envs.config import EnvConfig
 from rearrange.modules.actor import GoalMatch
-from rearrange.modules.config import PIXEL_STRIDES, QNetConfig
+from rearrange.modules.config import PIXEL_STRIDES, RENAMED_FIELDS, QNetConfig
 
 RUN_NAME = re.compile(r"[A-Za-z0-9_.-]+")
 
@@ -118,48 +118,96 @@ class ExplorationSection:
 
 
 @dataclass
-class PolicySection:
-    """How the Q maps become actions, in training and in evaluation (``RearrangeActor``)."""
+class SkipsSection:
+    """``policy.skips``: the actions the actor does not take (``RearrangeActor``'s skip rules); each
+    None: off (the paper)."""
 
-    # skip repeats of the env's ``tried_actions`` within this radius (m), and GRASPs on its ``put_back_mask``;
-    # None: off (the paper)
-    skip_tried_radius: Union[float, None] = None
+    # skip repeats of the env's ``tried_actions`` within this radius (m), and GRASPs on its ``put_back_mask``
+    tried_radius: Union[float, None] = None
     # skip GRASPs where Eq. 3's similarity of the pooled heightmaps (current vs goal) is at least this,
-    # in (0, 1] (``rearrange.modules.GoalMatch``); None: off (the paper)
+    # in (0, 1] (``rearrange.modules.GoalMatch``)
     goal_match_threshold: Union[float, None] = None
     # the cells (pixels) and the window (cells, odd) of that similarity; None: Eq. 3's own
-    # (model.feature_stride, model.grasp_similarity_window)
+    # (model.feature_stride, model.eq3.window)
     goal_match_stride: Union[int, None] = None
     goal_match_window: Union[int, None] = None
 
     def __post_init__(self):
-        if self.skip_tried_radius is not None:
-            _at_least("policy.", self, 0.0, "skip_tried_radius")
+        if self.tried_radius is not None:
+            _at_least("policy.skips.", self, 0.0, "tried_radius")
         t = self.goal_match_threshold
         if t is not None and not 0.0 < t <= 1.0:
-            raise ValueError(f"policy.goal_match_threshold={t!r} must be in (0, 1] or null (off)")
+            raise ValueError(f"policy.skips.goal_match_threshold={t!r} must be in (0, 1] or null (off)")
         if self.goal_match_stride is not None and self.goal_match_stride not in PIXEL_STRIDES:
             raise ValueError(
-                f"policy.goal_match_stride={self.goal_match_stride!r} is not allowed: one of {list(PIXEL_STRIDES)} or null"
+                f"policy.skips.goal_match_stride={self.goal_match_stride!r} is not allowed: "
+                f"one of {list(PIXEL_STRIDES)} or null"
             )
         w = self.goal_match_window
         if w is not None and not (w >= 1 and w % 2 == 1):
-            raise ValueError(f"policy.goal_match_window={w!r} must be an odd number of cells >= 1, or null")
+            raise ValueError(f"policy.skips.goal_match_window={w!r} must be an odd number of cells >= 1, or null")
+
+
+@dataclass
+class PolicySection:
+    """How the Q maps become actions, in training and in evaluation (``RearrangeActor``)."""
+
+    skips: SkipsSection = field(default_factory=SkipsSection)
 
     def goal_match(self, model: QNetConfig) -> GoalMatch | None:
         """The actor's ``GoalMatch`` (None: off), with Eq. 3's cells and window of ``model`` (a
-        ``QNetConfig``) where this section gives none."""
-        if self.goal_match_threshold is None:
+        ``QNetConfig``) where ``skips`` gives none."""
+        skips = self.skips
+        if skips.goal_match_threshold is None:
             return None
-        stride = model.feature_stride if self.goal_match_stride is None else self.goal_match_stride
-        window = model.grasp_similarity_window if self.goal_match_window is None else self.goal_match_window
-        return GoalMatch(self.goal_match_threshold, stride, window)
+        stride = model.feature_stride if skips.goal_match_stride is None else skips.goal_match_stride
+        window = model.eq3.window if skips.goal_match_window is None else skips.goal_match_window
+        return GoalMatch(skips.goal_match_threshold, stride, window)
 
     def skip_radius_pixels(self, workspace_size: float, heightmap_pixels: int) -> float | None:
-        """``skip_tried_radius`` in heightmap pixels (None: off)."""
-        if self.skip_tried_radius is None:
+        """``skips.tried_radius`` in heightmap pixels (None: off)."""
+        if self.skips.tried_radius is None:
             return None
-        return self.skip_tried_radius * heightmap_pixels / workspace_size
+        return self.skips.tried_radius * heightmap_pixels / workspace_size
+
+
+RENAMED_KEYS = {
+    **{f"model.{old}": f"model.{section}.{name}" for old, (section, name) in RENAMED_FIELDS.items()},
+    "policy.skip_tried_radius": "policy.skips.tried_radius",
+    **{
+        f"policy.{name}": f"policy.skips.{name}"
+        for name in ("goal_match_threshold", "goal_match_stride", "goal_match_window")
+    },
+}
+"""Old flat ``section.key`` -> its key now: config files, overrides, ``--decision``, saved runs and
+policy files that use an old name still load (``with_current_keys``, ``current_key``)."""
+
+
+def current_key(dotted: str) -> str:
+    """``"model.place_template"`` -> ``"model.eq4.template"``; a current key comes back as it is."""
+    return RENAMED_KEYS.get(dotted, dotted)
+
+
+def with_current_keys(data: dict) -> dict:
+    """A config mapping (``TrainConfig``'s sections) with every old key of ``RENAMED_KEYS`` moved to
+    its key now; one setting given under both names is an error."""
+    data = dict(data)
+    for old, new in RENAMED_KEYS.items():
+        section, name = old.split(".")
+        values = data.get(section)
+        if not isinstance(values, dict) or name not in values:
+            continue
+        values = dict(values)
+        value = values.pop(name)
+        *path, leaf = new.split(".")[1:]
+        nested = values.setdefault(path[0], {})
+        if not isinstance(nested, dict):
+            raise ValueError(f"{section}.{path[0]} must be a mapping, got {nested!r}")
+        if leaf in nested:
+            raise ValueError(f"{old} and {new} are one setting: give it once")
+        values[path[0]] = {**nested, leaf: value}
+        data[section] = values
+    return data
 
 
 @dataclass
@@ -428,6 +476,7 @@ def read_yaml_with_bases(path: str | Path, _chain: tuple[Path, ...] = ()) -> dic
     data = read_yaml(path) or {}
     if not isinstance(data, dict):
         raise ValueError(f"{path}: a config file must be a mapping of sections")
+    data = with_current_keys(data)
     base = data.pop("base", None)
     if base is not None:
         if not isinstance(base, str):
@@ -442,7 +491,7 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
         if "=" not in item:
             raise ValueError(f"override {item!r} must look like section.key=value")
         dotted, raw = item.split("=", 1)
-        keys = dotted.strip().split(".")
+        keys = current_key(dotted.strip()).split(".")
         if not all(keys):
             raise ValueError(f"override {item!r}: {dotted!r} is not a dotted key like section.key")
         try:
@@ -463,7 +512,9 @@ def load_config(path: str | Path | None = None, overrides: list[str] | None = No
 
 
 def config_from_dict(data: dict) -> TrainConfig:
-    return build_section(TrainConfig, data)
+    """A ``TrainConfig`` from a mapping (a saved run's ``config.json``, a policy file's config), old
+    flat keys included (``RENAMED_KEYS``)."""
+    return build_section(TrainConfig, with_current_keys(data))
 
 
 # what `rearrange train --resume RUN key=value` may change: how long and how the run goes on, never
@@ -502,6 +553,6 @@ def config_differences(saved: dict, new: dict, allowed: tuple[str, ...] = RESUME
     differs between two config dicts, outside the ``allowed`` keys and sections."""
     return [
         f"{key}: {old!r} in the checkpoint, {new_value!r} now"
-        for key, old, new_value in flat_differences(saved, new)
+        for key, old, new_value in flat_differences(with_current_keys(saved), with_current_keys(new))
         if key.split(".")[0] not in allowed
     ]

@@ -21,7 +21,7 @@ at rest, nothing held), and for that goal the executed PLACE was the best PLACE 
 the held object exactly at its goal. Each PLACE is stored a second time with that scene as its goal
 and the reward that goal gives (Eq. 1, every object at its goal after it: the held object's
 distance from where its GRASP lifted it, over N), so that a PLACE value that learns
-(``QNetConfig.place_value="learned"``) sees where PLACEs belong, not only how far Eq. 4 missed.
+(``Eq4Config.value="learned"``) sees where PLACEs belong, not only how far Eq. 4 missed.
 """
 
 from __future__ import annotations

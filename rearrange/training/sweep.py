@@ -47,7 +47,8 @@ def expand(sweep: dict, base_dir: Path) -> list[tuple[str, Path, list[str]]]:
             overrides = list(sweep.get("overrides") or []) + list(run.get("overrides") or [])
             overrides += [f"{k}={v}" for k, v in zip(keys, point)]
             cfg = load_config(config, overrides)  # validate every run before training any
-            suffix = "".join(f"_{k.split('.')[-1]}{v}" for k, v in zip(keys, point))
+            # a run is named by its keys below their section: model.eq3.grasp=False -> _eq3_graspFalse
+            suffix = "".join(f"_{k.split('.', 1)[-1].replace('.', '_')}{v}" for k, v in zip(keys, point))
             out.append((cfg.name + suffix, config, overrides))
     return out
 

@@ -1,7 +1,8 @@
 """Frozen behaviour of every committed experiment file, for ``tests/test_frozen.py``: the fixtures a
 refactor of the levers must leave unchanged.
 
-- ``frozen/configs/<file>.json``: the resolved, validated config (``load_config(file).to_dict()``) of
+- ``frozen/configs/<file>.json``: the resolved, validated config (``load_config(file).to_dict()``, under
+  the flat key names of that time: ``frozen_names``) of
   every experiment file under ``experiments/`` (sweeps aside);
 - ``frozen/q_maps.pt``: the Q maps of the model of ``cpu.yaml``, ``cpu_recipe.yaml`` and every lever
   file (``experiments/levers/``), one entry per distinct model, on ``make_reference_q``'s fixed inputs
@@ -45,8 +46,30 @@ def config_fixture(path: Path) -> Path:
     return FROZEN / "configs" / (str(path).replace("/", "__").removesuffix(".yaml") + ".json")
 
 
+def frozen_names(config: dict) -> dict:
+    """A resolved config dict under the flat names the fixtures were made with: today's nested keys
+    (``model.eq4.template``) moved back to their old names (``model.place_template``; ``RENAMED_KEYS``)."""
+    from rearrange.training.config import RENAMED_KEYS
+
+    config = {section: dict(values) if isinstance(values, dict) else values for section, values in config.items()}
+    for old, new in RENAMED_KEYS.items():
+        section, name = old.split(".")
+        _, sub, leaf = new.split(".")
+        nested = dict(config.get(section, {}).get(sub, {}))
+        if leaf in nested:
+            config[section][name] = nested.pop(leaf)
+            config[section][sub] = nested
+    for values in config.values():
+        if isinstance(values, dict):
+            for sub in [key for key, value in values.items() if value == {}]:
+                del values[sub]
+    return config
+
+
 def model_key(model: dict) -> str:
-    """The fixture's name for a model section; keys added since the freeze count only off their default."""
+    """The fixture's name for a model section (today's or the frozen names); keys added since the
+    freeze count only off their default."""
+    model = frozen_names({"model": model})["model"]
     model = {
         key: value
         for key, value in model.items()
@@ -67,7 +90,7 @@ ADDED_SINCE_FROZEN = {
 def as_frozen(resolved: dict, fixture: dict) -> dict:
     """``resolved`` with the keys added since ``fixture`` was made taken out; an added key that a
     fixture made before it lacks must be at the value that plays as before it existed."""
-    resolved = {section: dict(values) if isinstance(values, dict) else values for section, values in resolved.items()}
+    resolved = frozen_names(resolved)
     for (section, key), value in ADDED_SINCE_FROZEN.items():
         if key in fixture.get(section, {}):
             continue
@@ -86,7 +109,7 @@ def add_new_files() -> list[Path]:
         if config_fixture(path).is_file():
             continue
         config = load_config(REPO / path)
-        config_fixture(path).write_text(json.dumps(config.to_dict(), indent=1, sort_keys=True) + "\n")
+        config_fixture(path).write_text(json.dumps(frozen_names(config.to_dict()), indent=1, sort_keys=True) + "\n")
         if path in lever_files():
             key = model_key(config.to_dict()["model"])
             saved["files"][str(path)] = key
@@ -117,7 +140,8 @@ def main() -> None:
     torch.set_num_threads(1)
     (FROZEN / "configs").mkdir(parents=True, exist_ok=True)
     for path in experiment_files():
-        config_fixture(path).write_text(json.dumps(load_config(REPO / path).to_dict(), indent=1, sort_keys=True) + "\n")
+        resolved = frozen_names(load_config(REPO / path).to_dict())
+        config_fixture(path).write_text(json.dumps(resolved, indent=1, sort_keys=True) + "\n")
     files, maps = {}, {}
     for path in lever_files():
         config = load_config(REPO / path)
