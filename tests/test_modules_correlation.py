@@ -298,3 +298,37 @@ def test_eq4_outlined_head_places_on_the_own_goal_not_on_a_larger_lookalike():
         assert abs(q[0][at["own"]].item() - 1.0) < 1e-4
         assert abs(q[0][at["block"]].item() - block_value) < 1e-3, template
     assert max(abs(row - 52), abs(col - 52)) <= 2  # the outlined head's best PLACE: the own goal
+
+
+def test_eq4_sub_rotations_match_a_goal_between_two_orientations():
+    """A 3-cell bar (e0) held; its goal is the bar turned by 45 degrees, half way between two of R = 4
+    orientations, and one cell of e0 lies elsewhere (a smaller object's goal; cosine 1 / sqrt(3) with
+    the bar). With one turn per orientation the turned goal matches worse than the small object; with 3
+    sub-rotations (template turns of -30, 0 and +30 degrees around each orientation) it matches
+    better than the small object, which a turned (bilinearly blurred) template also matches better
+    than before. One sub-rotation is the paper's head."""
+    grasp_features, goal_features = torch.zeros(1, 4, CELLS, CELLS), torch.zeros(1, 4, CELLS, CELLS)
+    for col in (3, 4, 5):
+        grasp_features[0, :, 4, col] = E[0]
+    for step in (-1, 0, 1):
+        goal_features[0, :, 10 + step, 10 + step] = E[0]  # the held bar's own goal, turned 45 degrees
+    goal_features[0, :, 3, 11] = E[0]  # a one-cell object
+    grasp_depth, goal_depth, depth = (torch.zeros(1, 1, SIZE, SIZE) for _ in range(3))
+    cell_box(grasp_depth, [(4, 3), (4, 4), (4, 5)])
+    scene = (grasp_features, goal_features, torch.tensor([[0, 22, 22]]), depth, goal_depth, grasp_depth)
+    own, small = (52, 52), (17, 57)  # pixel centres of cells (10, 10) and (3, 11)
+
+    def best_at(sub_rotations):
+        head = PlaceHead(4, crop_cells=3, place_depth_correlation=False, centred=False, sub_rotations=sub_rotations)
+        with torch.no_grad():
+            q = head(*scene)[0].amax(0)  # the best orientation at each pixel
+        return q[own].item(), q[small].item(), q
+
+    own_1, small_1, paper = best_at(1)
+    own_3, small_3, _ = best_at(3)
+    with torch.no_grad():
+        assert torch.equal(
+            paper, PlaceHead(4, crop_cells=3, place_depth_correlation=False, centred=False)(*scene)[0].amax(0)
+        )
+    assert abs(small_1 - 3**-0.5) < 1e-4 and own_1 < small_1  # one turn per orientation: the other goal
+    assert own_3 > small_3 > small_1  # sub-rotations: the own goal

@@ -159,3 +159,26 @@ def test_env_scenes_in_a_training_config_are_scene_files_checked_up_front(tmp_pa
         load_config(None, ["env.scenes=3"])
     with pytest.raises(ValueError, match="does not exist"):
         load_config(None, [f"env.scenes=[{tmp_path / 'missing.yaml'}]"]).env_config(seed=0)
+
+
+def test_the_old_flat_keys_load_from_files_overrides_and_saved_configs(tmp_path):
+    """Keys now in model.eq3 / model.eq4 / policy.skips still load under their flat names of before
+    (``RENAMED_KEYS``): in a config file over a base that uses the new names, in overrides and in a
+    saved config; one setting under both names is an error that names both."""
+    from rearrange.training.config import RENAMED_KEYS, config_from_dict, current_key
+
+    old_file = tmp_path / "old.yaml"
+    old_file.write_text(f"base: {EXPERIMENTS / 'cpu_recipe.yaml'}\nmodel:\n  place_template: lifted\n")
+    cfg = load_config(old_file, ["policy.skip_tried_radius=0.03", "model.grasp_correlation=off"])
+    assert (cfg.model.eq4.template, cfg.policy.skips.tried_radius, cfg.model.eq3.grasp) == ("lifted", 0.03, False)
+    assert cfg.model.eq4.crop_cells == 5  # the base's nested keys stay
+    new = load_config(EXPERIMENTS / "cpu_recipe.yaml", ["model.eq4.template=lifted", "policy.skips.tried_radius=0.03"])
+    assert cfg.to_dict() == {**new.to_dict(), "model": {**new.to_dict()["model"], "eq3": cfg.to_dict()["model"]["eq3"]}}
+    saved = new.to_dict()
+    saved["model"]["place_crop_cells"] = saved["model"]["eq4"].pop("crop_cells")
+    assert config_from_dict(saved).to_dict() == new.to_dict()
+    assert current_key("model.place_template") == "model.eq4.template" and current_key("seed") == "seed"
+    assert all(current_key(new_key) == new_key for new_key in RENAMED_KEYS.values())
+    both = {"model": {"place_template": "lifted", "eq4": {"template": "window"}}}
+    with pytest.raises(ValueError, match="model.place_template and model.eq4.template are one setting"):
+        config_from_dict(both)

@@ -8,7 +8,7 @@ env:
   appearance: mixed                  # as shape_features: half the episodes one colour or look-alikes
 model:
   eq3:
-    similarity: pixel_shapes               # as shape_features
+    similarity: pixel_shapes         # as shape_features
   eq4:
     height_levels: 7                 # as shape_features
     value: learned                   # this lever: a per-pixel MLP over Eq. 4's inputs added to Eq. 4

@@ -8,6 +8,6 @@ env:
   appearance: mixed                  # this lever: half the episodes one colour or look-alikes
 model:
   eq3:
-    similarity: pixel_shapes               # this lever: Eq. 3 gated by the height profile around objects
+    similarity: pixel_shapes         # this lever: Eq. 3 gated by the height profile around objects
   eq4:
     height_levels: 7                 # this lever: Eq. 4 sees heights as kernel responses (decision-time row)

@@ -173,6 +173,10 @@ class Eq4Config:
         own_goal_temperature: softmax temperature that locates the held object's own goal (the
             template's best match) so that its goal footprint is not counted as occupied.
         own_goal_dilation: occupancy cells by which that located footprint is grown.
+        sub_rotations: odd n >= 1: the template match at orientation k is the best of n template turns
+            spread across one step around theta_k (1: the paper's, one turn per orientation), so that a
+            goal between two of the R orientations still matches its own object in full where another
+            object's outline could match better (this project's lever). No weights depend on it.
     """
 
     occupancy: Switch = True
@@ -189,9 +193,11 @@ class Eq4Config:
     occupancy_stride: int = 4
     own_goal_temperature: float = 0.02
     own_goal_dilation: int = 1
+    sub_rotations: int = 1
 
     def __post_init__(self) -> None:
         self.occupancy = _switch("eq4.occupancy", self.occupancy)
+        _odd_positive("eq4.sub_rotations", self.sub_rotations)
         for name, allowed in (("features", PLACE_FEATURES), ("template", PLACE_TEMPLATES), ("value", PLACE_VALUES)):
             _one_of(f"eq4.{name}", getattr(self, name), allowed)
         for name, allowed in (

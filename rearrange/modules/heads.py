@@ -15,6 +15,8 @@ the scale of the PLACE reward; the trunks learn through the similarity when they
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -31,7 +33,7 @@ from rearrange.modules.correlation import (
 from rearrange.modules.goal_inputs import IgnoreGoal, SubtractGoalMatch
 from rearrange.modules.place_templates import WindowTemplate
 from rearrange.modules.place_values import NoResidual
-from rearrange.modules.rotations import RotationFrames, rotation_angles, sample_patches
+from rearrange.modules.rotations import RotationFrames, rotation_angles, sample_patches, sub_rotation_offsets
 
 
 class _PixelQHead(nn.Module):
@@ -162,6 +164,9 @@ class PlaceHead(nn.Module):
         paper's crop window): which pixels of the pre-grasp view the template and the footprint hold.
         ``residual``: a part of ``rearrange.modules.place_values`` added to the value (default
         ``NoResidual``, the paper's Eq. 4 alone; ``LearnedResidual`` learns from the PLACE loss).
+        ``sub_rotations`` n (odd): similarity_k is the best match over n template turns spread across
+        one step, theta_k + (i - (n - 1) / 2) * 2 pi / (R n) (``sub_rotation_offsets``), so that a goal
+        that lies between two of the R orientations still matches its own object in full (1: the paper's).
 
     Rotation semantics: rotating every input (and grasp_pixel) by a frame angle rotates each Q_k in
     the plane and leaves k unchanged (k is a change of yaw, not an absolute angle).
@@ -183,9 +188,11 @@ class PlaceHead(nn.Module):
         template: WindowTemplate = PAPER_TEMPLATE,
         occupancy_weight: float = 1.0,
         residual: nn.Module | None = None,
+        sub_rotations: int = 1,
     ):
         super().__init__()
         self.num_rotations = num_rotations
+        self.angle_offsets = sub_rotation_offsets(num_rotations, sub_rotations)
         self.template = template
         self.residual = NoResidual() if residual is None else residual  # place_values: a learned term, or none
         self.occupancy_weight = occupancy_weight
@@ -237,9 +244,21 @@ class PlaceHead(nn.Module):
     ) -> torch.Tensor:
         """phi_similarity of Eq. 4: [N, F, C, h, w] x 2, [N, 3] -> [N, R, H, W] in [-1, 1]. ``held``
         [N, 1, H, W] in [0, 1] or None: the template part's held pixels, which its ``weigh`` turns
-        into the template cells' weights."""
-        num_frames, cells = grasp_features.shape[1], grasp_features.shape[-2]
+        into the template cells' weights. The best over the sub-rotations' template turns."""
         grasp_features, goal_features = self.normalise(grasp_features), self.normalise(goal_features)
+        turned = [
+            self.turned_similarity(
+                grasp_features, goal_features, grasp_pixel, replace(frames, angle_offset=offset), held
+            )
+            for offset in self.angle_offsets
+        ]
+        return torch.stack(turned).amax(dim=0)
+
+    def turned_similarity(
+        self, grasp_features, goal_features, grasp_pixel, frames: RotationFrames, held: torch.Tensor | None
+    ) -> torch.Tensor:
+        """``similarity`` for templates turned by ``frames``' step angles (offset or not), on normalised features."""
+        num_frames, cells = grasp_features.shape[1], grasp_features.shape[-2]
         canvas_h, canvas_w = frames.canvas
         pixels_per_cell = canvas_h / cells
         rows, cols = frames.points_in_frames(grasp_pixel[..., 1], grasp_pixel[..., 2])  # [N, F] pixels

@@ -111,6 +111,7 @@ class RearrangeQNetwork(nn.Module):
             template=PLACE_TEMPLATE_PARTS[config.eq4.template](),
             occupancy_weight=config.eq4.occupancy_weight,
             residual=PLACE_VALUE_PARTS[config.eq4.value](self.device_),
+            sub_rotations=config.eq4.sub_rotations,
         )
         # what Eq. 4 matches in and what Eq. 3's similarity compares (rearrange.modules.feature_sources)
         self.eq4_features = EQ4_FEATURE_SOURCES[config.eq4.features](config, self.features)

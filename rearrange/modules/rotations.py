@@ -167,6 +167,13 @@ def evaluate_rotated(
     return torch.cat(outputs, dim=1)
 
 
+def sub_rotation_offsets(num_rotations: int, sub_rotations: int) -> tuple[float, ...]:
+    """The n = ``sub_rotations`` angle offsets (radians) spread evenly across one of R steps, centred
+    on 0: (i - (n - 1) / 2) * 2 pi / (R n) for i < n; (0.0,) for n = 1. Odd n keeps 0 among them."""
+    step = 2.0 * math.pi / (num_rotations * sub_rotations)
+    return tuple((i - (sub_rotations - 1) / 2) * step for i in range(sub_rotations))
+
+
 @dataclass(frozen=True)
 class RotationFrames:
     """Geometry of the R orientations: F frames of rotated input x R/F steps inside each (module doc).
@@ -176,6 +183,8 @@ class RotationFrames:
         num_frames: F, dividing R. Without padding only exact quarter turns are allowed (F in 1, 2, 4).
         height, width: the heightmap size (square; the Q network needs a multiple of its feature_stride).
         padded: run the trunks on a zero-padded canvas (faithful mode) rather than on the map itself.
+        angle_offset: radians added to every step angle (0: the R orientations themselves); Eq. 4's
+            sub-rotations turn its templates by offsets between two orientations.
     """
 
     num_rotations: int
@@ -183,6 +192,7 @@ class RotationFrames:
     height: int
     width: int
     padded: bool
+    angle_offset: float = 0.0
 
     def __post_init__(self) -> None:
         if self.num_rotations % self.num_frames:
@@ -218,7 +228,7 @@ class RotationFrames:
 
     @property
     def step_angles(self) -> list[float]:
-        return [s * 2.0 * math.pi / self.num_rotations for s in range(self.steps_per_frame)]
+        return [self.angle_offset + s * 2.0 * math.pi / self.num_rotations for s in range(self.steps_per_frame)]
 
     def to_frames(self, x: torch.Tensor) -> torch.Tensor:
         """[N, C, H, W] -> [N, F, C, Hc, Wc]: frame f is the (padded) map rotated by -phi_f."""

@@ -30,6 +30,7 @@ DECISION_KEYS = (
     "model.eq4.colour_levels",
     "model.eq4.height_levels",
     "model.eq4.crop_cells",
+    "model.eq4.sub_rotations",
     "env.tried_put_backs",
 )
 """The config values a trained policy may play with other than its run's: no weight depends on them

@@ -18,9 +18,18 @@ POLICY_NAMES = ("oracle", "random", "shipped")
 (``rearrange.policies.shipped``: ``name="shipped"`` is ``policy_file=SHIPPED_POLICY``)."""
 
 
-LISTED_DECISION_KEYS = ("model.eq4.pixel_stride", "model.eq4.colour_levels", "model.eq4.crop_cells")
-"""The decision keys that ``OpenPolicy.identity`` lists by their values; it describes the others by
-what they make the policy do (skipping tried actions, Eq. 4's template, ...)."""
+DESCRIBED_DECISION_KEYS = (
+    "policy.skips.tried_radius",
+    "policy.skips.goal_match_threshold",
+    "policy.skips.goal_match_stride",
+    "policy.skips.goal_match_window",
+    "model.eq4.template",
+    "model.eq4.occupancy_weight",
+    "env.tried_put_backs",
+)
+"""The decision keys that ``OpenPolicy.identity`` describes by what they make the policy do (skipping
+tried actions, Eq. 4's template, ...); it lists every other one given by its value, so that a resumed
+evaluation never mixes two ways of playing."""
 
 
 @dataclass(frozen=True)
@@ -119,7 +128,7 @@ class PolicySpec:
                 f", GRASPs skipped where the goal matches (s >= {match.threshold:g} in {match.pixels.stride}-pixel "
                 f"cells, window {match.window})"
             )
-        others = [(key, value) for key, value in self.decision_overrides if key in LISTED_DECISION_KEYS]
+        others = [(key, value) for key, value in self.decision_overrides if key not in DESCRIBED_DECISION_KEYS]
         if others:
             identity += ", with " + ", ".join(f"{key}={value!r}" for key, value in others)
         return OpenPolicy(label, trained.env_overrides(), identity, _checked(trained), trained.trained_robot, card)

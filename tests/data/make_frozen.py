@@ -69,33 +69,61 @@ def frozen_names(config: dict) -> dict:
 def model_key(model: dict) -> str:
     """The fixture's name for a model section (today's or the frozen names); keys added since the
     freeze count only off their default."""
-    model = frozen_names({"model": model})["model"]
-    model = {
-        key: value
-        for key, value in model.items()
-        if not (("model", key) in ADDED_SINCE_FROZEN and value == ADDED_SINCE_FROZEN["model", key])
-    }
+    model = _without_added_defaults(frozen_names({"model": model}))["model"]
     return hashlib.sha256(json.dumps(model, sort_keys=True).encode()).hexdigest()[:12]
 
 
-# config keys added since the fixtures were made, each at the value that plays as before it existed
+# config keys added since the fixtures were made (paths of nested keys), each at the value that
+# plays as before it existed
 ADDED_SINCE_FROZEN = {
     ("env", "appearance"): "random",
     ("model", "place_height_levels"): None,
     ("model", "place_value"): "eq4",
     ("replay", "hindsight_places"): False,
+    ("model", "eq4", "sub_rotations"): 1,
 }
+
+
+def _pop_path(config: dict, path: tuple):
+    """Take the key at ``path`` out of ``config`` (a copy along the path), dropping a section left empty."""
+    *parents, leaf = path
+    values = config
+    for key in parents:
+        values[key] = dict(values[key])
+        values = values[key]
+    found = values.pop(leaf)
+    if parents and not values:
+        _pop_path(config, tuple(parents))
+    return found
+
+
+def _get_path(config: dict, path: tuple, default=KeyError):
+    for key in path:
+        if not isinstance(config, dict) or key not in config:
+            return default
+        config = config[key]
+    return config
+
+
+def _without_added_defaults(config: dict) -> dict:
+    """``config`` without the added keys that are at their default (keys it lacks are skipped)."""
+    config = dict(config)
+    for path, value in ADDED_SINCE_FROZEN.items():
+        if path[0] in config and _get_path(config, path) == value:
+            _pop_path(config, path)
+    return config
 
 
 def as_frozen(resolved: dict, fixture: dict) -> dict:
     """``resolved`` with the keys added since ``fixture`` was made taken out; an added key that a
     fixture made before it lacks must be at the value that plays as before it existed."""
     resolved = frozen_names(resolved)
-    for (section, key), value in ADDED_SINCE_FROZEN.items():
-        if key in fixture.get(section, {}):
+    for path, value in ADDED_SINCE_FROZEN.items():
+        if _get_path(fixture, path) is not KeyError:
             continue
-        found = resolved[section].pop(key)
-        assert found == value, f"{section}.{key}={found!r}, not {value!r}: the frozen behaviour changed"
+        found = _pop_path(resolved, path)
+        dotted = ".".join(path)
+        assert found == value, f"{dotted}={found!r}, not {value!r}: the frozen behaviour changed"
     return resolved
 
 
