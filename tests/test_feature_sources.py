@@ -127,20 +127,19 @@ def _one_colour_block(rows, cols, colour=0.5):
     return color, depth
 
 
+def s(source_name, current, goal):
+    """Eq. 3's s (source ``source_name``, 8-pixel cells, window 3) at the four cells the 16-pixel
+    square of ``_one_colour_block((24, 40), (24, 40))`` covers: 1 - phi'/phi for phi = 1."""
+    source = EQ3_SIMILARITY_SOURCES[source_name](QNetConfig(backbone="resnet18", feature_stride=8), None)
+    scenes = {"current": current, "goal": goal}
+    maps = source.compared_maps(lambda extractor, observation, cache: extractor(*scenes[observation]))
+    ones = torch.ones(1, 2, SIZE // 8, SIZE // 8)
+    return (1 - SubtractGoalMatch(window=3, centred=True)(ones, ones, *maps))[0, 0, 3:5, 3:5].mean().item()
+
+
 def test_pixel_shapes_tell_two_one_colour_objects_apart_where_pooled_pixels_cannot():
     square, bar = _one_colour_block((24, 40), (24, 40)), _one_colour_block((28, 36), (12, 52))
     red_square = _one_colour_block((24, 40), (24, 40), colour=0.9)
-    config = QNetConfig(backbone="resnet18", feature_stride=8)
-    eq3 = SubtractGoalMatch(window=3, centred=True)
-
-    def s(source_name, current, goal):
-        """Eq. 3's s at the four cells the square covers: 1 - phi'/phi for phi = 1."""
-        source = EQ3_SIMILARITY_SOURCES[source_name](config, None)
-        scenes = {"current": current, "goal": goal}
-        maps = source.compared_maps(lambda extractor, observation, cache: extractor(*scenes[observation]))
-        ones = torch.ones(1, 2, SIZE // 8, SIZE // 8)
-        return (1 - eq3(ones, ones, *maps))[0, 0, 3:5, 3:5].mean().item()
-
     assert s("pixels", square, bar) > 0.99  # one colour, one height: the pooled cells match
     assert s("pixel_shapes", square, bar) < 0.7  # the layout of heights around them does not
     assert s("pixel_shapes", square, square) > 0.99  # the object at its own goal still matches
@@ -152,17 +151,6 @@ def test_eq3_on_height_kernels_tells_two_one_colour_heights_apart_where_pooled_p
     tall, low = _one_colour_block((24, 40), (24, 40)), _one_colour_block((24, 40), (24, 40))
     low[1][low[1] > 0] = 0.025  # the same square of the same colour, 2.5 cm high instead of 4
     bar, red = _one_colour_block((28, 36), (12, 52)), _one_colour_block((24, 40), (24, 40), colour=0.9)
-    config = QNetConfig(backbone="resnet18", feature_stride=8)
-    eq3 = SubtractGoalMatch(window=3, centred=True)
-
-    def s(source_name, current, goal):
-        """Eq. 3's s at the four cells the square covers."""
-        source = EQ3_SIMILARITY_SOURCES[source_name](config, None)
-        scenes = {"current": current, "goal": goal}
-        maps = source.compared_maps(lambda extractor, observation, cache: extractor(*scenes[observation]))
-        ones = torch.ones(1, 2, SIZE // 8, SIZE // 8)
-        return (1 - eq3(ones, ones, *maps))[0, 0, 3:5, 3:5].mean().item()
-
     assert s("pixels", tall, low) > 0.98  # one depth channel, centred: the heights scale away
     for name in ("pixel_heights", "pixel_shape_heights"):
         assert s(name, tall, low) < 0.7, name  # as kernel responses they do not
