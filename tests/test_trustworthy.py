@@ -72,8 +72,8 @@ def test_refused_resume_leaves_the_run_byte_identical(run_copy, capsys, override
 def test_a_run_saved_before_a_config_field_existed_resumes_with_its_default(run_copy):
     """A checkpoint written by an earlier version has the flat key names of that time
     (``model.place_template``, ``RENAMED_KEYS``) and lacks the config fields added since (here
-    ``model.place_occupancy_weight``, whose default changes nothing): the resume maps the names and
-    takes the default."""
+    ``model.place_occupancy_weight`` and ``model.eq4.sub_rotations``, whose defaults change nothing):
+    the resume maps the names and takes the defaults."""
     from rearrange.training.checkpoint import load_tensors, save_tensors
     from rearrange.training.config import RENAMED_KEYS
 
@@ -83,8 +83,9 @@ def test_a_run_saved_before_a_config_field_existed_resumes_with_its_default(run_
         for old, new in RENAMED_KEYS.items():
             (section, name), (_, nested, leaf) = old.split("."), new.split(".")
             config[section][name] = config[section][nested].pop(leaf)
+        added_since = {("model", "eq4"): {"sub_rotations": 1}}  # born nested: no flat name to save under
         for section, nested in (("model", "eq3"), ("model", "eq4"), ("policy", "skips")):
-            assert config[section].pop(nested) == {}
+            assert config[section].pop(nested) == added_since.get((section, nested), {})
         del config["model"]["place_occupancy_weight"]
         save_tensors(state, checkpoint / "state.pt")
         _rewrite_manifest(checkpoint)
