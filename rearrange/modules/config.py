@@ -250,11 +250,12 @@ RENAMED_FIELDS = {
 policy files, config files and overrides that use them still load (``nest_renamed_fields``)."""
 
 
-def nest_renamed_fields(values: dict, where: str = "model") -> dict:
-    """``values`` (a mapping of ``QNetConfig``'s fields) with every old flat name of
-    ``RENAMED_FIELDS`` moved into its section; a value given under both names is an error."""
+def nest_renamed_fields(values: dict, renamed: dict | None = None, where: str = "model") -> dict:
+    """``values`` (a config section's mapping, ``where`` its name) with every old flat name of
+    ``renamed`` (old -> (nested section, name); default ``RENAMED_FIELDS``, ``QNetConfig``'s) moved
+    into its nested section; a value given under both names is an error."""
     values = dict(values)
-    for old, (section, name) in RENAMED_FIELDS.items():
+    for old, (section, name) in (RENAMED_FIELDS if renamed is None else renamed).items():
         if old not in values:
             continue
         nested = values.get(section) or {}

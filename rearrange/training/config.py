@@ -22,7 +22,7 @@ import yaml
 
 from rearrange.envs.config import EnvConfig
 from rearrange.modules.actor import GoalMatch
-from rearrange.modules.config import PIXEL_STRIDES, RENAMED_FIELDS, QNetConfig
+from rearrange.modules.config import PIXEL_STRIDES, RENAMED_FIELDS, QNetConfig, nest_renamed_fields
 
 RUN_NAME = re.compile(r"[A-Za-z0-9_.-]+")
 
@@ -171,13 +171,19 @@ class PolicySection:
         return self.skips.tried_radius * heightmap_pixels / workspace_size
 
 
-RENAMED_KEYS = {
-    **{f"model.{old}": f"model.{section}.{name}" for old, (section, name) in RENAMED_FIELDS.items()},
-    "policy.skip_tried_radius": "policy.skips.tried_radius",
-    **{
-        f"policy.{name}": f"policy.skips.{name}"
-        for name in ("goal_match_threshold", "goal_match_stride", "goal_match_window")
+RENAMED_IN_SECTIONS = {
+    "model": RENAMED_FIELDS,
+    "policy": {
+        "skip_tried_radius": ("skips", "tried_radius"),
+        **{name: ("skips", name) for name in ("goal_match_threshold", "goal_match_stride", "goal_match_window")},
     },
+}
+"""Per section, its old flat field names -> (nested section, name) (``nest_renamed_fields``)."""
+
+RENAMED_KEYS = {
+    f"{section}.{old}": f"{section}.{nested}.{name}"
+    for section, renamed in RENAMED_IN_SECTIONS.items()
+    for old, (nested, name) in renamed.items()
 }
 """Old flat ``section.key`` -> its key now: config files, overrides, ``--decision``, saved runs and
 policy files that use an old name still load (``with_current_keys``, ``current_key``)."""
@@ -192,21 +198,9 @@ def with_current_keys(data: dict) -> dict:
     """A config mapping (``TrainConfig``'s sections) with every old key of ``RENAMED_KEYS`` moved to
     its key now; one setting given under both names is an error."""
     data = dict(data)
-    for old, new in RENAMED_KEYS.items():
-        section, name = old.split(".")
-        values = data.get(section)
-        if not isinstance(values, dict) or name not in values:
-            continue
-        values = dict(values)
-        value = values.pop(name)
-        *path, leaf = new.split(".")[1:]
-        nested = values.setdefault(path[0], {})
-        if not isinstance(nested, dict):
-            raise ValueError(f"{section}.{path[0]} must be a mapping, got {nested!r}")
-        if leaf in nested:
-            raise ValueError(f"{old} and {new} are one setting: give it once")
-        values[path[0]] = {**nested, leaf: value}
-        data[section] = values
+    for section, renamed in RENAMED_IN_SECTIONS.items():
+        if isinstance(data.get(section), dict):
+            data[section] = nest_renamed_fields(data[section], renamed, section)
     return data
 
 
