@@ -256,3 +256,24 @@ def test_the_executed_maps_plan_groups_actions_by_the_map_they_read():
     assert views["goal"] == views["correlated"]  # PLACE has its own trunks for the goal
     shared = needed_views(plan, 2, 2, push_reads_goal=True, grasp_reads_goal=False, place_has_own_trunks=False)
     assert shared["correlated"] == {(1, 0)} and shared["goal"] == {(1, 0), (2, 0), (2, 1)}
+
+
+def test_executed_values_equal_the_full_maps_with_the_uncontested_parts():
+    """Eq. 3's blockers and Eq. 4's uncontested own goal (``rearrange.modules.own_goals``) on both paths."""
+    size, num_rotations = 32, 8
+    settings = dict(mode="fast", fast_frames=4, feature_stride=8)
+    eq3 = dict(similarity="pixel_heights", uncontested=True)
+    eq4 = dict(features="pixels", pixel_stride=4, crop_cells=3, template="outlined", own_goal="uncontested")
+    net = with_bn_statistics(qnet(num_rotations, eq3=eq3, eq4=eq4, **settings))
+    executed = [(PUSH, 3, 5, 30), (GRASP, 5, 16, 17), (PLACE, 6, 12, 20), (GRASP, 0, 31, 0)]
+    td = transitions(executed, size, num_rotations)
+    actions = torch.tensor([encode_action(p, k, i, j, num_rotations, size, size) for p, k, i, j in executed])
+    blockers = []
+    source = net.module.eq3_similarity
+    real = source.blockers
+    source.blockers = lambda *maps: blockers.append(real(*maps)) or blockers[-1]
+    with torch.no_grad():
+        full = net(td.clone())["action_value"].flatten(1).gather(1, actions[:, None])[:, 0]
+        values = net.executed_values(td, actions)
+    assert blockers[0].any()  # the random scenes do have blockers: the comparison sees them
+    torch.testing.assert_close(values, full, atol=1e-5, rtol=1e-5)

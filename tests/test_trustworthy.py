@@ -72,7 +72,8 @@ def test_refused_resume_leaves_the_run_byte_identical(run_copy, capsys, override
 def test_a_run_saved_before_a_config_field_existed_resumes_with_its_default(run_copy):
     """A checkpoint written by an earlier version has the flat key names of that time
     (``model.place_template``, ``RENAMED_KEYS``) and lacks the config fields added since (here
-    ``model.place_occupancy_weight`` and ``model.eq4.sub_rotations``, whose defaults change nothing):
+    ``model.place_occupancy_weight``, ``model.eq4.sub_rotations``, ``model.eq4.own_goal*`` and ``model.eq3.uncontested*``, whose
+    defaults change nothing):
     the resume maps the names and takes the defaults."""
     from rearrange.training.checkpoint import load_tensors, save_tensors
     from rearrange.training.config import RENAMED_KEYS
@@ -83,7 +84,16 @@ def test_a_run_saved_before_a_config_field_existed_resumes_with_its_default(run_
         for old, new in RENAMED_KEYS.items():
             (section, name), (_, nested, leaf) = old.split("."), new.split(".")
             config[section][name] = config[section][nested].pop(leaf)
-        added_since = {("model", "eq4"): {"sub_rotations": 1}}  # born nested: no flat name to save under
+        # born nested: no flat name to save under
+        added_since = {
+            ("model", "eq3"): {"uncontested": False, "uncontested_margin": 0.05},
+            ("model", "eq4"): {
+                "sub_rotations": 1,
+                "own_goal": "best",
+                "own_goal_candidates": 8,
+                "own_goal_margin": 0.05,
+            },
+        }
         for section, nested in (("model", "eq3"), ("model", "eq4"), ("policy", "skips")):
             assert config[section].pop(nested) == added_since.get((section, nested), {})
         del config["model"]["place_occupancy_weight"]

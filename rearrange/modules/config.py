@@ -44,6 +44,7 @@ PIXEL_STRIDES = (2, 4, 8, 16, 32)  # what PixelFeatures may pool over (it has no
 """Heightmap pixels per trunk feature cell: 32 is the paper's (whole backbone); 16 and 8 cut it earlier."""
 COLOUR_LEVELS = (2, 3, 4, 5, 6)  # PixelFeatures' colour kernels per RGB axis: 6 gives 216 prototypes, sigma 0.1
 PLACE_VALUES = ("eq4", "learned")  # rearrange.modules.place_values.PLACE_VALUE_PARTS
+OWN_GOALS = ("best", "uncontested")  # rearrange.modules.own_goals.OWN_GOAL_PARTS
 HEIGHT_LEVELS = (3, 4, 5, 7, 9, 13)  # PixelFeatures' height kernels from 0 to 6 cm: 7 gives 1 cm apart, sigma 5 mm
 
 Switch = Union[bool, str]
@@ -110,18 +111,30 @@ class Eq3Config:
             not match; ``"pixel_heights"``, the pooled heightmaps with height kernels, so that they
             match only where the heights agree; ``"pixel_shape_heights"``, both. s always scales the
             trunks' features (this project's levers). No weights depend on it.
+        uncontested: s is kept only where no other object in view matches the goal there better, by
+            more than ``uncontested_margin`` (a cosine of Eq. 4's pooled heightmaps), so that an object
+            standing on a look-alike's goal is not taken for placed (``own_goals.UncontestedSimilarity``;
+            needs a ``similarity`` other than ``"shared"`` and ``eq4.features="pixels"``; this project's
+            lever). No weights depend on them.
     """
 
     grasp: Switch = True
     push: Switch = False
     window: int = 3
     similarity: str = "shared"
+    uncontested: bool = False
+    uncontested_margin: float = 0.05
 
     def __post_init__(self) -> None:
         self.grasp = _switch("eq3.grasp", self.grasp)
         self.push = _switch("eq3.push", self.push)
         _odd_positive("eq3.window", self.window)
         _one_of("eq3.similarity", self.similarity, SIMILARITY_FEATURES)
+        if not isinstance(self.uncontested, bool):
+            raise ValueError(f"eq3.uncontested={self.uncontested!r} must be True or False")
+        if self.uncontested and self.similarity == "shared":
+            raise ValueError("eq3.uncontested=True needs an eq3.similarity of its own maps, not 'shared'")
+        _non_negative_number("eq3.uncontested_margin", self.uncontested_margin)
 
 
 @dataclass
@@ -173,6 +186,11 @@ class Eq4Config:
         own_goal_temperature: softmax temperature that locates the held object's own goal (the
             template's best match) so that its goal footprint is not counted as occupied.
         own_goal_dilation: occupancy cells by which that located footprint is grown.
+        own_goal: one of ``OWN_GOALS`` (``own_goals.OWN_GOAL_PARTS``), which of the template's matches
+            is the held object's own goal: ``"best"``, its best match; ``"uncontested"``, the best of
+            ``own_goal_candidates`` matches that no other object in the pre-grasp view matches better
+            by more than ``own_goal_margin`` (a cosine), so that a look-alike's goal is not forgiven
+            as the held object's (this project's lever). No weights depend on them.
         sub_rotations: odd n >= 1: the template match at orientation k is the best of n template turns
             spread across one step around theta_k (1: the paper's, one turn per orientation), so that a
             goal between two of the R orientations still matches its own object in full where another
@@ -193,12 +211,20 @@ class Eq4Config:
     occupancy_stride: int = 4
     own_goal_temperature: float = 0.02
     own_goal_dilation: int = 1
+    own_goal: str = "best"
+    own_goal_candidates: int = 8
+    own_goal_margin: float = 0.05
     sub_rotations: int = 1
 
     def __post_init__(self) -> None:
         self.occupancy = _switch("eq4.occupancy", self.occupancy)
         _odd_positive("eq4.sub_rotations", self.sub_rotations)
-        for name, allowed in (("features", PLACE_FEATURES), ("template", PLACE_TEMPLATES), ("value", PLACE_VALUES)):
+        for name, allowed in (
+            ("features", PLACE_FEATURES),
+            ("template", PLACE_TEMPLATES),
+            ("value", PLACE_VALUES),
+            ("own_goal", OWN_GOALS),
+        ):
             _one_of(f"eq4.{name}", getattr(self, name), allowed)
         for name, allowed in (
             ("pixel_stride", PIXEL_STRIDES),
@@ -221,6 +247,8 @@ class Eq4Config:
         dilation = self.own_goal_dilation
         if isinstance(dilation, bool) or not isinstance(dilation, int) or dilation < 0:
             raise ValueError(f"eq4.own_goal_dilation={dilation!r} must be an integer >= 0")
+        _positive_int("eq4.own_goal_candidates", self.own_goal_candidates)
+        _non_negative_number("eq4.own_goal_margin", self.own_goal_margin)
 
 
 SECTIONS = {"eq3": Eq3Config, "eq4": Eq4Config}
@@ -332,6 +360,11 @@ class QNetConfig:
         self.eq4 = _section("eq4", self.eq4)
         self._check_choices()
         self._check_rotations_and_heads()
+        if self.eq3.uncontested and self.eq4.features != "pixels":
+            raise ValueError(
+                f"eq3.uncontested=True matches goal windows back in Eq. 4's pooled heightmaps: it needs "
+                f"eq4.features='pixels', not {self.eq4.features!r}"
+            )
         import torch
 
         try:

@@ -92,6 +92,7 @@ def grasp_correlation_subtraction(
     centred: bool = True,
     similarity_inputs: tuple[torch.Tensor, torch.Tensor] | None = None,
     gate_inputs: tuple[torch.Tensor, torch.Tensor] | None = None,
+    blockers: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Eq. 3: phi'(o_t) = phi(o_t) - phi_grasp with phi_grasp = s * phi(o_t), s = ``goal_similarity``.
 
@@ -102,11 +103,16 @@ def grasp_correlation_subtraction(
     the pooled heightmaps, ``Eq3Config.similarity="pixels"``); phi is still what
     is subtracted from. ``gate_inputs``: a second (current, goal) pair whose uncentred similarity
     multiplies s (``feature_sources.HeightProfiles``: the layout of heights around an object).
+    ``blockers``: a map [N, 1, h, w] in [0, 1], 1 on objects that only look placed (they stand on a
+    look-alike's goal, ``own_goals.UncontestedSimilarity``): s is 0 there. (Zero outside the map, so
+    that a map turned with zero padding leaves the corners as they were.)
     """
     sim_current, sim_goal = similarity_inputs if similarity_inputs is not None else (current, goal)
     s = goal_similarity(sim_current, sim_goal, window, centred)
     if gate_inputs is not None:
         s = s * goal_similarity(*gate_inputs, window, centred=False)
+    if blockers is not None:
+        s = s * (1.0 - blockers)
     return current - s * current
 
 

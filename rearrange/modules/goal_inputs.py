@@ -51,15 +51,21 @@ class SubtractGoalMatch(nn.Module):
 
     def forward(self, features, goal_features=None, *similarity_maps) -> torch.Tensor:
         """``similarity_maps``: none (compare the features), (current, goal) maps to compare instead,
-        or those and a (current, goal) gate pair whose similarity multiplies theirs."""
+        or those and a (current, goal) gate pair whose similarity multiplies theirs; after a pair, a
+        last single map [N, 1, h, w]: the blockers, where the similarity is 0 (``own_goals.UncontestedSimilarity``)."""
         if goal_features is None:
             raise ValueError("Eq. 3 (SubtractGoalMatch) needs the goal features")
         maps = [m for m in similarity_maps if m is not None]
-        if len(maps) not in (0, 2, 4):
-            raise ValueError(f"give 0, 2 or 4 similarity maps (pairs of current and goal), got {len(maps)}")
+        if len(maps) not in (0, 2, 3, 4, 5):
+            raise ValueError(
+                f"give 0, 2 or 4 similarity maps (pairs of current and goal), and after a pair one map of blockers; got {len(maps)}"
+            )
+        blockers = maps.pop() if len(maps) % 2 else None
         inputs = tuple(maps[:2]) or None
         gates = tuple(maps[2:]) or None
-        return grasp_correlation_subtraction(features, goal_features, self.window, self.centred, inputs, gates)
+        return grasp_correlation_subtraction(
+            features, goal_features, self.window, self.centred, inputs, gates, blockers
+        )
 
 
 def _ignore_goal(window: int, centred: bool) -> IgnoreGoal:

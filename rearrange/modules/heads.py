@@ -31,6 +31,7 @@ from rearrange.modules.correlation import (
     template_similarity,
 )
 from rearrange.modules.goal_inputs import IgnoreGoal, SubtractGoalMatch
+from rearrange.modules.own_goals import BestMatch, OwnGoalEvidence
 from rearrange.modules.place_templates import WindowTemplate
 from rearrange.modules.place_values import NoResidual
 from rearrange.modules.rotations import RotationFrames, rotation_angles, sample_patches, sub_rotation_offsets
@@ -164,6 +165,8 @@ class PlaceHead(nn.Module):
         paper's crop window): which pixels of the pre-grasp view the template and the footprint hold.
         ``residual``: a part of ``rearrange.modules.place_values`` added to the value (default
         ``NoResidual``, the paper's Eq. 4 alone; ``LearnedResidual`` learns from the PLACE loss).
+        ``own_goal``: a part of ``rearrange.modules.own_goals`` (default ``BestMatch``): which of the
+        template's matches the occupancy term takes for the held object's own goal, and forgives.
         ``sub_rotations`` n (odd): similarity_k is the best match over n template turns spread across
         one step, theta_k + (i - (n - 1) / 2) * 2 pi / (R n) (``sub_rotation_offsets``), so that a goal
         that lies between two of the R orientations still matches its own object in full (1: the paper's).
@@ -189,8 +192,10 @@ class PlaceHead(nn.Module):
         occupancy_weight: float = 1.0,
         residual: nn.Module | None = None,
         sub_rotations: int = 1,
+        own_goal=None,
     ):
         super().__init__()
+        self.own_goal = BestMatch() if own_goal is None else own_goal
         self.num_rotations = num_rotations
         self.angle_offsets = sub_rotation_offsets(num_rotations, sub_rotations)
         self.template = template
@@ -235,7 +240,17 @@ class PlaceHead(nn.Module):
         if self.place_depth_correlation:
             # the footprint window covers the template's window on the heightmap
             window_px = self.crop_cells * frames.canvas[0] / grasp_features.shape[-2]
-            occupancy = self.depth_occupancy(similarity, grasp_pixel, depth, goal_depth, held_depth, window_px)
+            evidence = OwnGoalEvidence(
+                self.normalise(grasp_features),
+                self.normalise(goal_features),
+                held,
+                grasp_pixel,
+                frames,
+                self.crop_cells,
+            )
+            occupancy = self.depth_occupancy(
+                similarity, grasp_pixel, depth, goal_depth, held_depth, window_px, evidence
+            )
         residual = self.residual(similarity, occupancy, depth, goal_depth)
         return self.scale * place_value_map(similarity, occupancy, self.occupancy_weight) + self.bias + residual
 
@@ -286,9 +301,10 @@ class PlaceHead(nn.Module):
         return total / num_frames
 
     def depth_occupancy(
-        self, similarity, grasp_pixel, depth, goal_depth, grasp_depth, window_px: float
+        self, similarity, grasp_pixel, depth, goal_depth, grasp_depth, window_px: float, evidence: OwnGoalEvidence
     ) -> torch.Tensor:
-        """phi_depth of Eq. 4 (module doc of ``correlation``): -> [N, R, H, W] in [0, 1]."""
+        """phi_depth of Eq. 4 (module doc of ``correlation``): -> [N, R, H, W] in [0, 1]. ``evidence``:
+        what the own-goal part may look at."""
         stride = self.occupancy_stride
         height, width = depth.shape[-2:]
         current = occupancy_grid(depth, self.occupancy_height, stride)
@@ -302,9 +318,10 @@ class PlaceHead(nn.Module):
         footprints = sample_patches(held, rows, cols, size, angles)[:, :, 0]  # [N, R, m, m]
         grid_similarity = F.adaptive_avg_pool2d(similarity, current.shape[-2:])
         # no gradient through where the own goal is: the occupancy term is a fixed function of depth
-        own_goal = own_goal_footprint(
-            grid_similarity.detach(), footprints, self.goal_match_temperature, self.goal_match_dilation
-        )
+        with torch.no_grad():
+            located, found = self.own_goal(grid_similarity.detach(), footprints, evidence)
+        own_goal = own_goal_footprint(located, footprints, self.goal_match_temperature, self.goal_match_dilation)
+        own_goal = own_goal * found.view(-1, 1, 1, 1)  # no own goal in sight: every goal cell is another's
         forbidden = forbidden_cells(current, goal, own_goal)
         occupancy = depth_occupancy_correlation(footprints, forbidden, outside=float(self.outside_forbidden))
         return F.interpolate(occupancy, size=(height, width), mode="bilinear", align_corners=False)

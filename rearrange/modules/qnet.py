@@ -58,6 +58,7 @@ from rearrange.modules.feature_cache import FeatureCache
 from rearrange.modules.feature_sources import EQ3_SIMILARITY_SOURCES, EQ4_FEATURE_SOURCES
 from rearrange.modules.goal_inputs import PUSH_GOAL_INPUTS
 from rearrange.modules.heads import GraspHead, PlaceHead, PushHead
+from rearrange.modules.own_goals import OWN_GOAL_PARTS, UncontestedSimilarity
 from rearrange.modules.place_templates import PLACE_TEMPLATE_PARTS
 from rearrange.modules.place_values import PLACE_VALUE_PARTS
 from rearrange.modules.rotations import RotationFrames, evaluate_rotated, pad_center, quarter_turns, rotate
@@ -112,10 +113,21 @@ class RearrangeQNetwork(nn.Module):
             occupancy_weight=config.eq4.occupancy_weight,
             residual=PLACE_VALUE_PARTS[config.eq4.value](self.device_),
             sub_rotations=config.eq4.sub_rotations,
+            own_goal=OWN_GOAL_PARTS[config.eq4.own_goal](config.eq4),
         )
         # what Eq. 4 matches in and what Eq. 3's similarity compares (rearrange.modules.feature_sources)
         self.eq4_features = EQ4_FEATURE_SOURCES[config.eq4.features](config, self.features)
         self.eq3_similarity = EQ3_SIMILARITY_SOURCES[config.eq3.similarity](config, self.features)
+        if config.eq3.uncontested:  # s kept only where no other object matches the goal better
+            self.eq3_similarity = UncontestedSimilarity(
+                self.eq3_similarity,
+                self.eq4_features.extractor,
+                config.eq4.occupancy_height,
+                config.num_rotations,
+                config.eq4.crop_cells,
+                config.eq3.uncontested_margin,
+                centred=config.centre_correlations,
+            )
         self.goal_cache = FeatureCache()
         self.grasp_cache = FeatureCache()
         self.register_load_state_dict_pre_hook(_renamed_state_keys)

@@ -24,6 +24,8 @@ DECISION_KEYS = (
     "policy.skips.goal_match_stride",
     "policy.skips.goal_match_window",
     "model.eq3.similarity",
+    "model.eq3.uncontested",
+    "model.eq3.uncontested_margin",
     "model.eq4.template",
     "model.eq4.occupancy_weight",
     "model.eq4.pixel_stride",
@@ -31,6 +33,9 @@ DECISION_KEYS = (
     "model.eq4.height_levels",
     "model.eq4.crop_cells",
     "model.eq4.sub_rotations",
+    "model.eq4.own_goal",
+    "model.eq4.own_goal_candidates",
+    "model.eq4.own_goal_margin",
     "env.tried_put_backs",
 )
 """The config values a trained policy may play with other than its run's: no weight depends on them

@@ -81,6 +81,11 @@ ADDED_SINCE_FROZEN = {
     ("model", "place_value"): "eq4",
     ("replay", "hindsight_places"): False,
     ("model", "eq4", "sub_rotations"): 1,
+    ("model", "eq4", "own_goal"): "best",
+    ("model", "eq4", "own_goal_candidates"): 8,
+    ("model", "eq4", "own_goal_margin"): 0.05,
+    ("model", "eq3", "uncontested"): False,
+    ("model", "eq3", "uncontested_margin"): 0.05,
 }
 
 

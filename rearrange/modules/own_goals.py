@@ -1,0 +1,337 @@
+"""Whose goal a goal window is: matched back against the view, the object that matches it best.
+
+Neither Eq. 3 nor Eq. 4 asks which object a goal region belongs to; each compares one object (or
+one location) with the goal. Where two objects look alike (one colour, similar heights), that
+comparison cannot tell them apart, and two failures follow:
+
+- Eq. 4's occupancy term forbids the cells occupied now and those occupied in the goal, except the
+  held object's own goal (``correlation.forbidden_cells``), which is where its template matches
+  best (``correlation.own_goal_footprint``: a sharp softmax over (k, p)). That best match can be a
+  look-alike's goal: the look-alike's goal is then forgiven, the held object's own forbidden, and
+  the PLACE lands on the look-alike's goal.
+- Eq. 3 weakens the features of an object that looks like the goal where it stands. An object
+  standing on a look-alike's goal looks placed: it is never lifted, and the look-alike's goal
+  stays blocked.
+
+The parts here ask the question the other way round: the goal window at a location (cut to a
+footprint and a one-cell ring, so that the outline counts) is matched back in all R orientations
+against a view (``match_back``), and the object there is its owner only if no other object in the
+view matches it better by more than a margin. No segmentation: "an object" is a window of pooled
+heightmaps, "the held object" the pixels the GRASP lifted (``correlation.lifted_mask``).
+
+- Eq. 4's own goal (``Eq4Config.own_goal``): ``BestMatch`` (``"best"``, the template's best match,
+  as always here) or ``UncontestedMatch`` (``"uncontested"``): the best of the template's matches
+  that the held object owns in the pre-grasp view. A part is called as
+  ``part(similarity, footprints, evidence)`` with ``similarity`` [N, R, ho, wo] (Eq. 4's similarity
+  on the occupancy grid), ``footprints`` [N, R, m, m] (the held object's, turned by theta_k) and
+  ``OwnGoalEvidence``, and returns the similarity to locate the own goal from ([N, R, ho, wo], -inf
+  where left out) and whether an own goal was found ([N] bool).
+- Eq. 3's blockers (``Eq3Config.uncontested``): ``UncontestedSimilarity`` wraps Eq. 3's similarity
+  source and adds a map of the objects that stand where the goal shows another object in view
+  better (``blocking_cells``); Eq. 3's similarity is 0 on them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from rearrange.modules.correlation import FEATURE_NORMALISATIONS, template_similarity
+from rearrange.modules.feature_cache import FeatureCache
+from rearrange.modules.rotations import RotationFrames, rotation_angles, sample_patches
+
+
+@dataclass(frozen=True)
+class OwnGoalEvidence:
+    """What an own-goal part may look at besides Eq. 4's similarity (``PlaceHead`` builds it).
+
+    grasp_features, goal_features: [N, F, C, h, w], normalised as the template match compares them;
+    held: [N, 1, H, W] in [0, 1], the pixels the GRASP lifted, or None (the window template: a crop
+    window around the grasp pixel); grasp_pixel: int64 [N, 3]; frames: the ``RotationFrames`` of the
+    features; crop_cells: the template's side in feature cells.
+    """
+
+    grasp_features: torch.Tensor
+    goal_features: torch.Tensor
+    held: torch.Tensor | None
+    grasp_pixel: torch.Tensor
+    frames: RotationFrames
+    crop_cells: int
+
+
+class BestMatch:
+    """The own goal is the template's best match, wherever it is."""
+
+    name = "best"
+
+    def __call__(self, similarity, footprints, evidence: OwnGoalEvidence):
+        return similarity, torch.ones(similarity.shape[0], dtype=torch.bool, device=similarity.device)
+
+
+class UncontestedMatch:
+    """The best of the template's matches that the held object owns in the pre-grasp view.
+
+    For each of the best ``candidates`` matches (k, p) in turn, the goal window at p, cut to the held
+    object's footprint turned by theta_k, is matched back against the pre-grasp view (``back_matches``):
+    its best match on the held object itself against its best match elsewhere. A candidate that
+    another object matches better by more than ``margin`` is another's goal: its neighbourhood (about
+    a template's window) is left out, every k, and the next is tried. None uncontested: the held
+    object's goal is not in sight or is taken, and no goal cell is forgiven.
+    """
+
+    name = "uncontested"
+
+    def __init__(self, candidates: int = 8, margin: float = 0.05):
+        self.candidates = candidates
+        self.margin = margin
+
+    def __call__(self, similarity, footprints, evidence: OwnGoalEvidence):
+        n, rotations, grid_h, grid_w = similarity.shape
+        scores = similarity.clone()
+        found = torch.zeros(n, dtype=torch.bool, device=similarity.device)
+        own_region, rival_region = held_and_rival_cells(evidence)
+        lifted = own_region.flatten(1).any(dim=1)
+        if not bool(lifted.any()):  # nothing held (e.g. the PLACE map of a step that GRASPs): no goal
+            return similarity, found
+        # a goal's matches spread over about the template's window: a contested one leaves out that much
+        radius = footprints.shape[-1] // 2 + 1
+        for _ in range(self.candidates):
+            best = scores.flatten(1).argmax(dim=1)
+            k, cell = best // (grid_h * grid_w), best % (grid_h * grid_w)
+            row, col = cell // grid_w, cell % grid_w
+            own, rival = back_matches(evidence, footprints, k, row, col, (grid_h, grid_w), own_region, rival_region)
+            found |= lifted & (rival <= own + self.margin)
+            # a contested candidate's neighbourhood is another's goal: leave it out, every k
+            drop = (~found).view(-1, 1, 1) & square_around(row, col, radius, (grid_h, grid_w))
+            scores = scores.masked_fill(drop[:, None], float("-inf"))
+            if bool((found | ~lifted).all()):
+                break
+        # a sample with no uncontested candidate keeps finite scores (its stamp is dropped by ``found``)
+        scores = torch.where(found.view(-1, 1, 1, 1), scores, similarity)
+        return scores, found
+
+
+def held_and_rival_cells(evidence: OwnGoalEvidence):
+    """Frame-0 feature cells whose windows are centred on the held object (grown by one cell) and
+    those far enough from it (by half a template) to be some other object's: [N, h, w] bool each."""
+    frames, cells = evidence.frames, evidence.grasp_features.shape[-2]
+    if evidence.held is not None:
+        held = frames.to_frames(evidence.held)[:, 0]  # [N, 1, Hc, Wc]
+        held_cells = F.adaptive_max_pool2d(held, (cells, cells))[:, 0] > 0
+    else:  # the window template: the crop window around the grasp pixel
+        rows, cols = frames.points_in_frames(evidence.grasp_pixel[:, 1], evidence.grasp_pixel[:, 2])
+        per_cell = frames.canvas[0] / cells
+        grid = torch.arange(cells, device=evidence.grasp_pixel.device)
+        half = evidence.crop_cells // 2
+        r = ((rows[:, 0] + 0.5) / per_cell - 0.5).round().view(-1, 1, 1)
+        c = ((cols[:, 0] + 0.5) / per_cell - 0.5).round().view(-1, 1, 1)
+        held_cells = ((grid.view(1, -1, 1) - r).abs() <= half) & ((grid.view(1, 1, -1) - c).abs() <= half)
+    held_cells = held_cells.float().unsqueeze(1)
+    own = F.max_pool2d(held_cells, 3, stride=1, padding=1)[:, 0] > 0
+    half = evidence.crop_cells // 2
+    near = F.max_pool2d(held_cells, 2 * half + 1, stride=1, padding=half)[:, 0] > 0
+    return own, ~near
+
+
+def back_matches(evidence: OwnGoalEvidence, footprints, k, row, col, grid_size, own_region, rival_region):
+    """The goal window at occupancy cell (row, col) [N], cut to footprint k [N] and a one-cell ring,
+    matched in all R orientations against the pre-grasp view: its best cosine on the held object and
+    elsewhere, [N] each (-1 where a region is empty)."""
+    frames, crop = evidence.frames, evidence.crop_cells
+    n, height = footprints.shape[0], frames.height
+    goal, pre_grasp = evidence.goal_features[:, 0], evidence.grasp_features[:, 0]  # frame 0: the heightmap's
+    per_cell = frames.canvas[0] / goal.shape[-2]
+    # the candidate's pixel, then its float cell in frame 0
+    pixel_rows = (row.float() + 0.5) * height / grid_size[0] - 0.5
+    pixel_cols = (col.float() + 0.5) * height / grid_size[1] - 0.5
+    frame_rows, frame_cols = frames.points_in_frames(pixel_rows, pixel_cols)
+    cell_rows = (frame_rows[:, 0] + 0.5) / per_cell - 0.5
+    cell_cols = (frame_cols[:, 0] + 0.5) / per_cell - 0.5
+    footprint = footprints[torch.arange(n, device=k.device), k].unsqueeze(1)  # [N, 1, m, m]
+    mask = F.interpolate(footprint, size=(crop, crop), mode="bilinear", align_corners=False) > 0.5
+    match = match_back(goal, pre_grasp, cell_rows, cell_cols, mask.float(), frames.num_rotations)
+    return region_best(match, own_region), region_best(match, rival_region)
+
+
+def match_back(goal, view, rows, cols, masks, num_rotations: int) -> torch.Tensor:
+    """How well the goal window at each (float) cell (rows, cols) [B] matches each window of ``view``.
+
+    The c x c window of ``goal`` [B, C, h, w] there, weighed by ``masks`` [B, 1, c, c] grown by a
+    one-cell ring (the outline counts), turned by each of the R orientations and compared
+    (``template_similarity``) with every window of ``view`` [B, C, h, w]: the best over the R, [B, h, w].
+    """
+    crop = masks.shape[-1]
+    window = sample_patches(goal, rows, cols, crop, [0.0])[:, 0]  # [B, C, c, c]
+    masks = F.max_pool2d(masks, 3, stride=1, padding=1)
+    # turn the cut window by every orientation: crops of it laid on a bare canvas
+    canvas = F.pad(torch.cat([window * masks, masks], dim=1), (crop,) * 4)
+    centre = torch.full((goal.shape[0],), float(canvas.shape[-1] // 2), device=canvas.device)
+    turned = sample_patches(canvas, centre, centre, crop, rotation_angles(num_rotations))
+    return template_similarity(turned[:, :, :-1], view, turned[:, :, -1]).amax(dim=1)
+
+
+def square_around(row, col, radius: int, size) -> torch.Tensor:
+    """The cells within ``radius`` (Chebyshev) of (row, col) [B] on a ``size`` grid: [B, h, w] bool."""
+    rows = torch.arange(size[0], device=row.device).view(1, -1, 1)
+    cols = torch.arange(size[1], device=row.device).view(1, 1, -1)
+    return ((rows - row.view(-1, 1, 1)).abs() <= radius) & ((cols - col.view(-1, 1, 1)).abs() <= radius)
+
+
+def region_best(match: torch.Tensor, region: torch.Tensor) -> torch.Tensor:
+    """The best of ``match`` [B, h, w] over the cells of ``region`` [B, h, w] (bool): [B], -1 if none."""
+    return torch.where(region, match, match.new_tensor(-1.0)).flatten(1).amax(dim=1)
+
+
+class UncontestedSimilarity(nn.Module):
+    """An Eq. 3 similarity source (``inner``'s maps) with a last map of blockers, where s is 0.
+
+    The blockers (``blocking_cells``, in ``features``, Eq. 4's pooled heightmaps, of the current view
+    and the goal) are objects standing where the goal shows another object in view better than
+    them by more than ``margin``: the GRASP head sees them as any misplaced object. The map is at
+    the inner maps' cells, 1 on a blocker's cells (0 beyond the map, so that a map turned with zero
+    padding leaves the corners as they were).
+    """
+
+    own_features = True
+
+    def __init__(
+        self,
+        inner,
+        features,
+        occupancy_height: float,
+        num_rotations: int,
+        crop_cells: int,
+        margin: float = 0.05,
+        candidates: int = 12,
+        centred: bool = True,
+    ):
+        super().__init__()
+        self.inner, self.features = inner, features
+        self.tallest = TallestPixels(features.stride)
+        self.occupancy_height, self.num_rotations, self.crop_cells = occupancy_height, num_rotations, crop_cells
+        self.margin, self.candidates = margin, candidates
+        self.normalise = FEATURE_NORMALISATIONS[centred]
+        self.goal_cache, self.tallest_goal_cache = FeatureCache(), FeatureCache()
+
+    def goal_features(self, shared, compute):
+        return self.inner.goal_features(shared, compute)
+
+    def compared_maps(self, compute) -> list:
+        maps = self.inner.compared_maps(compute)
+        if not maps:
+            raise ValueError(
+                "an uncontested Eq. 3 similarity needs maps of its own (eq3.similarity other than 'shared')"
+            )
+        views = (
+            compute(self.features, "current", None),
+            compute(self.features, "goal", self.goal_cache),
+            compute(self.tallest, "current", None),
+            compute(self.tallest, "goal", self.tallest_goal_cache),
+        )
+        return maps + [_per_view(self.blockers, maps[0], *views)]
+
+    def blockers(self, similarity_maps, current, goal, tallest_now, tallest_goal) -> torch.Tensor:
+        """[B, C', h, w] (the inner current maps: the output's size), features [B, C, h', w'] and their
+        cells' tallest pixels [B, 1, h', w'], now and in the goal -> [B, 1, h, w] in {0, 1}: 1 on blockers."""
+        occupied_now = tallest_now[:, 0] > self.occupancy_height
+        occupied_goal = tallest_goal[:, 0] > self.occupancy_height
+        current, goal = self.normalise(current), self.normalise(goal)
+        blockers = blocking_cells(
+            current,
+            goal,
+            occupied_now,
+            occupied_goal,
+            self.crop_cells,
+            self.num_rotations,
+            self.margin,
+            self.candidates,
+        )
+        size = similarity_maps.shape[-2:]
+        return F.adaptive_max_pool2d(blockers.float().unsqueeze(1), size)
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self.goal_cache.clear()
+        self.tallest_goal_cache.clear()
+
+
+class TallestPixels(nn.Module):
+    """An extractor of the height of each cell's tallest pixel: depth [N, 1, H, W] m -> [N, 1, H/s, W/s]."""
+
+    def __init__(self, stride: int):
+        super().__init__()
+        self.stride = stride
+
+    def is_deterministic(self) -> bool:
+        return True
+
+    def weights_changed(self) -> None:
+        """No weights to re-read."""
+
+    def state_key(self) -> tuple:
+        return ("tallest pixels", self.stride)
+
+    def forward(self, color: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+        return F.max_pool2d(depth, self.stride)
+
+
+def _per_view(fn, *maps):
+    """``fn`` on flat [B, ...] maps, for ``forward``'s [N, F, ...] maps and ``executed_values``' (maps, rows)."""
+    if isinstance(maps[0], tuple):
+        return fn(*(m[0] for m in maps)), maps[0][1]
+    n, frames = maps[0].shape[:2]
+    out = fn(*(m.flatten(0, 1) for m in maps))
+    return out.view(n, frames, *out.shape[1:])
+
+
+STANDING_RADIUS = 2  # cells: windows this close to a goal window's cell are the object standing there
+
+
+def blocking_cells(
+    current, goal, occupied_now, occupied_goal, crop: int, num_rotations: int, margin: float, candidates: int
+) -> torch.Tensor:
+    """Cells of objects standing where the goal shows another object in view better: [B, h, w] bool.
+
+    In turn, up to ``candidates`` times, the first cell occupied now and in the goal that no earlier
+    turn covered (the one most surrounded by others, an object's inside): its goal window (cut to the
+    goal's occupied cells, ``match_back``) against the current view, on the object there (windows
+    within ``STANDING_RADIUS`` cells, as a placed object may be off its goal by that much) and
+    elsewhere (more than half a template away). Contested: the occupied cells within half a template are a blocker's. Either
+    way those cells are covered.
+    """
+    width = current.shape[-1]
+    half = crop // 2
+    todo = occupied_now & occupied_goal
+    blockers = torch.zeros_like(todo)
+    for _ in range(candidates):
+        if not bool(todo.any()):
+            break
+        # the cell most surrounded by others to do: an object's inside, where its window holds it all
+        inside = F.avg_pool2d(todo.float().unsqueeze(1), 3, stride=1, padding=1)[:, 0] * todo
+        first = inside.flatten(1).argmax(dim=1)  # [B]; samples with nothing to do give cell 0
+        row, col = first // width, first % width
+        active = todo.flatten(1).any(dim=1)
+        masks = sample_patches(occupied_goal.float().unsqueeze(1), row.float(), col.float(), crop, [0.0])[:, 0]
+        match = match_back(goal, current, row.float(), col.float(), (masks > 0.5).float(), num_rotations)
+        region = square_around(row, col, half, current.shape[-2:]) & occupied_now
+        standing = region_best(match, square_around(row, col, STANDING_RADIUS, current.shape[-2:]))
+        other = region_best(match, occupied_now & ~square_around(row, col, half, current.shape[-2:]))
+        contested = active & (other > standing + margin)
+        blockers |= contested.view(-1, 1, 1) & region
+        todo &= ~(active.view(-1, 1, 1) & region)
+    return blockers
+
+
+def _best(eq4) -> BestMatch:
+    return BestMatch()
+
+
+def _uncontested(eq4) -> UncontestedMatch:
+    return UncontestedMatch(eq4.own_goal_candidates, eq4.own_goal_margin)
+
+
+OWN_GOAL_PARTS = {"best": _best, "uncontested": _uncontested}
+"""``Eq4Config.own_goal`` -> the builder ``(eq4 config) -> part`` (``rearrange.modules.config.OWN_GOALS``)."""

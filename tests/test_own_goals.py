@@ -1,0 +1,119 @@
+"""Eq. 4's own-goal parts (rearrange.modules.own_goals) on a constructed one-colour scene."""
+
+import pytest
+import torch
+
+from rearrange.modules import PlaceHead
+from rearrange.modules.config import OWN_GOALS, QNetConfig
+from rearrange.modules.goal_inputs import SubtractGoalMatch
+from rearrange.modules.own_goals import OWN_GOAL_PARTS, BestMatch, UncontestedMatch, blocking_cells
+from rearrange.modules.place_templates import LiftedTemplate
+
+SIZE, CELLS = 80, 16  # 5 heightmap pixels per feature cell
+E = torch.eye(4)
+HELD_GOAL, OTHER_GOAL = [(10, 10)], [(3, 10), (3, 11)]
+
+
+def put(depth, cells, height=0.03):
+    for row, col in cells:
+        depth[..., 5 * row : 5 * row + 5, 5 * col : 5 * col + 5] = height
+
+
+def centre_pixel(cell):
+    return 5 * cell[0] + 2, 5 * cell[1] + 2
+
+
+def look_alike_scene():
+    """Every object one colour (feature e0). The held object is one cell, grasped at (4, 4); another
+    object, two cells, stands at (12, 3)-(12, 4) and belongs at (3, 10)-(3, 11). The held object's goal
+    (10, 10) looks a little off (0.9 e0 + 0.1 e3, as a turned view would), so its template matches
+    each cell of the other object's goal better (cosine 1) than its own (0.994)."""
+    grasp_features, goal_features = torch.zeros(1, 4, CELLS, CELLS), torch.zeros(1, 4, CELLS, CELLS)
+    grasp_depth, depth, goal_depth = (torch.zeros(1, 1, SIZE, SIZE) for _ in range(3))
+    other_now = [(12, 3), (12, 4)]
+    for row, col in [(4, 4), *other_now]:
+        grasp_features[0, :, row, col] = E[0]
+    for row, col in OTHER_GOAL:
+        goal_features[0, :, row, col] = E[0]
+    goal_features[0, :, 10, 10] = 0.9 * E[0] + 0.1 * E[3]
+    put(grasp_depth, [(4, 4), *other_now])
+    put(depth, other_now)  # the held object is in the gripper, out of view
+    put(goal_depth, HELD_GOAL + OTHER_GOAL)
+    return grasp_features, goal_features, torch.tensor([[0, 22, 22]]), depth, goal_depth, grasp_depth
+
+
+def place_values(own_goal):
+    head = PlaceHead(4, crop_cells=3, centred=False, template=LiftedTemplate(), own_goal=own_goal)
+    with torch.no_grad():
+        return head(*look_alike_scene())[0].amax(0)  # best orientation per pixel
+
+
+def best_cell(own_goal):
+    q = place_values(own_goal)
+    row, col = (int(i) for i in torch.unravel_index(q.argmax(), q.shape))
+    return row // 5, col // 5
+
+
+def test_the_best_match_forgives_a_look_alikes_goal_and_places_there():
+    assert best_cell(BestMatch()) in OTHER_GOAL
+
+
+def test_an_uncontested_own_goal_leaves_the_look_alikes_goal_to_it():
+    """Matched back against the pre-grasp view, the other goal's window (one cell and its ring, where
+    the other object's second cell shows) matches the two-cell object (1.0) better than the held one
+    (0.71): it is the other's, stays forbidden, and the held object's own goal is forgiven instead."""
+    assert best_cell(UncontestedMatch(candidates=4, margin=0.05)) == HELD_GOAL[0]
+    held_goal = centre_pixel(HELD_GOAL[0])
+    forgiven = place_values(UncontestedMatch(candidates=4, margin=0.05))[held_goal].item()
+    assert abs(forgiven - 0.994) < 0.01  # the template match, nothing subtracted
+    # with one candidate only, the other's goal is contested and nothing is forgiven: the held
+    # object's goal counts as another's, and its occupancy is subtracted
+    assert place_values(UncontestedMatch(candidates=1, margin=0.05))[held_goal].item() < forgiven - 0.3
+    # a margin above the contest's (0.29) lets the look-alike's goal pass as the held object's own
+    assert best_cell(UncontestedMatch(candidates=4, margin=0.5)) in OTHER_GOAL
+
+
+def test_the_own_goal_is_a_validated_config_value():
+    assert set(OWN_GOAL_PARTS) == set(OWN_GOALS)
+    config = QNetConfig(eq4={"own_goal": "uncontested", "own_goal_candidates": 2, "own_goal_margin": 0.1})
+    part = OWN_GOAL_PARTS[config.eq4.own_goal](config.eq4)
+    assert isinstance(part, UncontestedMatch) and (part.candidates, part.margin) == (2, 0.1)
+    for bad in ({"own_goal": "nearest"}, {"own_goal_candidates": 0}, {"own_goal_margin": -0.1}):
+        with pytest.raises(ValueError, match="own_goal"):
+            QNetConfig(eq4=bad)
+
+
+def blocker_scene():
+    """One colour (e0) on 16 x 16 cells. An L of three cells belongs at (3, 10)-(3, 11)-(4, 10) and
+    stands at (12, 3)-(13, 3)-(12, 2), turned by 90 degrees; a one-cell object stands on the L's goal at
+    (3, 10), its own goal (10, 10) empty; another one-cell object stands at its goal (8, 3)."""
+    current, goal = torch.zeros(1, 4, CELLS, CELLS), torch.zeros(1, 4, CELLS, CELLS)
+    now, then = [(12, 3), (13, 3), (12, 2), (3, 10), (8, 3)], [(3, 10), (3, 11), (4, 10), (10, 10), (8, 3)]
+    for cells, maps in ((now, current), (then, goal)):
+        for row, col in cells:
+            maps[0, :, row, col] = E[0]
+    occupied_now, occupied_goal = current[:, 0] > 0, goal[:, 0] > 0
+    return current, goal, occupied_now, occupied_goal
+
+
+def test_an_object_on_a_look_alikes_goal_is_a_blocker_and_a_placed_one_is_not():
+    """The goal window at (3, 10) shows the L: matched back, the L in view matches it in full (1.0),
+    the one-cell object standing there at 0.58. The one-cell object at its own goal matches its goal
+    window as well as the other one-cell object does (a tie, within the margin): placed."""
+    blockers = blocking_cells(*blocker_scene(), crop=3, num_rotations=4, margin=0.05, candidates=4)
+    assert blockers[0, 3, 10]
+    assert blockers.sum() == 1  # nothing else: not the L, not the placed object
+    # the margin decides: above the contest's 0.42 the blocker passes for placed
+    assert not blocking_cells(*blocker_scene(), crop=3, num_rotations=4, margin=0.5, candidates=4).any()
+
+
+def test_eq3_keeps_the_features_of_a_blocker():
+    """Eq. 3 weakens an object that looks like the goal where it stands: with the map of blockers, the
+    blocker's features pass unchanged and a placed object's are still removed."""
+    current, goal, *occupied = blocker_scene()
+    blockers = blocking_cells(current, goal, *occupied, crop=3, num_rotations=4, margin=0.05, candidates=4)
+    match = SubtractGoalMatch(window=1, centred=False)
+    plain = match(current, goal, current, goal)
+    kept = match(current, goal, current, goal, blockers.float().unsqueeze(1))
+    assert plain[0, 0, 3, 10] == 0.0 and kept[0, 0, 3, 10] == 1.0  # the blocker
+    assert plain[0, 0, 8, 3] == 0.0 and kept[0, 0, 8, 3] == 0.0  # the placed object
