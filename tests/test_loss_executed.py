@@ -277,3 +277,6 @@ def test_executed_values_equal_the_full_maps_with_the_uncontested_parts():
         values = net.executed_values(td, actions)
     assert blockers[0].any()  # the random scenes do have blockers: the comparison sees them
     torch.testing.assert_close(values, full, atol=1e-5, rtol=1e-5)
+    with torch.no_grad():  # a batch whose actions need no Eq. 3 (PLACEs only): no maps to add blockers to
+        places = net.executed_values(td[2:3], actions[2:3])
+    torch.testing.assert_close(places, full[2:3], atol=1e-5, rtol=1e-5)

@@ -83,6 +83,18 @@ def test_the_own_goal_is_a_validated_config_value():
             QNetConfig(eq4=bad)
 
 
+def test_eq3_blockers_are_a_validated_config_value():
+    pixels = {"features": "pixels"}
+    assert QNetConfig(eq3={"similarity": "pixel_heights", "uncontested": True}, eq4=pixels).eq3.uncontested
+    with pytest.raises(ValueError, match="'shared'"):  # no maps of its own to add the blockers to
+        QNetConfig(eq3={"uncontested": True}, eq4=pixels)
+    with pytest.raises(ValueError, match="eq4.features='pixels'"):  # the match-back reads Eq. 4's pooled heightmaps
+        QNetConfig(eq3={"similarity": "pixels", "uncontested": True}, eq4={"features": "shared"})
+    for bad in ({"uncontested": "yes"}, {"uncontested_margin": -1.0}):
+        with pytest.raises(ValueError, match="eq3.uncontested"):
+            QNetConfig(eq3={"similarity": "pixels", **bad}, eq4=pixels)
+
+
 def blocker_scene():
     """One colour (e0) on 16 x 16 cells. An L of three cells belongs at (3, 10)-(3, 11)-(4, 10) and
     stands at (12, 3)-(13, 3)-(12, 2), turned by 90 degrees; a one-cell object stands on the L's goal at
@@ -117,3 +129,10 @@ def test_eq3_keeps_the_features_of_a_blocker():
     kept = match(current, goal, current, goal, blockers.float().unsqueeze(1))
     assert plain[0, 0, 3, 10] == 0.0 and kept[0, 0, 3, 10] == 1.0  # the blocker
     assert plain[0, 0, 8, 3] == 0.0 and kept[0, 0, 8, 3] == 0.0  # the placed object
+
+
+def test_the_uncontested_own_goal_without_evidence_is_a_clear_error():
+    similarity, footprints = torch.zeros(1, 4, 8, 8), torch.ones(1, 4, 3, 3)
+    assert BestMatch()(similarity, footprints, None)[1].all()  # the best match needs nothing else
+    with pytest.raises(ValueError, match="give evidence"):
+        UncontestedMatch()(similarity, footprints, None)

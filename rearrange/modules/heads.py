@@ -301,10 +301,17 @@ class PlaceHead(nn.Module):
         return total / num_frames
 
     def depth_occupancy(
-        self, similarity, grasp_pixel, depth, goal_depth, grasp_depth, window_px: float, evidence: OwnGoalEvidence
+        self,
+        similarity,
+        grasp_pixel,
+        depth,
+        goal_depth,
+        grasp_depth,
+        window_px: float,
+        evidence: OwnGoalEvidence | None = None,
     ) -> torch.Tensor:
         """phi_depth of Eq. 4 (module doc of ``correlation``): -> [N, R, H, W] in [0, 1]. ``evidence``:
-        what the own-goal part may look at."""
+        what the own-goal part may look at (``forward`` gives it; ``BestMatch`` needs none)."""
         stride = self.occupancy_stride
         height, width = depth.shape[-2:]
         current = occupancy_grid(depth, self.occupancy_height, stride)

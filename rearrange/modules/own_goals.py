@@ -67,7 +67,7 @@ class BestMatch:
 
     name = "best"
 
-    def __call__(self, similarity, footprints, evidence: OwnGoalEvidence):
+    def __call__(self, similarity, footprints, evidence: OwnGoalEvidence | None):
         return similarity, torch.ones(similarity.shape[0], dtype=torch.bool, device=similarity.device)
 
 
@@ -88,7 +88,11 @@ class UncontestedMatch:
         self.candidates = candidates
         self.margin = margin
 
-    def __call__(self, similarity, footprints, evidence: OwnGoalEvidence):
+    def __call__(self, similarity, footprints, evidence: OwnGoalEvidence | None):
+        if evidence is None:
+            raise ValueError(
+                "the uncontested own goal matches goal windows back against the pre-grasp view: give evidence"
+            )
         n, rotations, grid_h, grid_w = similarity.shape
         scores = similarity.clone()
         found = torch.zeros(n, dtype=torch.bool, device=similarity.device)
@@ -281,6 +285,8 @@ class TallestPixels(nn.Module):
 def _per_view(fn, *maps):
     """``fn`` on flat [B, ...] maps, for ``forward``'s [N, F, ...] maps and ``executed_values``' (maps, rows)."""
     if isinstance(maps[0], tuple):
+        if maps[0][0] is None:  # no view of the batch needs Eq. 3's maps
+            return maps[0]
         return fn(*(m[0] for m in maps)), maps[0][1]
     n, frames = maps[0].shape[:2]
     out = fn(*(m.flatten(0, 1) for m in maps))
