@@ -240,14 +240,16 @@ class PlaceHead(nn.Module):
         if self.place_depth_correlation:
             # the footprint window covers the template's window on the heightmap
             window_px = self.crop_cells * frames.canvas[0] / grasp_features.shape[-2]
-            evidence = OwnGoalEvidence(
-                self.normalise(grasp_features),
-                self.normalise(goal_features),
-                held,
-                grasp_pixel,
-                frames,
-                self.crop_cells,
-            )
+            evidence = None  # the best match needs nothing else: no second normalisation on its path
+            if self.own_goal.needs_evidence:
+                evidence = OwnGoalEvidence(
+                    self.normalise(grasp_features),
+                    self.normalise(goal_features),
+                    held,
+                    grasp_pixel,
+                    frames,
+                    self.crop_cells,
+                )
             occupancy = self.depth_occupancy(
                 similarity, grasp_pixel, depth, goal_depth, held_depth, window_px, evidence
             )

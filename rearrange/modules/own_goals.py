@@ -22,7 +22,8 @@ heightmaps, "the held object" the pixels the GRASP lifted (``correlation.lifted_
 - Eq. 4's own goal (``Eq4Config.own_goal``): ``BestMatch`` (``"best"``, the template's best match,
   as always here) or ``UncontestedMatch`` (``"uncontested"``): the best of the template's matches
   that the held object owns in the pre-grasp view. A part is called as
-  ``part(similarity, footprints, evidence)`` with ``similarity`` [N, R, ho, wo] (Eq. 4's similarity
+  ``part(similarity, footprints, evidence)`` (``evidence`` None unless its ``needs_evidence``)
+  with ``similarity`` [N, R, ho, wo] (Eq. 4's similarity
   on the occupancy grid), ``footprints`` [N, R, m, m] (the held object's, turned by theta_k) and
   ``OwnGoalEvidence``, and returns the similarity to locate the own goal from ([N, R, ho, wo], -inf
   where left out) and whether an own goal was found ([N] bool).
@@ -66,6 +67,7 @@ class BestMatch:
     """The own goal is the template's best match, wherever it is."""
 
     name = "best"
+    needs_evidence = False
 
     def __call__(self, similarity, footprints, evidence: OwnGoalEvidence | None):
         return similarity, torch.ones(similarity.shape[0], dtype=torch.bool, device=similarity.device)
@@ -83,6 +85,7 @@ class UncontestedMatch:
     """
 
     name = "uncontested"
+    needs_evidence = True
 
     def __init__(self, candidates: int = 8, margin: float = 0.05):
         self.candidates = candidates
