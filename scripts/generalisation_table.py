@@ -10,7 +10,12 @@ command (printed in the table's notes), run once; finished cells are read back, 
 
 ``--split dev`` plays ``--protocol ablation`` (general-4, general-7, swap) on the development
 families, for choosing; ``--split test`` plays ``--protocol paper`` on the novel families, for
-reported results only. Writes ``table.md`` and ``table.json`` into ``--out-dir``.
+reported results only. ``--cells reported`` plays every setting in the objects' own colours only, and
+the settings of ``REPORTED_SETTINGS`` under the other appearances (the reported evaluation's cells,
+half the episodes of the whole table). Writes ``table.md`` and ``table.json`` into ``--out-dir``.
+
+    python scripts/generalisation_table.py --split test --seed 70000 --episodes 50 --cells reported \\
+        --policy pretrained/cpu_recipe_seed0.pt --policy oracle --out-dir runs/generalisation_test
 """
 
 from __future__ import annotations
@@ -26,6 +31,13 @@ from pathlib import Path
 APPEARANCES = ("random", "one", "palette:tab10", "lookalike")
 MESH_APPEARANCES = ("random", "one")
 SPLITS = {"dev": ("ablation", "dev"), "test": ("paper", "test")}  # --split -> (protocol, shapes)
+# --cells reported: the settings played under each appearance (None: the split's whole protocol)
+REPORTED_SETTINGS = {
+    "random": None,
+    "one": ("general-4", "general-7"),
+    "palette:tab10": ("general-4",),
+    "lookalike": ("general-4",),
+}
 
 
 def policy_args(policy: str) -> list[str]:
@@ -47,27 +59,47 @@ def run(command: list[str], log: Path) -> None:
         raise SystemExit(f"{shlex.join(command)} failed ({status}); see {log}")
 
 
-def generated_cell(policy: str, appearance: str, args, cell: Path) -> tuple[list[str], dict]:
+def ensure(command: list[str], result: Path, log: Path, args) -> bool:
+    """Whether ``result`` is there: a finished cell is read back; a missing one is run, unless
+    ``--read-only`` (the table so far: its row shows -)."""
+    if not result.is_file() and not args.read_only:
+        result.parent.mkdir(parents=True, exist_ok=True)
+        run(command, log)
+    return result.is_file()
+
+
+def generated_cells(policy: str, appearance: str, args, cell: Path) -> tuple[list[list[str]], dict]:
+    """The split's protocol under ``appearance`` (one command), or, with ``--cells reported``, only the
+    settings ``REPORTED_SETTINGS`` names for it (a command each)."""
     protocol, shapes = SPLITS[args.split]
-    command = ["rearrange", "eval", *policy_args(policy), "--protocol", protocol, "--shapes", shapes]
-    command += ["--appearance", appearance, "--seed", str(args.seed), "--episodes", str(args.episodes)]
-    command += ["--workers", str(args.workers), "--out-dir", str(cell)]
-    if not (cell / "protocol.json").is_file():
-        cell.mkdir(parents=True, exist_ok=True)
-        run(command, cell / "log.txt")
-    results = json.loads((cell / "protocol.json").read_text())["results"]
-    return command, {name: completed(r) for name, r in results.items()}
+    settings = REPORTED_SETTINGS[appearance] if args.cells == "reported" else None
+    common = ["--shapes", shapes, "--appearance", appearance, "--seed", str(args.seed)]
+    common += ["--episodes", str(args.episodes), "--workers", str(args.workers)]
+    if settings is None:
+        command = ["rearrange", "eval", *policy_args(policy), "--protocol", protocol, *common, "--out-dir", str(cell)]
+        if not ensure(command, cell / "protocol.json", cell / "log.txt", args):
+            return [command], {}
+        results = json.loads((cell / "protocol.json").read_text())["results"]
+        return [command], {name: completed(r) for name, r in results.items()}
+    commands, results = [], {}
+    for setting in settings:
+        scenario, num_objects = setting.rsplit("-", 1)
+        out = cell / f"{setting}.json"
+        command = ["rearrange", "eval", *policy_args(policy), "--scenario", scenario, "--num-objects", num_objects]
+        command += [*common, "--out", str(out)]
+        commands.append(command)
+        if ensure(command, out, cell / f"{setting}_log.txt", args):
+            results[setting] = completed(json.loads(out.read_text()))
+    return commands, results
 
 
 def mesh_cell(policy: str, appearance: str, scenes: Path, args, cell: Path) -> tuple[list[str], dict]:
     out = cell / "eval.json"
     command = ["rearrange", "eval", *policy_args(policy), "--scenes", str(scenes), "--appearance", appearance]
     command += ["--workers", str(args.workers), "--out", str(out)]
-    if not out.is_file():
-        cell.mkdir(parents=True, exist_ok=True)
-        run(command, cell / "log.txt")
-    result = json.loads(out.read_text())
-    return command, {"mesh blocks, spread": completed(result)}
+    if not ensure(command, out, cell / "log.txt", args):
+        return command, {}
+    return command, {"mesh blocks, spread": completed(json.loads(out.read_text()))}
 
 
 def completed(summary: dict) -> tuple[int, int]:
@@ -87,13 +119,23 @@ def main(argv=None) -> int:
     parser.add_argument("--episodes", type=int, default=20, help="episodes per setting")
     parser.add_argument("--policy", action="append", required=True, help="shipped, oracle, random or a policy file")
     parser.add_argument("--mesh-scenes", type=int, default=20, help="mesh-block scenes (0: no mesh rows)")
+    parser.add_argument(
+        "--cells", choices=("all", "reported"), default="all", help="reported: REPORTED_SETTINGS' settings only"
+    )
+    parser.add_argument(
+        "--appearances", nargs="+", choices=APPEARANCES, default=APPEARANCES, help="of the families and mesh rows"
+    )
+    parser.add_argument("--mesh-only", action="store_true", help="the mesh-block rows alone (e.g. for the oracle)")
+    parser.add_argument("--read-only", action="store_true", help="run nothing: the table of the finished cells")
     parser.add_argument("--workers", default="2")
     parser.add_argument("--out-dir", type=Path, required=True)
     args = parser.parse_args(argv)
 
     cells, commands = {}, []
     scenes = args.out_dir / "mesh_scenes"
-    if args.mesh_scenes and not scenes.is_dir():
+    if args.mesh_only and not args.mesh_scenes:
+        parser.error("--mesh-only needs mesh scenes (--mesh-scenes above 0)")
+    if args.mesh_scenes and not scenes.is_dir() and not args.read_only:
         generate = ["rearrange", "scene", "generate", "--out", str(scenes), "--count", str(args.mesh_scenes)]
         generate += ["--num-objects", "4", "--seed", str(args.seed)]
         args.out_dir.mkdir(parents=True, exist_ok=True)
@@ -101,13 +143,13 @@ def main(argv=None) -> int:
         commands.append(shlex.join(generate))
     for policy in args.policy:
         name = policy_name(policy)
-        for appearance in APPEARANCES:
+        for appearance in () if args.mesh_only else args.appearances:
             cell = args.out_dir / name / appearance.replace(":", "_")
-            command, results = generated_cell(policy, appearance, args, cell)
-            commands.append(shlex.join(command))
+            cell_commands, results = generated_cells(policy, appearance, args, cell)
+            commands += [shlex.join(command) for command in cell_commands]
             for setting, value in results.items():
                 cells.setdefault((f"{args.split} families, {setting}", appearance), {})[name] = value
-        for appearance in MESH_APPEARANCES if args.mesh_scenes else ():
+        for appearance in [a for a in MESH_APPEARANCES if a in args.appearances] if args.mesh_scenes else ():
             cell = args.out_dir / name / f"mesh_{appearance}"
             command, results = mesh_cell(policy, appearance, scenes, args, cell)
             commands.append(shlex.join(command))
@@ -115,9 +157,12 @@ def main(argv=None) -> int:
                 cells.setdefault((setting, appearance), {})[name] = value
 
     names = [policy_name(p) for p in args.policy]
+    args.out_dir.mkdir(parents=True, exist_ok=True)
     lines = ["| objects | appearance | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
     for (objects, appearance), row in cells.items():
-        lines.append(f"| {objects} | {appearance} | " + " | ".join(rate(*row[n]) for n in names) + " |")
+        lines.append(
+            f"| {objects} | {appearance} | " + " | ".join(rate(*row[n]) if n in row else "-" for n in names) + " |"
+        )
     lines += ["", "Completed episodes (rate ± standard error). Commands:", "", "```bash", *commands, "```"]
     (args.out_dir / "table.md").write_text("\n".join(lines) + "\n")
     rows = [{"objects": o, "appearance": a, **{n: list(v) for n, v in row.items()}} for (o, a), row in cells.items()]

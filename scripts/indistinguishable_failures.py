@@ -6,6 +6,8 @@ is each object within the threshold of its own goal); this counts them separatel
 are rebuilt from each record's seed (seeded: the same objects as played).
 
     python scripts/indistinguishable_failures.py runs/generalisation_dev/shipped/one/protocol.json ...
+
+A file is a ``protocol.json`` (``rearrange eval --protocol``) or one setting's ``--out`` JSON.
 """
 
 from __future__ import annotations
@@ -25,7 +27,20 @@ def indistinguishable(a, b) -> bool:
 
 def count(path: str) -> dict:
     """{setting: (failed episodes, of them with an indistinguishable misplaced pair)}."""
-    results = json.loads(open(path).read())["results"]
+    report = json.loads(open(path).read())
+    if "results" in report:
+        results = report["results"]
+    else:  # one setting's eval: its env settings are under "config"
+        config = report["config"]
+        name = f"{config['scenario']}-{config['num_objects']}"
+        results = {
+            name: {
+                "scenario": config["scenario"],
+                "num_objects": config["num_objects"],
+                "shapes": config["shapes"],
+                "records": report["records"],
+            }
+        }
     counts = {}
     for name, result in results.items():
         env = EnvConfig(scenario=result["scenario"], num_objects=result["num_objects"], shapes=result["shapes"])

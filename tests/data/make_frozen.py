@@ -15,6 +15,12 @@ Written once, before the levers were refactored, from the repository itself:
 An experiment file added later gets its fixtures from the code it is added with (the others stay):
 
     python tests/data/make_frozen.py --add
+
+A file whose behaviour changes on purpose (the recipe, ``experiments/cpu_recipe.yaml``, when a lever
+is adopted; the levers built on an earlier recipe use its frozen copy) gets its fixtures made again,
+and only its own:
+
+    python tests/data/make_frozen.py --refreeze experiments/cpu_recipe.yaml
 """
 
 from __future__ import annotations
@@ -153,6 +159,25 @@ def add_new_files() -> list[Path]:
     return added
 
 
+def refreeze(path: Path) -> None:
+    """Make ``path``'s fixtures again with today's code; every other file's stay as they are."""
+    from rearrange.training.config import load_config
+
+    if path not in experiment_files():
+        raise SystemExit(f"{path} is not an experiment file (one of {', '.join(map(str, experiment_files()))})")
+    config = load_config(REPO / path)
+    config_fixture(path).write_text(json.dumps(frozen_names(config.to_dict()), indent=1, sort_keys=True) + "\n")
+    if path in lever_files():
+        saved = torch.load(FROZEN / "q_maps.pt", weights_only=True)
+        key = model_key(config.to_dict()["model"])
+        saved["files"][str(path)] = key
+        if key not in saved["q"]:
+            saved["q"][key] = model_q_maps(config.model)
+        # a model no file names any longer goes
+        saved["q"] = {k: v for k, v in saved["q"].items() if k in set(saved["files"].values())}
+        torch.save(saved, FROZEN / "q_maps.pt")
+
+
 def model_q_maps(model_config) -> torch.Tensor:
     """The Q maps [1, 3, R, 32, 32] (every other pixel) of ``model_config``'s network on the fixed inputs."""
     from dataclasses import replace
@@ -189,10 +214,17 @@ if __name__ == "__main__":
     import argparse
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--add", action="store_true", help="fixtures for new experiment files only")
-    if parser.parse_args().add:
+    choice = parser.add_mutually_exclusive_group()
+    choice.add_argument("--add", action="store_true", help="fixtures for new experiment files only")
+    choice.add_argument("--refreeze", type=Path, metavar="FILE", help="one experiment file's fixtures again")
+    args = parser.parse_args()
+    if args.add or args.refreeze:
         sys.path.insert(0, str(DATA))
         torch.set_num_threads(1)
+    if args.refreeze:
+        refreeze(args.refreeze)
+        print(f"refrozen {args.refreeze}")
+    elif args.add:
         print("\n".join(str(p) for p in add_new_files()) or "no new experiment files")
     else:
         main()

@@ -1,0 +1,105 @@
+"""The scripts that make the docs' result tables: the generalisation table's cells and the frozen
+fixtures made again for one experiment file."""
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "scripts"))
+sys.path.insert(0, str(REPO / "tests" / "data"))
+try:
+    import generalisation_table as table
+    import make_frozen as frozen
+finally:
+    sys.path.remove(str(REPO / "scripts"))
+    sys.path.remove(str(REPO / "tests" / "data"))
+
+
+def _commands(out: str) -> list[str]:
+    return [line for line in out.splitlines() if line.startswith("rearrange ")]
+
+
+def test_the_reported_cells_are_the_whole_protocol_in_own_colours_and_single_settings_otherwise(tmp_path, capsys):
+    args = ["--split", "test", "--seed", "70000", "--episodes", "50", "--policy", "shipped", "--read-only"]
+    assert table.main([*args, "--cells", "reported", "--out-dir", str(tmp_path)]) == 0
+    commands = _commands(capsys.readouterr().out)
+    protocols = [c for c in commands if "--protocol paper" in c]
+    assert len(protocols) == 1 and "--appearance random" in protocols[0]
+    single = sorted(
+        c.split("--scenario general --num-objects ")[1][0] + c.split("--appearance ")[1].split()[0]
+        for c in commands
+        if "--scenario" in c
+    )
+    assert single == ["4lookalike", "4one", "4palette:tab10", "7one"]
+    assert not any(tmp_path.glob("shipped/*"))  # --read-only ran nothing
+    assert table.main([*args, "--out-dir", str(tmp_path)]) == 0  # every cell: the protocol in each appearance
+    assert sum("--protocol paper" in c for c in _commands(capsys.readouterr().out)) == len(table.APPEARANCES)
+
+
+def test_a_finished_cell_is_read_back_and_a_missing_one_shows_a_dash(tmp_path, capsys):
+    cell = tmp_path / "oracle" / "one"
+    cell.mkdir(parents=True)
+    (cell / "general-4.json").write_text(json.dumps({"completion_rate": 0.9, "episodes": 50}))
+    args = ["--split", "test", "--seed", "70000", "--episodes", "50", "--policy", "oracle", "--policy", "shipped"]
+    assert (
+        table.main([*args, "--cells", "reported", "--appearances", "one", "--read-only", "--out-dir", str(tmp_path)])
+        == 0
+    )
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| test families")]
+    assert rows == ["| test families, general-4 | one | 45/50 (90 ± 4%) | - |"]
+    table_json = json.loads((tmp_path / "table.json").read_text())
+    assert table_json["rows"] == [{"objects": "test families, general-4", "appearance": "one", "oracle": [45, 50]}]
+
+
+def test_the_mesh_rows_alone_need_mesh_scenes(capsys):
+    with pytest.raises(SystemExit):
+        table.main(
+            [
+                "--split",
+                "test",
+                "--seed",
+                "1",
+                "--policy",
+                "oracle",
+                "--mesh-only",
+                "--mesh-scenes",
+                "0",
+                "--out-dir",
+                "unused",
+            ]
+        )
+    assert "--mesh-only needs mesh scenes" in capsys.readouterr().err
+
+
+def test_refreezing_one_file_remakes_its_fixtures_and_leaves_the_others(tmp_path, monkeypatch):
+    copy = tmp_path / "frozen"
+    shutil.copytree(frozen.FROZEN, copy)
+    monkeypatch.setattr(frozen, "FROZEN", copy)
+    target, other = Path("experiments/cpu.yaml"), Path("experiments/cpu_recipe.yaml")
+    fixture = frozen.config_fixture(target)
+    expected = fixture.read_text()
+    fixture.write_text("{}")  # a stale fixture
+    saved = torch.load(copy / "q_maps.pt", weights_only=True)
+    saved["files"][str(target)] = "stale"
+    torch.save(saved, copy / "q_maps.pt")
+    others = {p: frozen.config_fixture(p).read_text() for p in frozen.experiment_files() if p != target}
+    sys.path.insert(0, str(REPO / "tests" / "data"))
+    try:
+        frozen.refreeze(target)
+    finally:
+        sys.path.remove(str(REPO / "tests" / "data"))
+    refrozen, before = json.loads(fixture.read_text()), json.loads(expected)
+    # today's resolved config: the file's own values, and keys added since the freeze at their defaults
+    assert refrozen["iterations"] == before["iterations"] == 1500 and refrozen["env"]["heightmap_pixels"] == 128
+    assert frozen.as_frozen(refrozen, before) == before
+    assert {p: frozen.config_fixture(p).read_text() for p in others} == others
+    after = torch.load(copy / "q_maps.pt", weights_only=True)
+    original = torch.load(frozen.DATA / "frozen" / "q_maps.pt", weights_only=True)
+    assert after["files"] == original["files"] and after["files"][str(other)] == original["files"][str(other)]
+    with pytest.raises(SystemExit, match="not an experiment file"):
+        frozen.refreeze(Path("experiments/nowhere.yaml"))
