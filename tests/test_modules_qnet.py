@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from rearrange.modules import QNetConfig, RearrangeQNet
+from rearrange.modules.config import Eq4Config
 from rearrange.modules.rotations import rotate, rotate_points
 from rearrange.testing import random_observation
 
@@ -190,6 +191,19 @@ def test_keys_can_be_renamed_and_switches_toggled():
     assert not torch.allclose(q_on[:, 1], q_off[:, 1]) and not torch.allclose(q_on[:, 2], q_off[:, 2])
     with pytest.raises(ValueError, match=r"unknown input role\(s\) \['colour'\]"):
         net.set_keys(colour="x")
+
+
+def test_the_occupancy_term_switches_off_and_back_with_its_weight():
+    net = qnet(mode="fast", eq4=Eq4Config(occupancy_weight=2.0))
+    td = observation()
+    with torch.no_grad():
+        q_on = net(td.clone())["action_value"]
+        with net.switched(place_depth_correlation=False):  # a weight of an absent term is not refused here
+            q_off = net(td.clone())["action_value"]
+            assert net.config.eq4.occupancy is False and net.config.eq4.occupancy_weight == 1.0
+        assert net.config.eq4.occupancy_weight == 2.0 and net.place_depth_correlation
+        torch.testing.assert_close(net(td.clone())["action_value"], q_on)
+    assert not torch.allclose(q_on[:, 2], q_off[:, 2])
 
 
 def test_device_argument_places_every_parameter():

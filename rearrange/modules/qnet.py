@@ -145,12 +145,15 @@ class RearrangeQNetwork(nn.Module):
     def set_switches(self, *, grasp_correlation=None, place_depth_correlation=None) -> "RearrangeQNetwork":
         """Turn the ablation switches of a built network on or off (None: keep): Eq. 3's subtraction in
         the GRASP head, Eq. 4's occupancy term in the PLACE head. Validated like ``QNetConfig``
-        (a bad value raises ValueError and changes nothing); the config follows. Returns ``self``."""
+        (a bad value raises ValueError and changes nothing); the config follows: the occupancy term's
+        weight (``eq4.occupancy_weight``, kept by the PLACE head) reads 1.0 while the term is off and
+        the head's again once it is on. Returns ``self``."""
         eq3, eq4 = self.config.eq3, self.config.eq4
         if grasp_correlation is not None:
             eq3 = replace(eq3, grasp=grasp_correlation)
         if place_depth_correlation is not None:
-            eq4 = replace(eq4, occupancy=place_depth_correlation)
+            on = replace(eq4, occupancy=place_depth_correlation, occupancy_weight=1.0).occupancy  # validated
+            eq4 = replace(eq4, occupancy=on, occupancy_weight=self.place_head.occupancy_weight if on else 1.0)
         self.config = replace(self.config, eq3=eq3, eq4=eq4)
         self.grasp_head.grasp_correlation = self.config.eq3.grasp
         self.place_head.place_depth_correlation = self.config.eq4.occupancy
