@@ -65,6 +65,8 @@ def ensure(command: list[str], result: Path, log: Path, args) -> bool:
     if not result.is_file() and not args.read_only:
         result.parent.mkdir(parents=True, exist_ok=True)
         run(command, log)
+    if not result.is_file():
+        args.missing.append(shlex.join(command))
     return result.is_file()
 
 
@@ -132,6 +134,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     cells, commands = {}, []
+    args.missing = []  # the commands of cells not run (--read-only)
     scenes = args.out_dir / "mesh_scenes"
     if args.mesh_only and not args.mesh_scenes:
         parser.error("--mesh-only needs mesh scenes (--mesh-scenes above 0)")
@@ -163,7 +166,10 @@ def main(argv=None) -> int:
         lines.append(
             f"| {objects} | {appearance} | " + " | ".join(rate(*row[n]) if n in row else "-" for n in names) + " |"
         )
-    lines += ["", "Completed episodes (rate ± standard error). Commands:", "", "```bash", *commands, "```"]
+    ran = [command for command in commands if command not in args.missing]
+    lines += ["", "Completed episodes (rate ± standard error). Commands:", "", "```bash", *ran, "```"]
+    if args.missing:
+        lines += ["", "Not run yet (-):", "", "```bash", *args.missing, "```"]
     (args.out_dir / "table.md").write_text("\n".join(lines) + "\n")
     rows = [{"objects": o, "appearance": a, **{n: list(v) for n, v in row.items()}} for (o, a), row in cells.items()]
     (args.out_dir / "table.json").write_text(

@@ -4,7 +4,7 @@
 # Chosen at decision time on the development split only (--protocol ablation, seed base 80000).
 base: recipe_v6.yaml
 name: whose_goal
-iterations: 1500                     # shortened for choosing: the recipe's 3500 once adopted
+iterations: 1500                     # shortened for choosing; adopted as recipe v7 (cpu_recipe.yaml, 3500)
 model:
   eq3:
     similarity: pixel_heights        # Eq. 3 on heights as kernel responses (decision-time row)
