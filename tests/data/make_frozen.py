@@ -138,44 +138,39 @@ def as_frozen(resolved: dict, fixture: dict) -> dict:
     return resolved
 
 
-def add_new_files() -> list[Path]:
-    """Fixtures for experiment files added after the freeze, made with today's code; the others stay."""
+def freeze_file(path: Path, saved: dict) -> None:
+    """Write ``path``'s config fixture with today's code and, for a lever file, name its model in
+    ``saved`` (the q_maps.pt dict), computing the model's Q maps if no file has that model yet."""
     from rearrange.training.config import load_config
 
-    added = []
+    config = load_config(REPO / path)
+    config_fixture(path).write_text(json.dumps(frozen_names(config.to_dict()), indent=1, sort_keys=True) + "\n")
+    if path in lever_files():
+        key = model_key(config.to_dict()["model"])
+        saved["files"][str(path)] = key
+        if key not in saved["q"]:
+            saved["q"][key] = model_q_maps(config.model)
+
+
+def add_new_files() -> list[Path]:
+    """Fixtures for experiment files added after the freeze, made with today's code; the others stay."""
     saved = torch.load(FROZEN / "q_maps.pt", weights_only=True)
-    for path in experiment_files():
-        if config_fixture(path).is_file():
-            continue
-        config = load_config(REPO / path)
-        config_fixture(path).write_text(json.dumps(frozen_names(config.to_dict()), indent=1, sort_keys=True) + "\n")
-        if path in lever_files():
-            key = model_key(config.to_dict()["model"])
-            saved["files"][str(path)] = key
-            if key not in saved["q"]:
-                saved["q"][key] = model_q_maps(config.model)
-        added.append(path)
+    added = [path for path in experiment_files() if not config_fixture(path).is_file()]
+    for path in added:
+        freeze_file(path, saved)
     torch.save(saved, FROZEN / "q_maps.pt")
     return added
 
 
 def refreeze(path: Path) -> None:
     """Make ``path``'s fixtures again with today's code; every other file's stay as they are."""
-    from rearrange.training.config import load_config
-
     if path not in experiment_files():
         raise SystemExit(f"{path} is not an experiment file (one of {', '.join(map(str, experiment_files()))})")
-    config = load_config(REPO / path)
-    config_fixture(path).write_text(json.dumps(frozen_names(config.to_dict()), indent=1, sort_keys=True) + "\n")
-    if path in lever_files():
-        saved = torch.load(FROZEN / "q_maps.pt", weights_only=True)
-        key = model_key(config.to_dict()["model"])
-        saved["files"][str(path)] = key
-        if key not in saved["q"]:
-            saved["q"][key] = model_q_maps(config.model)
-        # a model no file names any longer goes
-        saved["q"] = {k: v for k, v in saved["q"].items() if k in set(saved["files"].values())}
-        torch.save(saved, FROZEN / "q_maps.pt")
+    saved = torch.load(FROZEN / "q_maps.pt", weights_only=True)
+    freeze_file(path, saved)
+    # a model no file names any longer goes
+    saved["q"] = {k: v for k, v in saved["q"].items() if k in set(saved["files"].values())}
+    torch.save(saved, FROZEN / "q_maps.pt")
 
 
 def model_q_maps(model_config) -> torch.Tensor:
