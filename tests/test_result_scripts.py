@@ -13,6 +13,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "scripts"))
 sys.path.insert(0, str(REPO / "tests" / "data"))
 try:
+    import generalisation_checks as checks
     import generalisation_table as table
     import make_frozen as frozen
 finally:
@@ -74,6 +75,33 @@ def test_the_mesh_rows_alone_need_mesh_scenes(capsys):
             ]
         )
     assert "--mesh-only needs mesh scenes" in capsys.readouterr().err
+
+
+def test_the_checks_hold_each_cell_to_its_threshold_and_its_two_standard_error_bound(tmp_path, capsys):
+    rows = [
+        {"objects": "test families, general-7", "appearance": "one", "seed1": [12, 20]},  # bound 55.6%
+        {"objects": "test families, general-4", "appearance": "one", "seed1": [11, 20], "other": [20, 20]},
+        {"objects": "test families, general-4", "appearance": "palette:tab10", "seed1": [3, 20]},  # no threshold
+        {"objects": "test families, swap-3", "appearance": "random", "seed1": [13, 20]},  # the paper: 62.5%
+    ]
+    path = tmp_path / "table.json"
+    path.write_text(json.dumps({"split": "test", "seed": 70000, "rows": rows}))
+    got = {(r["objects"], r["appearance"]): r for r in checks.checks(json.loads(path.read_text()), "seed1")}
+    assert set(got) == {(row["objects"], row["appearance"]) for row in rows} - {
+        ("test families, general-4", "palette:tab10")
+    }
+    grey7, grey4, swap = (
+        got[k] for k in [(r["objects"], r["appearance"]) for r in rows if r["appearance"] != "palette:tab10"]
+    )
+    assert grey7["bound"] == pytest.approx(0.75 - 2 * 0.0968246, abs=1e-6)
+    assert (grey7["at_threshold"], grey7["within_two_se"]) == (False, True)  # 60% against 75%, bound 55.6%
+    assert (grey4["at_threshold"], grey4["within_two_se"]) == (False, False)  # 55% against 90%, bound 76.6%
+    assert (swap["threshold"], swap["at_threshold"]) == (0.625, True)
+    assert checks.main([str(path), "--policy", "seed1"]) == 0
+    assert "| test families, general-7 | one | 12/20 | 75.0% | 55.6% | no | yes |" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        checks.main([str(path), "--policy", "nobody"])
+    assert "'nobody' has no column" in capsys.readouterr().err
 
 
 def test_refreezing_one_file_remakes_its_fixtures_and_leaves_the_others(tmp_path, monkeypatch):
