@@ -4,9 +4,17 @@ import pytest
 import torch
 
 from rearrange.modules import PlaceHead
+from rearrange.modules.backbones import PixelFeatures
 from rearrange.modules.config import OWN_GOALS, QNetConfig
 from rearrange.modules.goal_inputs import SubtractGoalMatch
-from rearrange.modules.own_goals import OWN_GOAL_PARTS, BestMatch, UncontestedMatch, blocking_cells
+from rearrange.modules.own_goals import (
+    OWN_GOAL_PARTS,
+    BestMatch,
+    UncontestedMatch,
+    UncontestedSimilarity,
+    blocking_cells,
+    free_goal_claimants,
+)
 from rearrange.modules.place_templates import LiftedTemplate
 
 SIZE, CELLS = 80, 16  # 5 heightmap pixels per feature cell
@@ -117,6 +125,52 @@ def test_an_object_on_a_look_alikes_goal_is_a_blocker_and_a_placed_one_is_not():
     assert blockers.sum() == 1  # nothing else: not the L, not the placed object
     # the margin decides: above the contest's 0.42 the blocker passes for placed
     assert not blocking_cells(*blocker_scene(), crop=3, num_rotations=4, margin=0.5, candidates=4).any()
+
+
+def claimant_scene():
+    """One colour (e0) on 16 x 16 cells. A bar of three cells belongs at (3, 8)-(3, 9)-(3, 10) and stands
+    diagonally at (10, 2)-(11, 3)-(12, 4), a turn none of the 4 orientations matches; a bar of two
+    cells stands on its goal at (3, 8)-(3, 9), its own goal (7, 12)-(8, 12) (upright) free; a
+    one-cell object stands at its goal (13, 12)."""
+    current, goal = torch.zeros(1, 4, CELLS, CELLS), torch.zeros(1, 4, CELLS, CELLS)
+    now = [(10, 2), (11, 3), (12, 4), (3, 8), (3, 9), (13, 12)]
+    then = [(3, 8), (3, 9), (3, 10), (7, 12), (8, 12), (13, 12)]
+    for cells, maps in ((now, current), (then, goal)):
+        for row, col in cells:
+            maps[0, :, row, col] = E[0]
+    return current, goal, current[:, 0] > 0, goal[:, 0] > 0
+
+
+def test_an_object_that_a_free_goal_shows_is_a_blocker_where_the_owner_is_turned():
+    """The three-cell goal window matched back: the two-cell bar standing on it matches it at 0.82, the
+    diagonal owner at 0.33, so ``blocking_cells`` takes the bar for placed. The free upright goal
+    matches the bar in full (1.0, turned by 90 degrees) and the diagonal owner at 0.5: the bar is a
+    claimant. The free cell (3, 10) next to the bar is left to the bar (its owner, a cell off), not
+    claimed for the one-cell object standing at its goal (0.71)."""
+    scene = claimant_scene()
+    assert not blocking_cells(*scene, crop=3, num_rotations=4, margin=0.05, candidates=6).any()
+    claimants = free_goal_claimants(*scene, crop=3, num_rotations=4, margin=0.05, candidates=6)
+    assert claimants[0].nonzero().tolist() == [[3, 8], [3, 9]]
+    # the margin decides: above the claim's 0.5 the bar passes for placed
+    assert not free_goal_claimants(*scene, crop=3, num_rotations=4, margin=0.6, candidates=6).any()
+
+
+def test_free_goal_claims_are_a_validated_config_value_and_reach_eq3():
+    pixels = {"features": "pixels"}
+    config = QNetConfig(eq3={"similarity": "pixel_heights", "uncontested": True, "free_goal_claims": True}, eq4=pixels)
+    assert config.eq3.free_goal_claims
+    with pytest.raises(ValueError, match="needs eq3.uncontested=True"):
+        QNetConfig(eq3={"similarity": "pixel_heights", "free_goal_claims": True}, eq4=pixels)
+    with pytest.raises(ValueError, match="eq3.free_goal_claims='yes'"):
+        QNetConfig(eq3={"similarity": "pixel_heights", "uncontested": True, "free_goal_claims": "yes"}, eq4=pixels)
+    current, goal, occupied_now, occupied_goal = claimant_scene()
+    blockers = {}
+    for claims in (False, True):
+        features = PixelFeatures(4, torch.device("cpu"))  # its stride: the tallest pixels, unused here
+        similarity = UncontestedSimilarity(None, features, 0.0, 4, 3, centred=False, free_goal_claims=claims)
+        tallest = (occupied_now.float().unsqueeze(1), occupied_goal.float().unsqueeze(1))
+        blockers[claims] = similarity.blockers(current[:, :1], current, goal, *tallest)
+    assert not blockers[False].any() and blockers[True][0, 0, 3, 8] == blockers[True][0, 0, 3, 9] == 1.0
 
 
 def test_eq3_keeps_the_features_of_a_blocker():

@@ -116,6 +116,10 @@ class Eq3Config:
             standing on a look-alike's goal is not taken for placed (``own_goals.UncontestedSimilarity``;
             needs a ``similarity`` other than ``"shared"`` and ``eq4.features="pixels"``; this project's
             lever). No weights depend on them.
+        free_goal_claims: with ``uncontested``, an object standing on goal cells is a blocker too where
+            a goal that nobody stands on shows it better, by more than ``uncontested_margin``, than
+            any object off the goals (``own_goals.free_goal_claimants``: the look-alike placed on
+            another's goal is aligned with that goal, the owner may not be; its own free goal shows it).
     """
 
     grasp: Switch = True
@@ -124,6 +128,7 @@ class Eq3Config:
     similarity: str = "shared"
     uncontested: bool = False
     uncontested_margin: float = 0.05
+    free_goal_claims: bool = False
 
     def __post_init__(self) -> None:
         self.grasp = _switch("eq3.grasp", self.grasp)
@@ -135,6 +140,10 @@ class Eq3Config:
         if self.uncontested and self.similarity == "shared":
             raise ValueError("eq3.uncontested=True needs an eq3.similarity of its own maps, not 'shared'")
         _non_negative_number("eq3.uncontested_margin", self.uncontested_margin)
+        if not isinstance(self.free_goal_claims, bool):
+            raise ValueError(f"eq3.free_goal_claims={self.free_goal_claims!r} must be True or False")
+        if self.free_goal_claims and not self.uncontested:
+            raise ValueError("eq3.free_goal_claims=True adds to Eq. 3's blockers: it needs eq3.uncontested=True")
 
 
 @dataclass

@@ -29,7 +29,9 @@ heightmaps, "the held object" the pixels the GRASP lifted (``correlation.lifted_
   where left out) and whether an own goal was found ([N] bool).
 - Eq. 3's blockers (``Eq3Config.uncontested``): ``UncontestedSimilarity`` wraps Eq. 3's similarity
   source and adds a map of the objects that stand where the goal shows another object in view
-  better (``blocking_cells``); Eq. 3's similarity is 0 on them.
+  better (``blocking_cells``) and, with ``Eq3Config.free_goal_claims``, of those that a goal nobody
+  stands on shows better than any object off the goals (``free_goal_claimants``); Eq. 3's
+  similarity is 0 on them.
 """
 
 from __future__ import annotations
@@ -197,7 +199,9 @@ class UncontestedSimilarity(nn.Module):
 
     The blockers (``blocking_cells``, in ``features``, Eq. 4's pooled heightmaps, of the current view
     and the goal) are objects standing where the goal shows another object in view better than
-    them by more than ``margin``: the GRASP head sees them as any misplaced object. The map is at
+    them by more than ``margin``: the GRASP head sees them as any misplaced object. With
+    ``free_goal_claims``, also objects standing on goal cells that a goal nobody stands on shows
+    better (``free_goal_claimants``). The map is at
     the inner maps' cells, 1 on a blocker's cells (0 beyond the map, so that a map turned with zero
     padding leaves the corners as they were).
     """
@@ -214,9 +218,11 @@ class UncontestedSimilarity(nn.Module):
         margin: float = 0.05,
         candidates: int = 12,
         centred: bool = True,
+        free_goal_claims: bool = False,
     ):
         super().__init__()
         self.inner, self.features = inner, features
+        self.free_goal_claims = free_goal_claims
         self.tallest = TallestPixels(features.stride)
         self.occupancy_height, self.num_rotations, self.crop_cells = occupancy_height, num_rotations, crop_cells
         self.margin, self.candidates = margin, candidates
@@ -246,16 +252,10 @@ class UncontestedSimilarity(nn.Module):
         occupied_now = tallest_now[:, 0] > self.occupancy_height
         occupied_goal = tallest_goal[:, 0] > self.occupancy_height
         current, goal = self.normalise(current), self.normalise(goal)
-        blockers = blocking_cells(
-            current,
-            goal,
-            occupied_now,
-            occupied_goal,
-            self.crop_cells,
-            self.num_rotations,
-            self.margin,
-            self.candidates,
-        )
+        views = (current, goal, occupied_now, occupied_goal, self.crop_cells, self.num_rotations)
+        blockers = blocking_cells(*views, self.margin, self.candidates)
+        if self.free_goal_claims:
+            blockers |= free_goal_claimants(*views, self.margin, self.candidates)
         size = similarity_maps.shape[-2:]
         return F.adaptive_max_pool2d(blockers.float().unsqueeze(1), size)
 
@@ -296,6 +296,20 @@ def _per_view(fn, *maps):
     return out.view(n, frames, *out.shape[1:])
 
 
+def next_goal_window(todo, current, goal, occupied_goal, crop: int, num_rotations: int):
+    """The cell of ``todo`` [B, h, w] (bool) most surrounded by others (an object's inside, where its
+    window holds it all) and its goal window, cut to the goal's occupied cells, matched back
+    (``match_back``) against ``current``: row, col [B] (0 where nothing is to do), active [B] bool
+    (something is), match [B, h, w]."""
+    width = current.shape[-1]
+    inside = F.avg_pool2d(todo.float().unsqueeze(1), 3, stride=1, padding=1)[:, 0] * todo
+    first = inside.flatten(1).argmax(dim=1)
+    row, col = first // width, first % width
+    masks = sample_patches(occupied_goal.float().unsqueeze(1), row.float(), col.float(), crop, [0.0])[:, 0]
+    match = match_back(goal, current, row.float(), col.float(), (masks > 0.5).float(), num_rotations)
+    return row, col, todo.flatten(1).any(dim=1), match
+
+
 STANDING_RADIUS = 2  # cells: windows this close to a goal window's cell are the object standing there
 
 
@@ -311,20 +325,13 @@ def blocking_cells(
     elsewhere (more than half a template away). Contested: the occupied cells within half a template are a blocker's. Either
     way those cells are covered.
     """
-    width = current.shape[-1]
     half = crop // 2
     todo = occupied_now & occupied_goal
     blockers = torch.zeros_like(todo)
     for _ in range(candidates):
         if not bool(todo.any()):
             break
-        # the cell most surrounded by others to do: an object's inside, where its window holds it all
-        inside = F.avg_pool2d(todo.float().unsqueeze(1), 3, stride=1, padding=1)[:, 0] * todo
-        first = inside.flatten(1).argmax(dim=1)  # [B]; samples with nothing to do give cell 0
-        row, col = first // width, first % width
-        active = todo.flatten(1).any(dim=1)
-        masks = sample_patches(occupied_goal.float().unsqueeze(1), row.float(), col.float(), crop, [0.0])[:, 0]
-        match = match_back(goal, current, row.float(), col.float(), (masks > 0.5).float(), num_rotations)
+        row, col, active, match = next_goal_window(todo, current, goal, occupied_goal, crop, num_rotations)
         region = square_around(row, col, half, current.shape[-2:]) & occupied_now
         standing = region_best(match, square_around(row, col, STANDING_RADIUS, current.shape[-2:]))
         other = region_best(match, occupied_now & ~square_around(row, col, half, current.shape[-2:]))
@@ -332,6 +339,43 @@ def blocking_cells(
         blockers |= contested.view(-1, 1, 1) & region
         todo &= ~(active.view(-1, 1, 1) & region)
     return blockers
+
+
+def free_goal_claimants(
+    current, goal, occupied_now, occupied_goal, crop: int, num_rotations: int, margin: float, candidates: int
+) -> torch.Tensor:
+    """Cells of objects standing on a goal that a free goal shows better than any object off the goals:
+    [B, h, w] bool.
+
+    ``blocking_cells`` asks, of a goal window with an object on it, whether another object matches it
+    better; an object placed on a look-alike's goal there is aligned with that window (it was placed
+    to match it) and the owner, turned anywhere, may not be. This asks the other way round, of a goal
+    window that nobody stands on (occupied in the goal, not now): in turn, up to ``candidates`` times,
+    the first such cell no earlier turn covered (the one most surrounded by others), its goal window
+    matched back (``match_back``) against the current view. If an object standing on goal cells
+    matches it better, by more than ``margin``, than every object off the goal cells, that object's
+    goal is this free one and it is a blocker where it stands. Not an object within
+    ``STANDING_RADIUS`` cells of the free window's cell: that is its owner, a little off its goal.
+    """
+    width = current.shape[-1]
+    half = crop // 2
+    on_goals, off_goals = occupied_now & occupied_goal, occupied_now & ~occupied_goal
+    todo = occupied_goal & ~occupied_now
+    claimants = torch.zeros_like(todo)
+    for _ in range(candidates):
+        if not bool(todo.any()):
+            break
+        row, col, active, match = next_goal_window(todo, current, goal, occupied_goal, crop, num_rotations)
+        near = square_around(row, col, STANDING_RADIUS, current.shape[-2:])
+        standing = torch.where(on_goals & ~near, match, match.new_tensor(-1.0)).flatten(1)
+        best_standing, best_cell = standing.amax(dim=1), standing.argmax(dim=1)
+        owner_nearby = region_best(match, near & occupied_now)
+        off = region_best(match, off_goals & ~near)
+        claimed = active & (best_standing > torch.maximum(off, owner_nearby) + margin)
+        claim_row, claim_col = best_cell // width, best_cell % width
+        claimants |= claimed.view(-1, 1, 1) & square_around(claim_row, claim_col, half, current.shape[-2:]) & on_goals
+        todo &= ~(active.view(-1, 1, 1) & square_around(row, col, half, current.shape[-2:]) & occupied_goal)
+    return claimants
 
 
 def _best(eq4) -> BestMatch:

@@ -127,6 +127,7 @@ class RearrangeQNetwork(nn.Module):
                 config.eq4.crop_cells,
                 config.eq3.uncontested_margin,
                 centred=config.centre_correlations,
+                free_goal_claims=config.eq3.free_goal_claims,
             )
         self.goal_cache = FeatureCache()
         self.grasp_cache = FeatureCache()

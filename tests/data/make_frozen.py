@@ -92,6 +92,7 @@ ADDED_SINCE_FROZEN = {
     ("model", "eq4", "own_goal_margin"): 0.05,
     ("model", "eq3", "uncontested"): False,
     ("model", "eq3", "uncontested_margin"): 0.05,
+    ("model", "eq3", "free_goal_claims"): False,
 }
 
 
