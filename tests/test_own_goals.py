@@ -143,16 +143,33 @@ def claimant_scene():
 
 def test_an_object_that_a_free_goal_shows_is_a_blocker_where_the_owner_is_turned():
     """The three-cell goal window matched back: the two-cell bar standing on it matches it at 0.82, the
-    diagonal owner at 0.33, so ``blocking_cells`` takes the bar for placed. The free upright goal
-    matches the bar in full (1.0, turned by 90 degrees) and the diagonal owner at 0.5: the bar is a
-    claimant. The free cell (3, 10) next to the bar is left to the bar (its owner, a cell off), not
-    claimed for the one-cell object standing at its goal (0.71)."""
+    diagonal owner at 0.58, so ``blocking_cells`` takes the bar for placed. The free upright goal
+    matches the bar in full (1.0, turned by 90 degrees), better than the goal under it (0.82) and
+    than the diagonal owner (0.5): the bar is a claimant. The free cell (3, 10) next to the bar is
+    left to the bar (its owner, a cell off), not claimed for the one-cell object at its goal."""
     scene = claimant_scene()
-    assert not blocking_cells(*scene, crop=3, num_rotations=4, margin=0.05, candidates=6).any()
-    claimants = free_goal_claimants(*scene, crop=3, num_rotations=4, margin=0.05, candidates=6)
+    assert not blocking_cells(*scene, crop=5, num_rotations=4, margin=0.05, candidates=6).any()
+    claimants = free_goal_claimants(*scene, crop=5, num_rotations=4, margin=0.05, candidates=6)
     assert claimants[0].nonzero().tolist() == [[3, 8], [3, 9]]
-    # the margin decides: above the claim's 0.5 the bar passes for placed
-    assert not free_goal_claimants(*scene, crop=3, num_rotations=4, margin=0.6, candidates=6).any()
+    # the margin decides: below the bar's lead over the owner (0.5) it is claimed, above not
+    assert free_goal_claimants(*scene, crop=5, num_rotations=4, margin=0.45, candidates=6).any()
+    assert not free_goal_claimants(*scene, crop=5, num_rotations=4, margin=0.55, candidates=6).any()
+
+
+def test_an_object_at_its_own_goal_is_not_claimed_by_a_look_alikes_free_goal():
+    """A one-cell object at its goal (13, 12) and its look-alike's free goal (8, 12), seen a little
+    off (0.9 e0 + 0.1 e3); the look-alike stands off the goals, seen differently (0.8 e0 + 0.6 e1).
+    The free goal matches the placed object better (0.99) than its owner (0.79), but worse than the
+    goal under it (1.0): not claimed. Without that comparison (no standing matches) it would be."""
+    current, goal = torch.zeros(1, 4, CELLS, CELLS), torch.zeros(1, 4, CELLS, CELLS)
+    current[0, :, 13, 12] = goal[0, :, 13, 12] = E[0]
+    goal[0, :, 8, 12] = 0.9 * E[0] + 0.1 * E[3]
+    current[0, :, 10, 3] = 0.8 * E[0] + 0.6 * E[1]
+    scene = (current, goal, current.norm(dim=1) > 0, goal.norm(dim=1) > 0)
+    settings = dict(crop=5, num_rotations=4, margin=0.05, candidates=6)
+    assert not free_goal_claimants(*scene, **settings).any()
+    unknown = torch.full((1, CELLS, CELLS), -1.0)
+    assert free_goal_claimants(*scene, **settings, standing_matches=unknown)[0].nonzero().tolist() == [[13, 12]]
 
 
 def test_free_goal_claims_are_a_validated_config_value_and_reach_eq3():
@@ -167,7 +184,7 @@ def test_free_goal_claims_are_a_validated_config_value_and_reach_eq3():
     blockers = {}
     for claims in (False, True):
         features = PixelFeatures(4, torch.device("cpu"))  # its stride: the tallest pixels, unused here
-        similarity = UncontestedSimilarity(None, features, 0.0, 4, 3, centred=False, free_goal_claims=claims)
+        similarity = UncontestedSimilarity(None, features, 0.0, 4, 5, centred=False, free_goal_claims=claims)
         tallest = (occupied_now.float().unsqueeze(1), occupied_goal.float().unsqueeze(1))
         blockers[claims] = similarity.blockers(current[:, :1], current, goal, *tallest)
     assert not blockers[False].any() and blockers[True][0, 0, 3, 8] == blockers[True][0, 0, 3, 9] == 1.0

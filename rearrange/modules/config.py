@@ -118,8 +118,9 @@ class Eq3Config:
             lever). No weights depend on them.
         free_goal_claims: with ``uncontested``, an object standing on goal cells is a blocker too where
             a goal that nobody stands on shows it better, by more than ``uncontested_margin``, than
-            any object off the goals (``own_goals.free_goal_claimants``: the look-alike placed on
-            another's goal is aligned with that goal, the owner may not be; its own free goal shows it).
+            any object off the goals, and better than the goal under it shows it
+            (``own_goals.free_goal_claimants``: the look-alike placed on another's goal is aligned
+            with that goal, the owner may not be; its own free goal shows it).
     """
 
     grasp: Switch = True

@@ -253,9 +253,9 @@ class UncontestedSimilarity(nn.Module):
         occupied_goal = tallest_goal[:, 0] > self.occupancy_height
         current, goal = self.normalise(current), self.normalise(goal)
         views = (current, goal, occupied_now, occupied_goal, self.crop_cells, self.num_rotations)
-        blockers = blocking_cells(*views, self.margin, self.candidates)
+        blockers, standing_matches = contested_cells(*views, self.margin, self.candidates)
         if self.free_goal_claims:
-            blockers |= free_goal_claimants(*views, self.margin, self.candidates)
+            blockers |= free_goal_claimants(*views, self.margin, self.candidates, standing_matches)
         size = similarity_maps.shape[-2:]
         return F.adaptive_max_pool2d(blockers.float().unsqueeze(1), size)
 
@@ -322,12 +322,19 @@ def blocking_cells(
     turn covered (the one most surrounded by others, an object's inside): its goal window (cut to the
     goal's occupied cells, ``match_back``) against the current view, on the object there (windows
     within ``STANDING_RADIUS`` cells, as a placed object may be off its goal by that much) and
-    elsewhere (more than half a template away). Contested: the occupied cells within half a template are a blocker's. Either
-    way those cells are covered.
+    elsewhere (more than half a template away). Contested: the occupied cells within half a template
+    are a blocker's. Either way those cells are covered.
     """
+    return contested_cells(current, goal, occupied_now, occupied_goal, crop, num_rotations, margin, candidates)[0]
+
+
+def contested_cells(current, goal, occupied_now, occupied_goal, crop, num_rotations, margin, candidates):
+    """``blocking_cells``' blockers [B, h, w] bool and, on each covered object's cells, how well the
+    goal window under it matches it (its ``standing`` match; -1 where none was computed) [B, h, w]."""
     half = crop // 2
     todo = occupied_now & occupied_goal
     blockers = torch.zeros_like(todo)
+    standing_matches = torch.full(todo.shape, -1.0, device=current.device)
     for _ in range(candidates):
         if not bool(todo.any()):
             break
@@ -337,12 +344,22 @@ def blocking_cells(
         other = region_best(match, occupied_now & ~square_around(row, col, half, current.shape[-2:]))
         contested = active & (other > standing + margin)
         blockers |= contested.view(-1, 1, 1) & region
-        todo &= ~(active.view(-1, 1, 1) & region)
-    return blockers
+        covered = active.view(-1, 1, 1) & region
+        standing_matches = torch.where(covered, standing.view(-1, 1, 1), standing_matches)
+        todo &= ~covered
+    return blockers, standing_matches
 
 
 def free_goal_claimants(
-    current, goal, occupied_now, occupied_goal, crop: int, num_rotations: int, margin: float, candidates: int
+    current,
+    goal,
+    occupied_now,
+    occupied_goal,
+    crop: int,
+    num_rotations: int,
+    margin: float,
+    candidates: int,
+    standing_matches: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Cells of objects standing on a goal that a free goal shows better than any object off the goals:
     [B, h, w] bool.
@@ -355,7 +372,10 @@ def free_goal_claimants(
     matched back (``match_back``) against the current view. If an object standing on goal cells
     matches it better, by more than ``margin``, than every object off the goal cells, that object's
     goal is this free one and it is a blocker where it stands. Not an object within
-    ``STANDING_RADIUS`` cells of the free window's cell: that is its owner, a little off its goal.
+    ``STANDING_RADIUS`` cells of the free window's cell: that is its owner, a little off its goal;
+    and not one that matches the free window no better than the goal window under it
+    (``standing_matches``, ``contested_cells``' map: computed here if not given), as an object at
+    its own goal does.
     """
     width = current.shape[-1]
     half = crop // 2
@@ -364,12 +384,16 @@ def free_goal_claimants(
     claimants = torch.zeros_like(todo)
     if not bool(on_goals.any()):  # nobody stands on a goal (as at an episode's start): no claimant
         return claimants
+    if standing_matches is None:
+        views = (current, goal, occupied_now, occupied_goal, crop, num_rotations, margin, candidates)
+        standing_matches = contested_cells(*views)[1]
     for _ in range(candidates):
         if not bool(todo.any()):
             break
         row, col, active, match = next_goal_window(todo, current, goal, occupied_goal, crop, num_rotations)
         near = square_around(row, col, STANDING_RADIUS, current.shape[-2:])
-        standing = torch.where(on_goals & ~near, match, match.new_tensor(-1.0)).flatten(1)
+        eligible = on_goals & ~near & (match > standing_matches)
+        standing = torch.where(eligible, match, match.new_tensor(-1.0)).flatten(1)
         best_standing, best_cell = standing.amax(dim=1), standing.argmax(dim=1)
         owner_nearby = region_best(match, near & occupied_now)
         off = region_best(match, off_goals & ~near)
