@@ -30,8 +30,8 @@ heightmaps, "the held object" the pixels the GRASP lifted (``correlation.lifted_
 - Eq. 3's blockers (``Eq3Config.uncontested``): ``UncontestedSimilarity`` wraps Eq. 3's similarity
   source and adds a map of the objects that stand where the goal shows another object in view
   better (``blocking_cells``) and, with ``Eq3Config.free_goal_claims``, of those that a goal nobody
-  stands on shows better than any object off the goals (``free_goal_claimants``); Eq. 3's
-  similarity is 0 on them.
+  stands on shows better than any object off the goals and than the goal under them
+  (``free_goal_claimants``); Eq. 3's similarity is 0 on them.
 """
 
 from __future__ import annotations
@@ -201,7 +201,7 @@ class UncontestedSimilarity(nn.Module):
     and the goal) are objects standing where the goal shows another object in view better than
     them by more than ``margin``: the GRASP head sees them as any misplaced object. With
     ``free_goal_claims``, also objects standing on goal cells that a goal nobody stands on shows
-    better (``free_goal_claimants``). The map is at
+    better than the goal under them and than any object off the goals (``free_goal_claimants``). The map is at
     the inner maps' cells, 1 on a blocker's cells (0 beyond the map, so that a map turned with zero
     padding leaves the corners as they were).
     """
@@ -361,8 +361,8 @@ def free_goal_claimants(
     candidates: int,
     standing_matches: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """Cells of objects standing on a goal that a free goal shows better than any object off the goals:
-    [B, h, w] bool.
+    """Cells of objects standing on a goal that a free goal shows better than any object off the goals
+    and than the goal under them: [B, h, w] bool.
 
     ``blocking_cells`` asks, of a goal window with an object on it, whether another object matches it
     better; an object placed on a look-alike's goal there is aligned with that window (it was placed
@@ -392,9 +392,9 @@ def free_goal_claimants(
             break
         row, col, active, match = next_goal_window(todo, current, goal, occupied_goal, crop, num_rotations)
         near = square_around(row, col, STANDING_RADIUS, current.shape[-2:])
-        eligible = on_goals & ~near & (match > standing_matches)
-        standing = torch.where(eligible, match, match.new_tensor(-1.0)).flatten(1)
-        best_standing, best_cell = standing.amax(dim=1), standing.argmax(dim=1)
+        eligible = on_goals & ~near & (match > standing_matches)  # the home check
+        claiming = torch.where(eligible, match, match.new_tensor(-1.0)).flatten(1)
+        best_standing, best_cell = claiming.amax(dim=1), claiming.argmax(dim=1)
         owner_nearby = region_best(match, near & occupied_now)
         off = region_best(match, off_goals & ~near)
         claimed = active & (best_standing > torch.maximum(off, owner_nearby) + margin)
