@@ -156,6 +156,28 @@ def test_an_object_that_a_free_goal_shows_is_a_blocker_where_the_owner_is_turned
     assert not free_goal_claimants(*scene, crop=5, num_rotations=4, margin=0.55, candidates=6).any()
 
 
+def test_blockers_and_claims_turn_with_the_view():
+    """What ``eq3.blocker_frames="first"`` relies on (``own_goals._per_view``): on a view turned by
+    quarter turns, the blockers and the claims are those of the view as it is, turned."""
+    for part, scene, crop in ((blocking_cells, blocker_scene(), 3), (free_goal_claimants, claimant_scene(), 5)):
+        settings = dict(crop=crop, num_rotations=4, margin=0.05, candidates=6)
+        found = part(*scene, **settings)
+        assert found.any()  # the comparison sees a blocker, a claim
+        for turns in (1, 2, 3):
+            turned = [torch.rot90(m, turns, dims=(-2, -1)) for m in scene]
+            assert torch.equal(part(*turned, **settings), torch.rot90(found, turns, dims=(-2, -1)))
+
+
+def test_blocker_frames_is_a_validated_config_value():
+    eq3 = {"similarity": "pixel_heights", "uncontested": True}
+    pixels = {"features": "pixels"}
+    assert QNetConfig(eq3={**eq3, "blocker_frames": "first"}, eq4=pixels, mode="fast").eq3.blocker_frames == "first"
+    with pytest.raises(ValueError, match="needs mode='fast'"):
+        QNetConfig(eq3={**eq3, "blocker_frames": "first"}, eq4=pixels, mode="faithful")
+    with pytest.raises(ValueError, match="eq3.blocker_frames"):
+        QNetConfig(eq3={**eq3, "blocker_frames": "some"}, eq4=pixels, mode="fast")
+
+
 def test_an_object_at_its_own_goal_is_not_claimed_by_a_look_alikes_free_goal():
     """A one-cell object at its goal (13, 12) and its look-alike's free goal (8, 12), seen a little
     off (0.9 e0 + 0.1 e3); the look-alike stands off the goals, seen differently (0.8 e0 + 0.6 e1).

@@ -45,6 +45,7 @@ PIXEL_STRIDES = (2, 4, 8, 16, 32)  # what PixelFeatures may pool over (it has no
 COLOUR_LEVELS = (2, 3, 4, 5, 6)  # PixelFeatures' colour kernels per RGB axis: 6 gives 216 prototypes, sigma 0.1
 PLACE_VALUES = ("eq4", "learned")  # rearrange.modules.place_values.PLACE_VALUE_PARTS
 OWN_GOALS = ("best", "uncontested")  # rearrange.modules.own_goals.OWN_GOAL_PARTS
+BLOCKER_FRAMES = ("each", "first")  # rearrange.modules.own_goals.UncontestedSimilarity
 HEIGHT_LEVELS = (3, 4, 5, 7, 9, 13)  # PixelFeatures' height kernels from 0 to 6 cm: 7 gives 1 cm apart, sigma 5 mm
 
 Switch = Union[bool, str]
@@ -121,6 +122,11 @@ class Eq3Config:
             any object off the goals, and better than the goal under it shows it
             (``own_goals.free_goal_claimants``: the look-alike placed on another's goal is aligned
             with that goal, the owner may not be; its own free goal shows it).
+        blocker_frames: where a decision finds the blockers (and claims), one of ``BLOCKER_FRAMES``:
+            ``"each"``, in each of its F frames' own turned view; ``"first"``, in frame 0's, turned
+            into the others (needs ``mode="fast"``: quarter-turn frames), a fraction of the cost;
+            frames can then differ from ``"each"`` where the candidates' order breaks a tie
+            differently. The executed values of training compute each frame's own either way.
     """
 
     grasp: Switch = True
@@ -130,6 +136,7 @@ class Eq3Config:
     uncontested: bool = False
     uncontested_margin: float = 0.05
     free_goal_claims: bool = False
+    blocker_frames: str = "each"
 
     def __post_init__(self) -> None:
         self.grasp = _switch("eq3.grasp", self.grasp)
@@ -145,6 +152,7 @@ class Eq3Config:
             raise ValueError(f"eq3.free_goal_claims={self.free_goal_claims!r} must be True or False")
         if self.free_goal_claims and not self.uncontested:
             raise ValueError("eq3.free_goal_claims=True adds to Eq. 3's blockers: it needs eq3.uncontested=True")
+        _one_of("eq3.blocker_frames", self.blocker_frames, BLOCKER_FRAMES)
 
 
 @dataclass
@@ -370,6 +378,11 @@ class QNetConfig:
         self.eq4 = _section("eq4", self.eq4)
         self._check_choices()
         self._check_rotations_and_heads()
+        if self.eq3.blocker_frames == "first" and self.mode != "fast":
+            raise ValueError(
+                f"eq3.blocker_frames='first' turns frame 0's blockers into the others by quarter turns: it "
+                f"needs mode='fast', not {self.mode!r}"
+            )
         if self.eq3.uncontested and self.eq4.features != "pixels":
             raise ValueError(
                 f"eq3.uncontested=True matches goal windows back in Eq. 4's pooled heightmaps: it needs "

@@ -36,6 +36,7 @@ heightmaps, "the held object" the pixels the GRASP lifted (``correlation.lifted_
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -44,7 +45,7 @@ from torch import nn
 
 from rearrange.modules.correlation import FEATURE_NORMALISATIONS, template_similarity
 from rearrange.modules.feature_cache import FeatureCache
-from rearrange.modules.rotations import RotationFrames, rotation_angles, sample_patches
+from rearrange.modules.rotations import RotationFrames, rotate, rotation_angles, sample_patches
 
 
 @dataclass(frozen=True)
@@ -201,7 +202,9 @@ class UncontestedSimilarity(nn.Module):
     and the goal) are objects standing where the goal shows another object in view better than
     them by more than ``margin``: the GRASP head sees them as any misplaced object. With
     ``free_goal_claims``, also objects standing on goal cells that a goal nobody stands on shows
-    better than the goal under them and than any object off the goals (``free_goal_claimants``). The map is at
+    better than the goal under them and than any object off the goals (``free_goal_claimants``).
+    ``first_frame_turned``: a decision finds them in its frame 0 and turns the map into the other
+    frames (``Eq3Config.blocker_frames="first"``). The map is at
     the inner maps' cells, 1 on a blocker's cells (0 beyond the map, so that a map turned with zero
     padding leaves the corners as they were).
     """
@@ -219,10 +222,11 @@ class UncontestedSimilarity(nn.Module):
         candidates: int = 12,
         centred: bool = True,
         free_goal_claims: bool = False,
+        first_frame_turned: bool = False,
     ):
         super().__init__()
         self.inner, self.features = inner, features
-        self.free_goal_claims = free_goal_claims
+        self.free_goal_claims, self.first_frame_turned = free_goal_claims, first_frame_turned
         self.tallest = TallestPixels(features.stride)
         self.occupancy_height, self.num_rotations, self.crop_cells = occupancy_height, num_rotations, crop_cells
         self.margin, self.candidates = margin, candidates
@@ -244,7 +248,7 @@ class UncontestedSimilarity(nn.Module):
             compute(self.tallest, "current", None),
             compute(self.tallest, "goal", self.tallest_goal_cache),
         )
-        return maps + [_per_view(self.blockers, maps[0], *views)]
+        return maps + [_per_view(self.blockers, maps[0], *views, first_frame_turned=self.first_frame_turned)]
 
     def blockers(self, similarity_maps, current, goal, tallest_now, tallest_goal) -> torch.Tensor:
         """[B, C', h, w] (the inner current maps: the output's size), features [B, C, h', w'] and their
@@ -285,13 +289,19 @@ class TallestPixels(nn.Module):
         return F.max_pool2d(depth, self.stride)
 
 
-def _per_view(fn, *maps):
-    """``fn`` on flat [B, ...] maps, for ``forward``'s [N, F, ...] maps and ``executed_values``' (maps, rows)."""
+def _per_view(fn, *maps, first_frame_turned: bool = False):
+    """``fn`` on flat [B, ...] maps, for ``forward``'s [N, F, ...] maps and ``executed_values``' (maps, rows).
+
+    ``first_frame_turned``: ``forward``'s frames are the view turned by -2 pi f / F in quarter turns
+    (the fast mode); ``fn`` runs on frame 0 alone and its [N, C, h, w] map is turned into the others."""
     if isinstance(maps[0], tuple):
         if maps[0][0] is None:  # no view of the batch needs Eq. 3's maps
             return maps[0]
         return fn(*(m[0] for m in maps)), maps[0][1]
     n, frames = maps[0].shape[:2]
+    if first_frame_turned:
+        first = fn(*(m[:, 0] for m in maps))
+        return torch.stack([rotate(first, -2 * math.pi * f / frames) for f in range(frames)], dim=1)
     out = fn(*(m.flatten(0, 1) for m in maps))
     return out.view(n, frames, *out.shape[1:])
 

@@ -128,6 +128,7 @@ class RearrangeQNetwork(nn.Module):
                 config.eq3.uncontested_margin,
                 centred=config.centre_correlations,
                 free_goal_claims=config.eq3.free_goal_claims,
+                first_frame_turned=config.eq3.blocker_frames == "first",
             )
         self.goal_cache = FeatureCache()
         self.grasp_cache = FeatureCache()
