@@ -14,6 +14,8 @@ model:
   eq3:
     similarity: pixel_heights        # Eq. 3 on the pooled heightmaps, heights as kernel responses (rows 8; generalisation)
     uncontested: true                # an object standing on a look-alike's goal is a blocker ("Whose goal is it")
+    free_goal_claims: true           # ... and so is one that a free goal claims ("Free goals claim their objects")
+    blocker_frames: first            # ... found once per decision and turned with the view (same section)
   eq4:
     outside_forbidden: true          # Eq. 4 counts the cells beyond the workspace as occupied (row 10)
     pixel_stride: 4                  # Eq. 4 on 4 x 4-pixel (1.4 cm) cells instead of the trunks' 8 x 8 (row 14)

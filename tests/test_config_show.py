@@ -40,6 +40,8 @@ def test_config_show_applies_overrides_and_diffs_against_a_base(capsys, monkeypa
         "env.num_objects_max",
         "env.rewards.push_harmful",
         "env.rewards.push_idle",
+        "model.eq3.blocker_frames",
+        "model.eq3.free_goal_claims",
         "model.eq3.similarity",
         "model.eq3.uncontested",
         "model.eq4.colour_levels",
