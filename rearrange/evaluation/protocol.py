@@ -11,6 +11,7 @@ object count and ``--seed``.
 from __future__ import annotations
 
 import json
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -326,7 +327,8 @@ def _plot_failure_causes(ax, results: dict, names: list[str], label: str):
         bottom += share
     ax.set_xticks(np.arange(len(names)), names, rotation=20)
     ax.set_ylim(0, 105)
-    ax.set_title(f"failed episodes by cause, {label} (%)")
+    # the label on lines of its own: a policy file's label is longer than the panel is wide
+    ax.set_title("failed episodes by cause (%)\n" + "\n".join(textwrap.wrap(label, 60)), fontsize=10)
     ax.grid(axis="y", alpha=0.3)
     if bottom.any():
         ax.legend(fontsize=7, loc="upper left")
