@@ -24,6 +24,7 @@ import argparse
 import json
 import math
 import shlex
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -51,10 +52,18 @@ def policy_name(policy: str) -> str:
     return Path(policy).stem if policy not in ("shipped", "oracle", "random") else policy
 
 
+def executable(name: str) -> str:
+    """``name`` on PATH, else beside this Python (a virtual environment that is not activated)."""
+    found = shutil.which(name) or shutil.which(name, path=str(Path(sys.executable).parent))
+    if found is None:
+        raise SystemExit(f"{name!r} is neither on PATH nor beside {sys.executable}: install the package first")
+    return found
+
+
 def run(command: list[str], log: Path) -> None:
     print("$ " + shlex.join(command), flush=True)
     with log.open("w") as out:
-        status = subprocess.run(command, stdout=out, stderr=subprocess.STDOUT).returncode
+        status = subprocess.run([executable(command[0]), *command[1:]], stdout=out, stderr=subprocess.STDOUT).returncode
     if status:
         raise SystemExit(f"{shlex.join(command)} failed ({status}); see {log}")
 

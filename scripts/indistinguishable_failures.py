@@ -13,10 +13,10 @@ A file is a ``protocol.json`` (``rearrange eval --protocol``) or one setting's `
 from __future__ import annotations
 
 import itertools
-import json
 import sys
 
 from rearrange.envs.config import EnvConfig
+from rearrange.evaluation.protocol import read_results
 
 TOLERANCE_M = 0.003
 
@@ -27,20 +27,7 @@ def indistinguishable(a, b) -> bool:
 
 def count(path: str) -> dict:
     """{setting: (failed episodes, of them with an indistinguishable misplaced pair)}."""
-    report = json.loads(open(path).read())
-    if "results" in report:
-        results = report["results"]
-    else:  # one setting's eval: its env settings are under "config"
-        config = report["config"]
-        name = f"{config['scenario']}-{config['num_objects']}"
-        results = {
-            name: {
-                "scenario": config["scenario"],
-                "num_objects": config["num_objects"],
-                "shapes": config["shapes"],
-                "records": report["records"],
-            }
-        }
+    results = read_results(path)
     counts = {}
     for name, result in results.items():
         env = EnvConfig(scenario=result["scenario"], num_objects=result["num_objects"], shapes=result["shapes"])

@@ -1,5 +1,5 @@
-"""The scripts that make the docs' result tables: the generalisation table's cells and the frozen
-fixtures made again for one experiment file."""
+"""The scripts that make the docs' result tables: the generalisation table's cells, two evaluations
+compared episode by episode, and the frozen fixtures made again for one experiment file."""
 
 import json
 import shutil
@@ -13,6 +13,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "scripts"))
 sys.path.insert(0, str(REPO / "tests" / "data"))
 try:
+    import compare_episodes as compare
     import generalisation_checks as checks
     import generalisation_table as table
     import make_frozen as frozen
@@ -102,6 +103,54 @@ def test_the_checks_hold_each_cell_to_its_threshold_and_its_two_standard_error_b
     with pytest.raises(SystemExit):
         checks.main([str(path), "--policy", "nobody"])
     assert "'nobody' has no column" in capsys.readouterr().err
+
+
+def _records(completed: dict[int, bool]) -> list[dict]:
+    return [{"scenario_seed": seed, "completed": done} for seed, done in completed.items()]
+
+
+def test_two_evaluations_pair_episode_by_episode_across_protocol_and_single_setting_files(tmp_path, capsys):
+    first, second = tmp_path / "a", tmp_path / "b"
+    for root, general4, swap in (
+        (first, {1: True, 2: False, 3: False, 4: True}, {7: False, 8: True}),
+        (second, {1: True, 2: True, 3: True, 4: False}, {7: True, 8: True, 9: True}),
+    ):
+        (root / "random").mkdir(parents=True)
+        results = {"general-4": {"records": _records(general4)}, "swap-3": {"records": _records(swap)}}
+        (root / "random" / "protocol.json").write_text(json.dumps({"label": "x", "results": results}))
+        one = {"config": {"scenario": "general", "num_objects": 7}, "records": _records({5: False, 6: True})}
+        (root / "one").mkdir()
+        (root / "one" / "general-7.json").write_text(json.dumps(one))
+    (second / "one" / "log.txt").write_text("not results")
+    rows = {r["cell"]: r for r in compare.compare(first, second)}
+    assert rows["random/protocol / general-4"] == {
+        "cell": "random/protocol / general-4",
+        "episodes": 4,
+        "first": 2,
+        "second": 3,
+        "gained": 2,
+        "lost": 1,
+        "unpaired": 0,
+        "p_one_sided": 0.5,
+    }
+    assert (rows["random/protocol / swap-3"]["episodes"], rows["random/protocol / swap-3"]["unpaired"]) == (2, 1)
+    assert rows["one/general-7 / general-7"]["gained"] == rows["one/general-7 / general-7"]["lost"] == 0
+    total = rows["total"]
+    assert (total["episodes"], total["gained"], total["lost"]) == (8, 3, 1)
+    assert total["p_one_sided"] == pytest.approx(5 / 16)  # P(at least 3 of 4 fair flips)
+    assert compare.main([str(first), str(second)]) == 0
+    assert "| total | 8 (1 unpaired left out) | 4 | 6 | 3 | 1 | 0.31 |" in capsys.readouterr().out
+
+
+def test_evaluations_of_other_seeds_or_settings_do_not_compare(tmp_path):
+    for name, seed in (("a.json", 1), ("b.json", 2)):
+        report = {"config": {"scenario": "general", "num_objects": 4}, "records": _records({seed: True})}
+        (tmp_path / name).write_text(json.dumps(report))
+    rows = compare.compare(tmp_path / "a.json", tmp_path / "b.json")
+    assert rows[0]["episodes"] == 0 and rows[0]["unpaired"] == 2
+    (tmp_path / "c.json").write_text(json.dumps({"config": {"scenario": "swap", "num_objects": 3}, "records": []}))
+    with pytest.raises(SystemExit, match="share no"):
+        compare.compare(tmp_path / "a.json", tmp_path / "c.json")
 
 
 def test_refreezing_one_file_remakes_its_fixtures_and_leaves_the_others(tmp_path, monkeypatch):

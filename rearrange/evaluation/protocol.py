@@ -344,3 +344,19 @@ def write_report(results: dict, out_dir: Path, label: str, reference: dict | Non
     paths["markdown"].write_text(markdown_report(results, label, reference))
     plot_report(results, paths["plot"], label, reference)
     return paths
+
+
+def read_results(path: Path) -> dict:
+    """The settings of a results file, {setting: summary with its ``records``}: a ``protocol.json``
+    (``write_report``) as written, or one ``rearrange eval --out`` file as its one setting, named as
+    the protocol names it (``general-4``; ``scenes`` for scene files), with the scenario, object count
+    and shapes that its config played."""
+    report = json.loads(Path(path).read_text())
+    if "results" in report:
+        return report["results"]
+    if "records" not in report:
+        raise ValueError(f"{path}: neither a protocol.json nor a `rearrange eval --out` file (no results, no records)")
+    config = report["config"]
+    name = "scenes" if config.get("scenes") else f"{config['scenario']}-{config['num_objects']}"
+    played = {key: config.get(key) for key in ("scenario", "num_objects", "shapes", "seed")}
+    return {name: {**played, **{k: v for k, v in report.items() if k not in ("policy", "trained_on", "config")}}}
