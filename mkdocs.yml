@@ -27,6 +27,7 @@ nav:
   - Scene files: scenes.md
   - Paper to code: paper-to-code.md
   - Reproduction: reproduction.md
+  - Earlier recipes: history.md
   - Ablations: ablations.md
   - Scaling out: scaling.md
   - Reusing the modules: reuse.md

@@ -22,7 +22,7 @@ model:
     crop_cells: 5                    # ... with a 5-cell (7 cm) template (row 14)
     colour_levels: 6                 # colour as kernel responses to 216 prototype colours (row 20)
     template: outlined               # the pixels the GRASP lifted, ringed by bare table (rows 15, 21)
-    height_levels: 7                 # heights as kernel responses too (generalisation: one-colour scenes)
+    height_levels: 13                # heights as kernel responses too, 5 mm apart (generalisation; "Finer height kernels in Eq. 4")
     own_goal: uncontested            # the own goal is the best match the held object owns ("Whose goal is it")
     occupancy_weight: 2.0            # another's goal costs more than a look-alike's match earns ("Whose goal is it")
 policy:
