@@ -12,7 +12,6 @@ pair by (file, setting, scenario seed); those only one side played are left out 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
@@ -20,28 +19,24 @@ from pathlib import Path
 from rearrange.evaluation.protocol import read_results
 
 
-def results_files(root: Path) -> dict[str, Path]:
-    """{key: results file}: ``root`` itself, or every JSON under it that holds results or records."""
-    if root.is_file():
-        return {"": root}
-    if not root.is_dir():
-        raise SystemExit(f"{root}: no such results file or folder")
-    files = {}
-    for path in sorted(root.rglob("*.json")):
-        try:
-            report = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError):
-            continue
-        if isinstance(report, dict) and ("results" in report or "records" in report):
-            files[str(path.relative_to(root).with_suffix(""))] = path
-    return files
-
-
 def completions(root: Path) -> dict[tuple[str, str], dict[int, bool]]:
-    """{(file key, setting): {scenario seed: completed}} of every results file of ``root``."""
+    """{(file key, setting): {scenario seed: completed}}: ``root`` itself (key ""), or every results
+    file under it, keyed by its path inside it (other JSON files, e.g. a table.json, are passed over)."""
+    if root.is_file():
+        files = {"": root}
+    elif root.is_dir():
+        files = {str(path.relative_to(root).with_suffix("")): path for path in sorted(root.rglob("*.json"))}
+    else:
+        raise SystemExit(f"{root}: no such results file or folder")
     out = {}
-    for key, path in results_files(root).items():
-        for setting, summary in read_results(path).items():
+    for key, path in files.items():
+        try:
+            results = read_results(path)
+        except ValueError:  # not a results file (JSONDecodeError is a ValueError too)
+            if key == "":
+                raise
+            continue
+        for setting, summary in results.items():
             out[(key, setting)] = {r["scenario_seed"]: bool(r["completed"]) for r in summary["records"]}
     return out
 

@@ -121,7 +121,7 @@ def test_two_evaluations_pair_episode_by_episode_across_protocol_and_single_sett
         one = {"config": {"scenario": "general", "num_objects": 7}, "records": _records({5: False, 6: True})}
         (root / "one").mkdir()
         (root / "one" / "general-7.json").write_text(json.dumps(one))
-    (second / "one" / "log.txt").write_text("not results")
+    (second / "table.json").write_text(json.dumps({"rows": []}))  # a JSON that holds no results is passed over
     rows = {r["cell"]: r for r in compare.compare(first, second)}
     assert rows["random/protocol / general-4"] == {
         "cell": "random/protocol / general-4",
