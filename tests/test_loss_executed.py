@@ -258,16 +258,18 @@ def test_the_executed_maps_plan_groups_actions_by_the_map_they_read():
     assert shared["correlated"] == {(1, 0)} and shared["goal"] == {(1, 0), (2, 0), (2, 1)}
 
 
-@pytest.mark.parametrize("free_goal_claims,blocker_frames", [(False, "each"), (True, "each"), (True, "first")])
-def test_executed_values_equal_the_full_maps_with_the_uncontested_parts(free_goal_claims, blocker_frames):
-    """Eq. 3's blockers (with and without free-goal claims; found in each frame, or in frame 0 and
-    turned: the executed values find each frame's own) and Eq. 4's uncontested own goal
+@pytest.mark.parametrize(
+    "free_goal_claims,claimants,blocker_frames",
+    [(False, "standing", "each"), (True, "standing", "each"), (True, "standing", "first"), (True, "anywhere", "each")],
+)
+def test_executed_values_equal_the_full_maps_with_the_uncontested_parts(free_goal_claims, claimants, blocker_frames):
+    """Eq. 3's blockers (with and without free-goal claims, of either rule; found in each frame, or in
+    frame 0 and turned: the executed values find each frame's own) and Eq. 4's uncontested own goal
     (``rearrange.modules.own_goals``) on both paths."""
     size, num_rotations = 32, 8
     settings = dict(mode="fast", fast_frames=4, feature_stride=8)
-    eq3 = dict(
-        similarity="pixel_heights", uncontested=True, free_goal_claims=free_goal_claims, blocker_frames=blocker_frames
-    )
+    eq3 = dict(similarity="pixel_heights", uncontested=True, free_goal_claims=free_goal_claims)
+    eq3.update(claimants=claimants, blocker_frames=blocker_frames)
     eq4 = dict(features="pixels", pixel_stride=4, crop_cells=3, template="outlined", own_goal="uncontested")
     net = with_bn_statistics(qnet(num_rotations, eq3=eq3, eq4=eq4, **settings))
     executed = [(PUSH, 3, 5, 30), (GRASP, 5, 16, 17), (PLACE, 6, 12, 20), (GRASP, 0, 31, 0)]

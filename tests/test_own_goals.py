@@ -8,12 +8,15 @@ from rearrange.modules.backbones import PixelFeatures
 from rearrange.modules.config import OWN_GOALS, QNetConfig
 from rearrange.modules.goal_inputs import SubtractGoalMatch
 from rearrange.modules.own_goals import (
+    CLAIM_RULES,
     OWN_GOAL_PARTS,
     BestMatch,
     UncontestedMatch,
     UncontestedSimilarity,
+    best_beyond,
     blocking_cells,
     free_goal_claimants,
+    free_goal_owners,
 )
 from rearrange.modules.place_templates import LiftedTemplate
 
@@ -159,7 +162,8 @@ def test_an_object_that_a_free_goal_shows_is_a_blocker_where_the_owner_is_turned
 def test_blockers_and_claims_turn_with_the_view():
     """What ``eq3.blocker_frames="first"`` relies on (``own_goals._per_view``): on a view turned by
     quarter turns, the blockers and the claims are those of the view as it is, turned."""
-    for part, scene, crop in ((blocking_cells, blocker_scene(), 3), (free_goal_claimants, claimant_scene(), 5)):
+    parts = ((blocking_cells, blocker_scene(), 3), (free_goal_claimants, claimant_scene(), 5))
+    for part, scene, crop in (*parts, (free_goal_owners, beside_scene(), 5), (free_goal_owners, claimant_scene(), 5)):
         settings = dict(crop=crop, num_rotations=4, margin=0.05, candidates=6)
         found = part(*scene, **settings)
         assert found.any()  # the comparison sees a blocker, a claim
@@ -206,10 +210,75 @@ def test_free_goal_claims_are_a_validated_config_value_and_reach_eq3():
     blockers = {}
     for claims in (False, True):
         features = PixelFeatures(4, torch.device("cpu"))  # its stride: the tallest pixels, unused here
-        similarity = UncontestedSimilarity(None, features, 0.0, 4, 5, centred=False, free_goal_claims=claims)
+        rule = CLAIM_RULES[config.eq3.claimants] if claims else None
+        similarity = UncontestedSimilarity(None, features, 0.0, 4, 5, centred=False, claims=rule)
         tallest = (occupied_now.float().unsqueeze(1), occupied_goal.float().unsqueeze(1))
         blockers[claims] = similarity.blockers(current[:, :1], current, goal, *tallest)
     assert not blockers[False].any() and blockers[True][0, 0, 3, 8] == blockers[True][0, 0, 3, 9] == 1.0
+
+
+def beside_scene():
+    """One colour (e0) on 16 x 16 cells. A bar of two cells belongs at (10, 11)-(10, 12) (free) and
+    stands at (3, 4)-(3, 5), off every goal cell, beside the goal of a one-cell object that stands at
+    it, (3, 7); a second one-cell object stands at its goal (12, 3)."""
+    current, goal = torch.zeros(1, 4, CELLS, CELLS), torch.zeros(1, 4, CELLS, CELLS)
+    now, then = [(3, 4), (3, 5), (3, 7), (12, 3)], [(10, 11), (10, 12), (3, 7), (12, 3)]
+    for cells, maps in ((now, current), (then, goal)):
+        for row, col in cells:
+            maps[0, :, row, col] = E[0]
+    return current, goal, current[:, 0] > 0, goal[:, 0] > 0
+
+
+def test_a_free_goal_claims_its_object_beside_a_look_alikes_goal_only_with_the_anywhere_rule():
+    """The bar stands on no goal cell: ``free_goal_claimants`` never looks at it. The free goal window
+    matched back matches the bar in full (1.0) and each one-cell object at 0.71 (one of its two cells
+    and the ring): ``free_goal_owners`` claims the bar's two cells, and not the placed one-cell object
+    beside it (within half a template), which matches its own goal window better than the free one."""
+    settings = dict(crop=5, num_rotations=4, margin=0.05, candidates=6)
+    assert not free_goal_claimants(*beside_scene(), **settings).any()
+    claimants = free_goal_owners(*beside_scene(), **settings)
+    assert claimants[0].nonzero().tolist() == [[3, 4], [3, 5]]
+    # the margin decides: below the bar's lead over the one-cell objects it is claimed, above not
+    lead = 1.0 - 0.71
+    assert free_goal_owners(*beside_scene(), **{**settings, "margin": lead - 0.05}).any()
+    assert not free_goal_owners(*beside_scene(), **{**settings, "margin": lead + 0.05}).any()
+
+
+def test_the_anywhere_rule_claims_no_object_the_free_goal_shows_no_better_than_another():
+    """Two bars alike, both off the goals: the free goal shows each as well (a tie): neither is claimed.
+    And an object at its own goal is not claimed by a look-alike's free goal (the home check)."""
+    current, goal, occupied_now, occupied_goal = beside_scene()
+    current[0, :, 7, 1] = current[0, :, 7, 2] = E[0]  # a second bar, as the first
+    settings = dict(crop=5, num_rotations=4, margin=0.05, candidates=6)
+    assert not free_goal_owners(current, goal, current[:, 0] > 0, occupied_goal, **settings).any()
+    current, goal = torch.zeros(1, 4, CELLS, CELLS), torch.zeros(1, 4, CELLS, CELLS)
+    current[0, :, 13, 12] = goal[0, :, 13, 12] = E[0]
+    goal[0, :, 8, 12] = 0.9 * E[0] + 0.1 * E[3]
+    current[0, :, 10, 3] = 0.8 * E[0] + 0.6 * E[1]
+    claimants = free_goal_owners(current, goal, current.norm(dim=1) > 0, goal.norm(dim=1) > 0, **settings)
+    assert not claimants[0, 13, 12]
+
+
+def test_best_beyond_is_the_best_value_more_than_a_radius_away():
+    values = torch.rand(2, 7, 9, generator=torch.Generator().manual_seed(0)) * 2 - 1
+    expected = torch.full_like(values, -1.0)
+    for b, i, j in torch.cartesian_prod(torch.arange(2), torch.arange(7), torch.arange(9)).tolist():
+        rows, cols = torch.meshgrid(torch.arange(7), torch.arange(9), indexing="ij")
+        beyond = torch.maximum((rows - i).abs(), (cols - j).abs()) > 2
+        expected[b, i, j] = values[b][beyond].max()
+    torch.testing.assert_close(best_beyond(values, 2), expected)
+    assert (best_beyond(values, 8) == -1).all()  # nothing is more than 8 cells away on 7 x 9
+
+
+def test_claimants_is_a_validated_config_value():
+    eq3 = {"similarity": "pixel_heights", "uncontested": True, "free_goal_claims": True}
+    pixels = {"features": "pixels"}
+    assert QNetConfig(eq3=eq3, eq4=pixels).eq3.claimants == "standing"
+    assert QNetConfig(eq3={**eq3, "claimants": "anywhere"}, eq4=pixels).eq3.claimants == "anywhere"
+    with pytest.raises(ValueError, match="eq3.claimants='everyone' is not supported"):
+        QNetConfig(eq3={**eq3, "claimants": "everyone"}, eq4=pixels)
+    with pytest.raises(ValueError, match="needs eq3.free_goal_claims=True"):
+        QNetConfig(eq3={**eq3, "free_goal_claims": False, "claimants": "anywhere"}, eq4=pixels)
 
 
 def test_eq3_keeps_the_features_of_a_blocker():

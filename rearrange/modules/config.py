@@ -46,6 +46,7 @@ COLOUR_LEVELS = (2, 3, 4, 5, 6)  # PixelFeatures' colour kernels per RGB axis: 6
 PLACE_VALUES = ("eq4", "learned")  # rearrange.modules.place_values.PLACE_VALUE_PARTS
 OWN_GOALS = ("best", "uncontested")  # rearrange.modules.own_goals.OWN_GOAL_PARTS
 BLOCKER_FRAMES = ("each", "first")  # rearrange.modules.own_goals.UncontestedSimilarity
+CLAIMANTS = ("standing", "anywhere")  # rearrange.modules.own_goals.CLAIM_RULES
 HEIGHT_LEVELS = (3, 4, 5, 7, 9, 13)  # PixelFeatures' height kernels from 0 to 6 cm: 7 gives 1 cm apart, sigma 5 mm
 
 Switch = Union[bool, str]
@@ -122,6 +123,12 @@ class Eq3Config:
             any object off the goals, and better than the goal under it shows it
             (``own_goals.free_goal_claimants``: the look-alike placed on another's goal is aligned
             with that goal, the owner may not be; its own free goal shows it).
+        claimants: which objects a free goal may claim, one of ``CLAIMANTS``
+            (``own_goals.CLAIM_RULES``): ``"standing"``, those standing on goal cells (as above);
+            ``"anywhere"``, whichever object in view it shows best, by the margin over every other
+            (``own_goals.free_goal_owners``: an object beside a look-alike's goal, or across its edge,
+            looks placed to Eq. 3's window and stands on no goal cell of its own). Needs
+            ``free_goal_claims``. No weights depend on it.
         blocker_frames: where a decision finds the blockers (and claims), one of ``BLOCKER_FRAMES``:
             ``"each"``, in each of its F frames' own turned view; ``"first"``, in frame 0's, turned
             into the others (needs ``mode="fast"``: quarter-turn frames), a fraction of the cost;
@@ -136,6 +143,7 @@ class Eq3Config:
     uncontested: bool = False
     uncontested_margin: float = 0.05
     free_goal_claims: bool = False
+    claimants: str = "standing"
     blocker_frames: str = "each"
 
     def __post_init__(self) -> None:
@@ -152,6 +160,11 @@ class Eq3Config:
             raise ValueError(f"eq3.free_goal_claims={self.free_goal_claims!r} must be True or False")
         if self.free_goal_claims and not self.uncontested:
             raise ValueError("eq3.free_goal_claims=True adds to Eq. 3's blockers: it needs eq3.uncontested=True")
+        _one_of("eq3.claimants", self.claimants, CLAIMANTS)
+        if self.claimants != "standing" and not self.free_goal_claims:
+            raise ValueError(
+                f"eq3.claimants={self.claimants!r} says whom free goals claim: it needs eq3.free_goal_claims=True"
+            )
         _one_of("eq3.blocker_frames", self.blocker_frames, BLOCKER_FRAMES)
 
 

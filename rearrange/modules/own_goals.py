@@ -30,8 +30,8 @@ heightmaps, "the held object" the pixels the GRASP lifted (``correlation.lifted_
 - Eq. 3's blockers (``Eq3Config.uncontested``): ``UncontestedSimilarity`` wraps Eq. 3's similarity
   source and adds a map of the objects that stand where the goal shows another object in view
   better (``blocking_cells``) and, with ``Eq3Config.free_goal_claims``, of those that a goal nobody
-  stands on shows better than any object off the goals and than the goal under them
-  (``free_goal_claimants``); Eq. 3's similarity is 0 on them.
+  stands on claims (``CLAIM_RULES``: ``free_goal_claimants``, of the objects standing on goal cells,
+  or ``free_goal_owners``, of any object in view); Eq. 3's similarity is 0 on them.
 """
 
 from __future__ import annotations
@@ -201,9 +201,8 @@ class UncontestedSimilarity(nn.Module):
     The blockers (``blocking_cells``, in ``features``, Eq. 4's pooled heightmaps, of the current view
     and the goal) are objects standing where the goal shows another object in view better than
     them by more than ``margin``: the GRASP head sees them as any misplaced object. With
-    ``free_goal_claims``, also objects standing on goal cells that a goal nobody stands on shows
-    better than the goal under them and than any object off the goals (``free_goal_claimants``).
-    ``first_frame_turned``: a decision finds them in its frame 0 and turns the map into the other
+    ``claims`` (a rule of ``CLAIM_RULES``, or None), also the objects that a goal nobody stands on
+    claims. ``first_frame_turned``: a decision finds them in its frame 0 and turns the map into the other
     frames (``Eq3Config.blocker_frames="first"``). The map is at
     the inner maps' cells, 1 on a blocker's cells (0 beyond the map, so that a map turned with zero
     padding leaves the corners as they were).
@@ -221,12 +220,12 @@ class UncontestedSimilarity(nn.Module):
         margin: float = 0.05,
         candidates: int = 12,
         centred: bool = True,
-        free_goal_claims: bool = False,
+        claims=None,
         first_frame_turned: bool = False,
     ):
         super().__init__()
         self.inner, self.features = inner, features
-        self.free_goal_claims, self.first_frame_turned = free_goal_claims, first_frame_turned
+        self.claims, self.first_frame_turned = claims, first_frame_turned
         self.tallest = TallestPixels(features.stride)
         self.occupancy_height, self.num_rotations, self.crop_cells = occupancy_height, num_rotations, crop_cells
         self.margin, self.candidates = margin, candidates
@@ -258,8 +257,8 @@ class UncontestedSimilarity(nn.Module):
         current, goal = self.normalise(current), self.normalise(goal)
         views = (current, goal, occupied_now, occupied_goal, self.crop_cells, self.num_rotations)
         blockers, standing_matches = contested_cells(*views, self.margin, self.candidates)
-        if self.free_goal_claims:
-            blockers |= free_goal_claimants(*views, self.margin, self.candidates, standing_matches)
+        if self.claims is not None:
+            blockers |= self.claims(*views, self.margin, self.candidates, standing_matches)
         size = similarity_maps.shape[-2:]
         return F.adaptive_max_pool2d(blockers.float().unsqueeze(1), size)
 
@@ -321,6 +320,7 @@ def next_goal_window(todo, current, goal, occupied_goal, crop: int, num_rotation
 
 
 STANDING_RADIUS = 2  # cells: windows this close to a goal window's cell are the object standing there
+TIE = 1e-6  # matches this close to the best are as good
 
 
 def blocking_cells(
@@ -412,6 +412,77 @@ def free_goal_claimants(
         claimants |= claimed.view(-1, 1, 1) & square_around(claim_row, claim_col, half, current.shape[-2:]) & on_goals
         todo &= ~(active.view(-1, 1, 1) & square_around(row, col, half, current.shape[-2:]) & occupied_goal)
     return claimants
+
+
+def free_goal_owners(
+    current,
+    goal,
+    occupied_now,
+    occupied_goal,
+    crop: int,
+    num_rotations: int,
+    margin: float,
+    candidates: int,
+    standing_matches: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """Cells of the object, wherever it stands, that a free goal shows better than every other: [B, h, w] bool.
+
+    ``free_goal_claimants`` looks for a free goal's object among those standing on goal cells only,
+    leaving the others to Eq. 3, under which the goal shows bare table. But Eq. 3 matches within a
+    window of cells: an object beside a look-alike's goal, or across its edge, looks placed, and its
+    best-matching cells are off the goal cells, where ``free_goal_claimants`` does not look. Here, in
+    turn, up to ``candidates`` times, the first free goal cell no earlier turn covered (the one most
+    surrounded by others) has its goal window matched back (``match_back``) against the current view;
+    its claimant is the best-matching cell beyond ``STANDING_RADIUS`` of it (not its owner, a little off)
+    that passes the home check (it matches the free window better than the goal window under it does,
+    ``standing_matches``; -1 off the goals). Claimed when it leads, by more than ``margin``, every cell
+    more than half a template from it (another object) and the owner nearby: the occupied cells
+    within half a template of it that pass the home check too are a blocker's (not a placed
+    neighbour's).
+    """
+    size, half = current.shape[-2:], crop // 2
+    todo = occupied_goal & ~occupied_now
+    claimants = torch.zeros_like(todo)
+    if standing_matches is None:
+        views = (current, goal, occupied_now, occupied_goal, crop, num_rotations, margin, candidates)
+        standing_matches = contested_cells(*views)[1]
+    for _ in range(candidates):
+        if not bool(todo.any()):
+            break
+        row, col, active, match = next_goal_window(todo, current, goal, occupied_goal, crop, num_rotations)
+        near = square_around(row, col, STANDING_RADIUS, size)
+        eligible = occupied_now & ~near & (match > standing_matches)  # the home check
+        claiming = torch.where(eligible, match, match.new_tensor(-1.0))
+        best = claiming.flatten(1).amax(dim=1).view(-1, 1, 1)
+        # every best cell (cells can tie: a turned view would break the tie elsewhere) against the
+        # objects beyond half a template of it; a tie between two objects is no lead
+        rivals = best_beyond(torch.where(occupied_now & ~near, match, match.new_tensor(-1.0)), half)
+        owner_nearby = region_best(match, near & occupied_now).view(-1, 1, 1)
+        leads = (claiming >= best - TIE) & (best > torch.maximum(rivals, owner_nearby) + margin)
+        its_cells = F.max_pool2d(leads.float().unsqueeze(1), 2 * half + 1, stride=1, padding=half)[:, 0] > 0
+        claimants |= active.view(-1, 1, 1) & its_cells & eligible
+        todo &= ~(active.view(-1, 1, 1) & square_around(row, col, half, size) & occupied_goal)
+    return claimants
+
+
+def best_beyond(values: torch.Tensor, radius: int) -> torch.Tensor:
+    """At each cell, the largest of ``values`` [B, h, w] over the cells more than ``radius`` away from
+    it (Chebyshev): [B, h, w], -1 where there are none. The cells beyond a square are the rows above
+    and below it and the columns left and right of it: running maxima of the rows' and columns' best."""
+    rows, cols = values.amax(dim=2), values.amax(dim=1)  # [B, h], [B, w]
+
+    def beyond(line: torch.Tensor) -> torch.Tensor:  # [B, n] -> [B, n]: the best more than radius before or after
+        n = line.shape[1]
+        floor = line.new_full((line.shape[0], radius + 1), -1.0)
+        before = torch.cat([floor, line.cummax(dim=1).values], dim=1)[:, :n]
+        after = torch.cat([line.flip(1).cummax(dim=1).values.flip(1), floor], dim=1)[:, radius + 1 :]
+        return torch.maximum(before, after)
+
+    return torch.maximum(beyond(rows)[:, :, None], beyond(cols)[:, None, :])
+
+
+CLAIM_RULES = {"standing": free_goal_claimants, "anywhere": free_goal_owners}
+"""``Eq3Config.claimants`` -> which objects a free goal may claim (``UncontestedSimilarity``'s ``claims``)."""
 
 
 def _best(eq4) -> BestMatch:
