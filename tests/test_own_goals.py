@@ -244,6 +244,17 @@ def test_a_free_goal_claims_its_object_beside_a_look_alikes_goal_only_with_the_a
     assert not free_goal_owners(*beside_scene(), **{**settings, "margin": lead + 0.05}).any()
 
 
+def test_the_anywhere_rule_claims_an_object_seen_a_little_off_beside_a_placed_one():
+    """The bar seen a little off (0.98 e0 + 0.2 e1, as a turned view would) matches its free goal
+    below 1, less well than the placed one-cell object matches its own goal window: both of the bar's
+    cells are still claimed (the home check asks it only of objects on goal cells)."""
+    current, goal, occupied_now, occupied_goal = beside_scene()
+    current[0, :, 3, 4] = current[0, :, 3, 5] = 0.98 * E[0] + 0.2 * E[1]
+    settings = dict(crop=5, num_rotations=4, margin=0.05, candidates=6)
+    claimants = free_goal_owners(current, goal, occupied_now, occupied_goal, **settings)
+    assert claimants[0].nonzero().tolist() == [[3, 4], [3, 5]]
+
+
 def test_the_anywhere_rule_claims_no_object_the_free_goal_shows_no_better_than_another():
     """Two bars alike, both off the goals: the free goal shows each as well (a tie): neither is claimed.
     And an object at its own goal is not claimed by a look-alike's free goal (the home check)."""

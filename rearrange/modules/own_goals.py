@@ -434,8 +434,8 @@ def free_goal_owners(
     turn, up to ``candidates`` times, the first free goal cell no earlier turn covered (the one most
     surrounded by others) has its goal window matched back (``match_back``) against the current view;
     its claimant is the best-matching cell beyond ``STANDING_RADIUS`` of it (not its owner, a little off)
-    that passes the home check (it matches the free window better than the goal window under it does,
-    ``standing_matches``; -1 off the goals). Claimed when it leads, by more than ``margin``, every cell
+    that passes the home check where it stands on goal cells (it matches the free window better than
+    the goal window under it does, ``standing_matches``). Claimed when it leads, by more than ``margin``, every cell
     more than half a template from it (another object) and the owner nearby: the occupied cells
     within half a template of it that pass the home check too are a blocker's (not a placed
     neighbour's).
@@ -451,7 +451,9 @@ def free_goal_owners(
             break
         row, col, active, match = next_goal_window(todo, current, goal, occupied_goal, crop, num_rotations)
         near = square_around(row, col, STANDING_RADIUS, size)
-        eligible = occupied_now & ~near & (match > standing_matches)  # the home check
+        # the home check, on goal cells only: ``contested_cells`` also writes a placed object's standing
+        # match on the off-goal cells within half a template of it, a neighbour's cells among them
+        eligible = occupied_now & ~near & (~occupied_goal | (match > standing_matches))
         claiming = torch.where(eligible, match, match.new_tensor(-1.0))
         best = claiming.flatten(1).amax(dim=1).view(-1, 1, 1)
         # every best cell (cells can tie: a turned view would break the tie elsewhere) against the
