@@ -13,6 +13,7 @@ from torch import nn
 
 from rearrange.envs.actions import Primitive, encode_action
 from rearrange.modules import ExecutedValueNetwork, RearrangeQNet
+from rearrange.modules.own_goals import free_goal_claimants, free_goal_owners
 from rearrange.objectives import RearrangementLoss
 from rearrange.testing import random_transition
 
@@ -277,6 +278,8 @@ def test_executed_values_equal_the_full_maps_with_the_uncontested_parts(free_goa
     actions = torch.tensor([encode_action(p, k, i, j, num_rotations, size, size) for p, k, i, j in executed])
     blockers = []
     source = net.module.eq3_similarity
+    rule = {"standing": free_goal_claimants, "anywhere": free_goal_owners}[claimants]
+    assert source.claims is (rule if free_goal_claims else None)  # the config's rule reaches Eq. 3
     real = source.blockers
     source.blockers = lambda *maps: blockers.append(real(*maps)) or blockers[-1]
     with torch.no_grad():
