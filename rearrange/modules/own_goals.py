@@ -390,18 +390,12 @@ def free_goal_claimants(
     width = current.shape[-1]
     half = crop // 2
     on_goals, off_goals = occupied_now & occupied_goal, occupied_now & ~occupied_goal
-    todo = occupied_goal & ~occupied_now
-    claimants = torch.zeros_like(todo)
+    claimants = torch.zeros_like(on_goals)
     if not bool(on_goals.any()):  # nobody stands on a goal (as at an episode's start): no claimant
         return claimants
-    if standing_matches is None:
-        views = (current, goal, occupied_now, occupied_goal, crop, num_rotations, margin, candidates)
-        standing_matches = contested_cells(*views)[1]
-    for _ in range(candidates):
-        if not bool(todo.any()):
-            break
-        row, col, active, match = next_goal_window(todo, current, goal, occupied_goal, crop, num_rotations)
-        near = square_around(row, col, STANDING_RADIUS, current.shape[-2:])
+    views = (current, goal, occupied_now, occupied_goal, crop, num_rotations)
+    standing_matches = _standing_matches(standing_matches, views, margin, candidates)
+    for active, match, near in free_goal_windows(*views, candidates):
         eligible = on_goals & ~near & (match > standing_matches)  # the home check
         claiming = torch.where(eligible, match, match.new_tensor(-1.0)).flatten(1)
         best_standing, best_cell = claiming.amax(dim=1), claiming.argmax(dim=1)
@@ -410,8 +404,28 @@ def free_goal_claimants(
         claimed = active & (best_standing > torch.maximum(off, owner_nearby) + margin)
         claim_row, claim_col = best_cell // width, best_cell % width
         claimants |= claimed.view(-1, 1, 1) & square_around(claim_row, claim_col, half, current.shape[-2:]) & on_goals
-        todo &= ~(active.view(-1, 1, 1) & square_around(row, col, half, current.shape[-2:]) & occupied_goal)
     return claimants
+
+
+def free_goal_windows(current, goal, occupied_now, occupied_goal, crop: int, num_rotations: int, candidates: int):
+    """The free goal windows in turn, as the claim rules ask them: up to ``candidates`` times, the first
+    cell occupied in the goal and not now that no earlier turn covered (``next_goal_window``), its goal
+    window matched back against the current view. Yields active [B] bool (a window was left), match
+    [B, h, w] and the cells within ``STANDING_RADIUS`` of the window's cell [B, h, w] bool (its owner,
+    a little off); the cells of the goal within half a template of it are covered for the next turn."""
+    size, half = current.shape[-2:], crop // 2
+    todo = occupied_goal & ~occupied_now
+    for _ in range(candidates):
+        if not bool(todo.any()):
+            return
+        row, col, active, match = next_goal_window(todo, current, goal, occupied_goal, crop, num_rotations)
+        yield active, match, square_around(row, col, STANDING_RADIUS, size)
+        todo &= ~(active.view(-1, 1, 1) & square_around(row, col, half, size) & occupied_goal)
+
+
+def _standing_matches(standing_matches, views, margin: float, candidates: int) -> torch.Tensor:
+    """``standing_matches`` as given, else ``contested_cells``' map of them on ``views``."""
+    return standing_matches if standing_matches is not None else contested_cells(*views, margin, candidates)[1]
 
 
 def free_goal_owners(
@@ -440,17 +454,11 @@ def free_goal_owners(
     within half a template of it that pass the home check too are a blocker's (not a placed
     neighbour's).
     """
-    size, half = current.shape[-2:], crop // 2
-    todo = occupied_goal & ~occupied_now
-    claimants = torch.zeros_like(todo)
-    if standing_matches is None:
-        views = (current, goal, occupied_now, occupied_goal, crop, num_rotations, margin, candidates)
-        standing_matches = contested_cells(*views)[1]
-    for _ in range(candidates):
-        if not bool(todo.any()):
-            break
-        row, col, active, match = next_goal_window(todo, current, goal, occupied_goal, crop, num_rotations)
-        near = square_around(row, col, STANDING_RADIUS, size)
+    half = crop // 2
+    claimants = torch.zeros_like(occupied_now)
+    views = (current, goal, occupied_now, occupied_goal, crop, num_rotations)
+    standing_matches = _standing_matches(standing_matches, views, margin, candidates)
+    for active, match, near in free_goal_windows(*views, candidates):
         # the home check, on goal cells only: ``contested_cells`` also writes a placed object's standing
         # match on the off-goal cells within half a template of it, a neighbour's cells among them
         eligible = occupied_now & ~near & (~occupied_goal | (match > standing_matches))
@@ -463,7 +471,6 @@ def free_goal_owners(
         leads = (claiming >= best - TIE) & (best > torch.maximum(rivals, owner_nearby) + margin)
         its_cells = F.max_pool2d(leads.float().unsqueeze(1), 2 * half + 1, stride=1, padding=half)[:, 0] > 0
         claimants |= active.view(-1, 1, 1) & its_cells & eligible
-        todo &= ~(active.view(-1, 1, 1) & square_around(row, col, half, size) & occupied_goal)
     return claimants
 
 
