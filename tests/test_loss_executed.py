@@ -13,7 +13,7 @@ from torch import nn
 
 from rearrange.envs.actions import Primitive, encode_action
 from rearrange.modules import ExecutedValueNetwork, RearrangeQNet
-from rearrange.modules.own_goals import free_goal_claimants, free_goal_owners
+from rearrange.modules.own_goals import any_rival, free_goal_claimants, free_goal_owners, preferring_rivals
 from rearrange.objectives import RearrangementLoss
 from rearrange.testing import random_transition
 
@@ -260,17 +260,25 @@ def test_the_executed_maps_plan_groups_actions_by_the_map_they_read():
 
 
 @pytest.mark.parametrize(
-    "free_goal_claims,claimants,blocker_frames",
-    [(False, "standing", "each"), (True, "standing", "each"), (True, "standing", "first"), (True, "anywhere", "each")],
+    "free_goal_claims,claimants,blocker_frames,rivals",
+    [
+        (False, "standing", "each", "anyone"),
+        (True, "standing", "each", "anyone"),
+        (True, "standing", "first", "anyone"),
+        (True, "anywhere", "each", "anyone"),
+        (True, "standing", "first", "preferring"),
+    ],
 )
-def test_executed_values_equal_the_full_maps_with_the_uncontested_parts(free_goal_claims, claimants, blocker_frames):
+def test_executed_values_equal_the_full_maps_with_the_uncontested_parts(
+    free_goal_claims, claimants, blocker_frames, rivals
+):
     """Eq. 3's blockers (with and without free-goal claims, of either rule; found in each frame, or in
-    frame 0 and turned: the executed values find each frame's own) and Eq. 4's uncontested own goal
-    (``rearrange.modules.own_goals``) on both paths."""
+    frame 0 and turned: the executed values find each frame's own; with either rival rule) and Eq. 4's
+    uncontested own goal (``rearrange.modules.own_goals``) on both paths."""
     size, num_rotations = 32, 8
     settings = dict(mode="fast", fast_frames=4, feature_stride=8)
     eq3 = dict(similarity="pixel_heights", uncontested=True, free_goal_claims=free_goal_claims)
-    eq3.update(claimants=claimants, blocker_frames=blocker_frames)
+    eq3.update(claimants=claimants, blocker_frames=blocker_frames, rivals=rivals)
     eq4 = dict(features="pixels", pixel_stride=4, crop_cells=3, template="outlined", own_goal="uncontested")
     net = with_bn_statistics(qnet(num_rotations, eq3=eq3, eq4=eq4, **settings))
     executed = [(PUSH, 3, 5, 30), (GRASP, 5, 16, 17), (PLACE, 6, 12, 20), (GRASP, 0, 31, 0)]
@@ -280,6 +288,7 @@ def test_executed_values_equal_the_full_maps_with_the_uncontested_parts(free_goa
     source = net.module.eq3_similarity
     rule = {"standing": free_goal_claimants, "anywhere": free_goal_owners}[claimants]
     assert source.claims is (rule if free_goal_claims else None)  # the config's rule reaches Eq. 3
+    assert source.rivals is {"anyone": any_rival, "preferring": preferring_rivals}[rivals]
     real = source.blockers
     source.blockers = lambda *maps: blockers.append(real(*maps)) or blockers[-1]
     with torch.no_grad():

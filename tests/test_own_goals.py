@@ -1,5 +1,7 @@
 """Eq. 4's own-goal parts (rearrange.modules.own_goals) on a constructed one-colour scene."""
 
+import functools
+
 import pytest
 import torch
 
@@ -10,6 +12,7 @@ from rearrange.modules.goal_inputs import SubtractGoalMatch
 from rearrange.modules.own_goals import (
     CLAIM_RULES,
     OWN_GOAL_PARTS,
+    RIVAL_RULES,
     BestMatch,
     UncontestedMatch,
     UncontestedSimilarity,
@@ -162,8 +165,14 @@ def test_an_object_that_a_free_goal_shows_is_a_blocker_where_the_owner_is_turned
 def test_blockers_and_claims_turn_with_the_view():
     """What ``eq3.blocker_frames="first"`` relies on (``own_goals._per_view``): on a view turned by
     quarter turns, the blockers and the claims are those of the view as it is, turned."""
+    preferring = functools.partial(blocking_cells, rivals=RIVAL_RULES["preferring"])
     parts = ((blocking_cells, blocker_scene(), 3), (free_goal_claimants, claimant_scene(), 5))
-    for part, scene, crop in (*parts, (free_goal_owners, beside_scene(), 5), (free_goal_owners, claimant_scene(), 5)):
+    others = (
+        (free_goal_owners, beside_scene(), 5),
+        (free_goal_owners, claimant_scene(), 5),
+        (preferring, blocker_scene(), 3),
+    )
+    for part, scene, crop in (*parts, *others):
         settings = dict(crop=crop, num_rotations=4, margin=0.05, candidates=6)
         found = part(*scene, **settings)
         assert found.any()  # the comparison sees a blocker, a claim
@@ -290,6 +299,54 @@ def test_claimants_is_a_validated_config_value():
         QNetConfig(eq3={**eq3, "claimants": "everyone"}, eq4=pixels)
     with pytest.raises(ValueError, match="needs eq3.free_goal_claims=True"):
         QNetConfig(eq3={**eq3, "free_goal_claims": False, "claimants": "anywhere"}, eq4=pixels)
+
+
+def off_pose_scene():
+    """One colour (e0) on 16 x 16 cells. A two-cell bar stands at its goal (3, 4)-(3, 5), seen off its
+    pose (0.6 e0 + 0.8 e1, as a PLACE turned by a whole step leaves it); a three-cell bar belongs at
+    (7, 10)-(9, 10) (free, upright) and stands at (11, 2)-(11, 4)."""
+    current, goal = torch.zeros(1, 4, CELLS, CELLS), torch.zeros(1, 4, CELLS, CELLS)
+    for row, col in [(3, 4), (3, 5)]:
+        goal[0, :, row, col] = E[0]
+        current[0, :, row, col] = 0.6 * E[0] + 0.8 * E[1]
+    for row, col in [(11, 2), (11, 3), (11, 4)]:
+        current[0, :, row, col] = E[0]
+    for row, col in [(7, 10), (8, 10), (9, 10)]:
+        goal[0, :, row, col] = E[0]
+    return current, goal, current.norm(dim=1) > 0, goal.norm(dim=1) > 0
+
+
+def test_a_placed_object_off_its_pose_is_contested_only_by_a_rival_no_other_goal_shows_better():
+    """The placed bar's goal window matches it at 0.6 and the three-cell bar at 0.82: any rival
+    contests it (a blocker, lifted again). The three-cell bar's own free goal shows it in full (1.0),
+    so with the ``preferring`` rule it is that goal's and contests nothing. A real blocker stays one:
+    in ``blocker_scene`` the L's goal window shows the L better than any other goal does."""
+    settings = dict(crop=5, num_rotations=4, margin=0.05, candidates=6)
+    assert blocking_cells(*off_pose_scene(), **settings)[0].nonzero().tolist() == [[3, 4], [3, 5]]
+    assert not blocking_cells(*off_pose_scene(), **settings, rivals=RIVAL_RULES["preferring"]).any()
+    settings = dict(crop=3, num_rotations=4, margin=0.05, candidates=4)
+    for rule in RIVAL_RULES.values():
+        assert blocking_cells(*blocker_scene(), **settings, rivals=rule)[0].nonzero().tolist() == [[3, 10]]
+
+
+def test_rivals_is_a_validated_config_value_and_reaches_eq3():
+    eq3 = {"similarity": "pixel_heights", "uncontested": True}
+    pixels = {"features": "pixels"}
+    assert QNetConfig(eq3=eq3, eq4=pixels).eq3.rivals == "anyone"
+    config = QNetConfig(eq3={**eq3, "rivals": "preferring"}, eq4=pixels)
+    with pytest.raises(ValueError, match="eq3.rivals='some' is not supported"):
+        QNetConfig(eq3={**eq3, "rivals": "some"}, eq4=pixels)
+    with pytest.raises(ValueError, match="needs eq3.uncontested=True"):
+        QNetConfig(eq3={"similarity": "pixel_heights", "rivals": "preferring"}, eq4=pixels)
+    current, goal, occupied_now, occupied_goal = off_pose_scene()
+    tallest = (occupied_now.float().unsqueeze(1), occupied_goal.float().unsqueeze(1))
+    blockers = {}
+    for rivals in ("anyone", config.eq3.rivals):
+        features = PixelFeatures(4, torch.device("cpu"))  # its stride: the tallest pixels, unused here
+        rule = RIVAL_RULES[rivals]
+        similarity = UncontestedSimilarity(None, features, 0.0, 4, 5, centred=False, rivals=rule)
+        blockers[rivals] = similarity.blockers(current[:, :1], current, goal, *tallest)
+    assert blockers["anyone"][0, 0, 3, 4] == 1.0 and not blockers["preferring"].any()
 
 
 def test_eq3_keeps_the_features_of_a_blocker():

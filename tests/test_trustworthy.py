@@ -72,7 +72,7 @@ def test_refused_resume_leaves_the_run_byte_identical(run_copy, capsys, override
 def test_a_run_saved_before_a_config_field_existed_resumes_with_its_default(run_copy):
     """A checkpoint written by an earlier version has the flat key names of that time
     (``model.place_template``, ``RENAMED_KEYS``) and lacks the config fields added since (here
-    ``model.place_occupancy_weight``, ``model.eq4.sub_rotations``, ``model.eq4.own_goal*``, ``model.eq3.uncontested*``, ``model.eq3.free_goal_claims``, ``model.eq3.claimants`` and ``model.eq3.blocker_frames``, whose
+    ``model.place_occupancy_weight``, ``model.eq4.sub_rotations``, ``model.eq4.own_goal*``, ``model.eq3.uncontested*``, ``model.eq3.free_goal_claims``, ``model.eq3.claimants``, ``model.eq3.rivals`` and ``model.eq3.blocker_frames``, whose
     defaults change nothing):
     the resume maps the names and takes the defaults."""
     from rearrange.training.checkpoint import load_tensors, save_tensors
@@ -91,6 +91,7 @@ def test_a_run_saved_before_a_config_field_existed_resumes_with_its_default(run_
                 "uncontested_margin": 0.05,
                 "free_goal_claims": False,
                 "claimants": "standing",
+                "rivals": "anyone",
                 "blocker_frames": "each",
             },
             ("model", "eq4"): {

@@ -47,6 +47,7 @@ PLACE_VALUES = ("eq4", "learned")  # rearrange.modules.place_values.PLACE_VALUE_
 OWN_GOALS = ("best", "uncontested")  # rearrange.modules.own_goals.OWN_GOAL_PARTS
 BLOCKER_FRAMES = ("each", "first")  # rearrange.modules.own_goals.UncontestedSimilarity
 CLAIMANTS = ("standing", "anywhere")  # rearrange.modules.own_goals.CLAIM_RULES
+RIVALS = ("anyone", "preferring")  # rearrange.modules.own_goals.RIVAL_RULES
 HEIGHT_LEVELS = (3, 4, 5, 7, 9, 13)  # PixelFeatures' height kernels from 0 to 6 cm: 7 gives 1 cm apart, sigma 5 mm
 
 Switch = Union[bool, str]
@@ -129,6 +130,12 @@ class Eq3Config:
             (``own_goals.free_goal_owners``: an object beside a look-alike's goal, or across its edge,
             looks placed to Eq. 3's window and stands on no goal cell of its own). Needs
             ``free_goal_claims``. No weights depend on it.
+        rivals: which objects may contest the goal window under an object, one of ``RIVALS``
+            (``own_goals.RIVAL_RULES``): ``"anyone"``, every object more than half a template away;
+            ``"preferring"``, those that no other goal window shows better where they stand
+            (``own_goals.preferring_rivals``: a placed object a little off its pose is otherwise
+            contested by an object of its height that belongs to another goal). Needs
+            ``uncontested``. No weights depend on it.
         blocker_frames: where a decision finds the blockers (and claims), one of ``BLOCKER_FRAMES``:
             ``"each"``, in each of its F frames' own turned view; ``"first"``, in frame 0's, turned
             into the others (needs ``mode="fast"``: quarter-turn frames), a fraction of the cost;
@@ -144,6 +151,7 @@ class Eq3Config:
     uncontested_margin: float = 0.05
     free_goal_claims: bool = False
     claimants: str = "standing"
+    rivals: str = "anyone"
     blocker_frames: str = "each"
 
     def __post_init__(self) -> None:
@@ -165,6 +173,9 @@ class Eq3Config:
             raise ValueError(
                 f"eq3.claimants={self.claimants!r} says whom free goals claim: it needs eq3.free_goal_claims=True"
             )
+        _one_of("eq3.rivals", self.rivals, RIVALS)
+        if self.rivals != "anyone" and not self.uncontested:
+            raise ValueError(f"eq3.rivals={self.rivals!r} says who contests a goal: it needs eq3.uncontested=True")
         _one_of("eq3.blocker_frames", self.blocker_frames, BLOCKER_FRAMES)
 
 

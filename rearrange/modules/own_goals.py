@@ -200,7 +200,8 @@ class UncontestedSimilarity(nn.Module):
 
     The blockers (``blocking_cells``, in ``features``, Eq. 4's pooled heightmaps, of the current view
     and the goal) are objects standing where the goal shows another object in view better than
-    them by more than ``margin``: the GRASP head sees them as any misplaced object. With
+    them by more than ``margin`` (``rivals``: a rule of ``RIVAL_RULES``, which objects may; None:
+    any other): the GRASP head sees them as any misplaced object. With
     ``claims`` (a rule of ``CLAIM_RULES``, or None), also the objects that a goal nobody stands on
     claims. ``first_frame_turned``: a decision finds them in its frame 0 and turns the map into the other
     frames (``Eq3Config.blocker_frames="first"``). The map is at
@@ -222,10 +223,11 @@ class UncontestedSimilarity(nn.Module):
         centred: bool = True,
         claims=None,
         first_frame_turned: bool = False,
+        rivals=None,
     ):
         super().__init__()
         self.inner, self.features = inner, features
-        self.claims, self.first_frame_turned = claims, first_frame_turned
+        self.claims, self.first_frame_turned, self.rivals = claims, first_frame_turned, rivals
         self.tallest = TallestPixels(features.stride)
         self.occupancy_height, self.num_rotations, self.crop_cells = occupancy_height, num_rotations, crop_cells
         self.margin, self.candidates = margin, candidates
@@ -256,7 +258,7 @@ class UncontestedSimilarity(nn.Module):
         occupied_goal = tallest_goal[:, 0] > self.occupancy_height
         current, goal = self.normalise(current), self.normalise(goal)
         views = (current, goal, occupied_now, occupied_goal, self.crop_cells, self.num_rotations)
-        blockers, standing_matches = contested_cells(*views, self.margin, self.candidates)
+        blockers, standing_matches = contested_cells(*views, self.margin, self.candidates, self.rivals)
         if self.claims is not None:
             blockers |= self.claims(*views, self.margin, self.candidates, standing_matches)
         size = similarity_maps.shape[-2:]
@@ -324,24 +326,36 @@ TIE = 1e-6  # matches this close to the best are as good
 
 
 def blocking_cells(
-    current, goal, occupied_now, occupied_goal, crop: int, num_rotations: int, margin: float, candidates: int
+    current,
+    goal,
+    occupied_now,
+    occupied_goal,
+    crop: int,
+    num_rotations: int,
+    margin: float,
+    candidates: int,
+    rivals=None,
 ) -> torch.Tensor:
     """Cells of objects standing where the goal shows another object in view better: [B, h, w] bool.
 
     In turn, up to ``candidates`` times, the first cell occupied now and in the goal that no earlier
     turn covered (the one most surrounded by others, an object's inside): its goal window (cut to the
     goal's occupied cells, ``match_back``) against the current view, on the object there (windows
-    within ``STANDING_RADIUS`` cells, as a placed object may be off its goal by that much) and
-    elsewhere (more than half a template away). Contested: the occupied cells within half a template
-    are a blocker's. Either way those cells are covered.
+    within ``STANDING_RADIUS`` cells, as a placed object may be off its goal by that much) and on its
+    rivals (``rivals``, a rule of ``RIVAL_RULES``; None: ``any_rival``, every object more than half a
+    template away). Contested: the occupied cells within half a template are a blocker's. Either way
+    those cells are covered.
     """
-    return contested_cells(current, goal, occupied_now, occupied_goal, crop, num_rotations, margin, candidates)[0]
+    views = (current, goal, occupied_now, occupied_goal, crop, num_rotations)
+    return contested_cells(*views, margin, candidates, rivals)[0]
 
 
-def contested_cells(current, goal, occupied_now, occupied_goal, crop, num_rotations, margin, candidates):
+def contested_cells(current, goal, occupied_now, occupied_goal, crop, num_rotations, margin, candidates, rivals=None):
     """``blocking_cells``' blockers [B, h, w] bool and, on each covered object's cells, how well the
     goal window under it matches it (its ``standing`` match; -1 where none was computed) [B, h, w]."""
     half = crop // 2
+    views = (current, goal, occupied_now, occupied_goal, crop, num_rotations)
+    rival_cells = (rivals or any_rival)(*views, candidates)
     todo = occupied_now & occupied_goal
     blockers = torch.zeros_like(todo)
     standing_matches = torch.full(todo.shape, -1.0, device=current.device)
@@ -351,13 +365,54 @@ def contested_cells(current, goal, occupied_now, occupied_goal, crop, num_rotati
         row, col, active, match = next_goal_window(todo, current, goal, occupied_goal, crop, num_rotations)
         region = square_around(row, col, half, current.shape[-2:]) & occupied_now
         standing = region_best(match, square_around(row, col, STANDING_RADIUS, current.shape[-2:]))
-        other = region_best(match, occupied_now & ~square_around(row, col, half, current.shape[-2:]))
+        other = region_best(match, rival_cells(row, col, match))
         contested = active & (other > standing + margin)
         blockers |= contested.view(-1, 1, 1) & region
         covered = active.view(-1, 1, 1) & region
         standing_matches = torch.where(covered, standing.view(-1, 1, 1), standing_matches)
         todo &= ~covered
     return blockers, standing_matches
+
+
+def any_rival(current, goal, occupied_now, occupied_goal, crop: int, num_rotations: int, candidates: int):
+    """A rival rule (``RIVAL_RULES["anyone"]``): a goal window at cell (row, col) [B] may be contested
+    by every object in view more than half a template from it. Returns ``(row, col, match) -> [B, h, w]
+    bool``, the rivals' cells (``match``, the window's [B, h, w], is not needed here)."""
+    size = current.shape[-2:]
+    return lambda row, col, match: occupied_now & ~square_around(row, col, crop // 2, size)
+
+
+def preferring_rivals(current, goal, occupied_now, occupied_goal, crop: int, num_rotations: int, candidates: int):
+    """A rival rule (``RIVAL_RULES["preferring"]``): of ``any_rival``'s cells, those where the window
+    matches at least as well as every other goal window does nearby (within ``STANDING_RADIUS``).
+
+    An object that another goal shows better is that goal's, not this one's: without the rule, a
+    placed object whose pose is a little off (a PLACE turns by whole steps of 2 pi / R) is contested
+    by any object of its colour and height that matches its window better than it does, such as one
+    lying far from its own free goal, and it is lifted again and again. The other goal windows are
+    those of every goal cell (``next_goal_window`` in turn, up to ``candidates`` times, whether
+    someone stands on them or not) more than half a template from the asked window's cell.
+    """
+    size, half = current.shape[-2:], crop // 2
+    windows, todo = [], occupied_goal.clone()
+    for _ in range(candidates):
+        if not bool(todo.any()):
+            break
+        row, col, active, match = next_goal_window(todo, current, goal, occupied_goal, crop, num_rotations)
+        windows.append((row, col, active, match))
+        todo &= ~(active.view(-1, 1, 1) & square_around(row, col, half, size) & occupied_goal)
+    elsewhere = any_rival(current, goal, occupied_now, occupied_goal, crop, num_rotations, candidates)
+
+    def rival_cells(row, col, match):
+        best_other = match.new_full(match.shape, -1.0)
+        for other_row, other_col, active, other in windows:
+            apart = active & (torch.maximum((other_row - row).abs(), (other_col - col).abs()) > half)
+            best_other = torch.where(apart.view(-1, 1, 1), torch.maximum(best_other, other), best_other)
+        near = 2 * STANDING_RADIUS + 1
+        best_other = F.max_pool2d(best_other.unsqueeze(1), near, stride=1, padding=STANDING_RADIUS)[:, 0]
+        return elsewhere(row, col, match) & (match >= best_other)
+
+    return rival_cells
 
 
 def free_goal_claimants(
@@ -492,6 +547,9 @@ def best_beyond(values: torch.Tensor, radius: int) -> torch.Tensor:
 
 CLAIM_RULES = {"standing": free_goal_claimants, "anywhere": free_goal_owners}
 """``Eq3Config.claimants`` -> which objects a free goal may claim (``UncontestedSimilarity``'s ``claims``)."""
+
+RIVAL_RULES = {"anyone": any_rival, "preferring": preferring_rivals}
+"""``Eq3Config.rivals`` -> which objects may contest a goal window (``UncontestedSimilarity``'s ``rivals``)."""
 
 
 def _best(eq4) -> BestMatch:

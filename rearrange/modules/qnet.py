@@ -58,7 +58,7 @@ from rearrange.modules.feature_cache import FeatureCache
 from rearrange.modules.feature_sources import EQ3_SIMILARITY_SOURCES, EQ4_FEATURE_SOURCES
 from rearrange.modules.goal_inputs import PUSH_GOAL_INPUTS
 from rearrange.modules.heads import GraspHead, PlaceHead, PushHead
-from rearrange.modules.own_goals import CLAIM_RULES, OWN_GOAL_PARTS, UncontestedSimilarity
+from rearrange.modules.own_goals import CLAIM_RULES, OWN_GOAL_PARTS, RIVAL_RULES, UncontestedSimilarity
 from rearrange.modules.place_templates import PLACE_TEMPLATE_PARTS
 from rearrange.modules.place_values import PLACE_VALUE_PARTS
 from rearrange.modules.rotations import RotationFrames, evaluate_rotated, pad_center, quarter_turns, rotate
@@ -129,6 +129,7 @@ class RearrangeQNetwork(nn.Module):
                 centred=config.centre_correlations,
                 claims=CLAIM_RULES[config.eq3.claimants] if config.eq3.free_goal_claims else None,
                 first_frame_turned=config.eq3.blocker_frames == "first",
+                rivals=RIVAL_RULES[config.eq3.rivals],
             )
         self.goal_cache = FeatureCache()
         self.grasp_cache = FeatureCache()

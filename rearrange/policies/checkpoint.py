@@ -28,6 +28,7 @@ DECISION_KEYS = (
     "model.eq3.uncontested_margin",
     "model.eq3.free_goal_claims",
     "model.eq3.claimants",
+    "model.eq3.rivals",
     "model.eq3.blocker_frames",
     "model.eq4.template",
     "model.eq4.occupancy_weight",

@@ -94,6 +94,7 @@ ADDED_SINCE_FROZEN = {
     ("model", "eq3", "uncontested_margin"): 0.05,
     ("model", "eq3", "free_goal_claims"): False,
     ("model", "eq3", "claimants"): "standing",
+    ("model", "eq3", "rivals"): "anyone",
     ("model", "eq3", "blocker_frames"): "each",
 }
 
