@@ -29,9 +29,11 @@ heightmaps, "the held object" the pixels the GRASP lifted (``correlation.lifted_
   where left out) and whether an own goal was found ([N] bool).
 - Eq. 3's blockers (``Eq3Config.uncontested``): ``UncontestedSimilarity`` wraps Eq. 3's similarity
   source and adds a map of the objects that stand where the goal shows another object in view
-  better (``blocking_cells``) and, with ``Eq3Config.free_goal_claims``, of those that a goal nobody
-  stands on claims (``CLAIM_RULES``: ``free_goal_claimants``, of the objects standing on goal cells,
-  or ``free_goal_owners``, of any object in view); Eq. 3's similarity is 0 on them.
+  better (``blocking_cells``; ``RIVAL_RULES``, ``Eq3Config.rivals``: ``any_rival``, any other object,
+  or ``preferring_rivals``, those no other goal shows better) and, with ``Eq3Config.free_goal_claims``,
+  of those that a goal nobody stands on claims (``CLAIM_RULES``: ``free_goal_claimants``, of the
+  objects standing on goal cells, or ``free_goal_owners``, of any object in view); Eq. 3's similarity
+  is 0 on them.
 """
 
 from __future__ import annotations
