@@ -7,7 +7,7 @@ import torch
 
 from rearrange.modules import PlaceHead
 from rearrange.modules.backbones import PixelFeatures
-from rearrange.modules.config import OWN_GOALS, QNetConfig
+from rearrange.modules.config import OWN_GOALS, RIVALS, QNetConfig
 from rearrange.modules.goal_inputs import SubtractGoalMatch
 from rearrange.modules.own_goals import (
     CLAIM_RULES,
@@ -170,7 +170,7 @@ def test_blockers_and_claims_turn_with_the_view():
     others = (
         (free_goal_owners, beside_scene(), 5),
         (free_goal_owners, claimant_scene(), 5),
-        (preferring, blocker_scene(), 3),
+        (preferring, two_contests_scene(), 5),
     )
     for part, scene, crop in (*parts, *others):
         settings = dict(crop=crop, num_rotations=4, margin=0.05, candidates=6)
@@ -316,22 +316,55 @@ def off_pose_scene():
     return current, goal, current.norm(dim=1) > 0, goal.norm(dim=1) > 0
 
 
+def two_contests_scene():
+    """``off_pose_scene`` and ``blocker_scene`` side by side on 32 x 32 cells (the second one 16 cells
+    down and right): a placed bar off its pose and a real blocker."""
+    current, goal = torch.zeros(1, 4, 32, 32), torch.zeros(1, 4, 32, 32)
+    for (now, then, *_), corner in ((off_pose_scene(), 0), (blocker_scene(), 16)):
+        current[..., corner : corner + CELLS, corner : corner + CELLS] = now
+        goal[..., corner : corner + CELLS, corner : corner + CELLS] = then
+    return current, goal, current.norm(dim=1) > 0, goal.norm(dim=1) > 0
+
+
 def test_a_placed_object_off_its_pose_is_contested_only_by_a_rival_no_other_goal_shows_better():
     """The placed bar's goal window matches it at 0.6 and the three-cell bar at 0.82: any rival
     contests it (a blocker, lifted again). The three-cell bar's own free goal shows it in full (1.0),
     so with the ``preferring`` rule it is that goal's and contests nothing. A real blocker stays one:
-    in ``blocker_scene`` the L's goal window shows the L better than any other goal does."""
-    settings = dict(crop=5, num_rotations=4, margin=0.05, candidates=6)
-    assert blocking_cells(*off_pose_scene(), **settings)[0].nonzero().tolist() == [[3, 4], [3, 5]]
-    assert not blocking_cells(*off_pose_scene(), **settings, rivals=RIVAL_RULES["preferring"]).any()
-    settings = dict(crop=3, num_rotations=4, margin=0.05, candidates=4)
+    the L's goal window shows the L better than any other goal does."""
+    settings = dict(crop=5, num_rotations=4, margin=0.05, candidates=8)
+    bar, blocker = [[3, 4], [3, 5]], [[16 + 3, 16 + 10]]
+    assert blocking_cells(*two_contests_scene(), **settings)[0].nonzero().tolist() == bar + blocker
+    preferring = blocking_cells(*two_contests_scene(), **settings, rivals=RIVAL_RULES["preferring"])
+    assert preferring[0].nonzero().tolist() == blocker
+    # a batch of scenes is each scene on its own
+    scenes = [two_contests_scene(), off_pose_scene(), blocker_scene()]
+    scenes[1:] = [[torch.nn.functional.pad(m, (0, 16, 0, 16)) for m in scene] for scene in scenes[1:]]
+    batch = [torch.cat(maps) for maps in zip(*scenes)]
+    alone = torch.cat([blocking_cells(*scene, **settings, rivals=RIVAL_RULES["preferring"]) for scene in scenes])
+    assert alone.flatten(1).any(1).tolist() == [True, False, True]  # the bar alone has none, under this rule
+    assert torch.equal(blocking_cells(*batch, **settings, rivals=RIVAL_RULES["preferring"]), alone)
+
+
+def test_a_placed_neighbour_does_not_hide_the_rival_that_owns_the_window():
+    """``blocker_scene`` with the L seen a little off (cosine 0.95) and two one-cell objects placed at
+    their goals two cells from it, each shown in full by its own goal window. Where the L stands, its
+    own window (the one the one-cell object stands on) shows it best; its neighbours' windows, best on
+    them, must not count for it: the one-cell object on its goal is still a blocker."""
+    current, goal, _, _ = blocker_scene()
+    for row, col in [(12, 3), (13, 3), (12, 2)]:
+        current[0, :, row, col] = 0.95 * E[0] + (1 - 0.95**2) ** 0.5 * E[1]
+    for row, col in [(10, 3), (14, 1)]:
+        current[0, :, row, col] = goal[0, :, row, col] = E[0]
+    scene = (current, goal, current.norm(dim=1) > 0, goal.norm(dim=1) > 0)
+    settings = dict(crop=3, num_rotations=4, margin=0.05, candidates=6)
     for rule in RIVAL_RULES.values():
-        assert blocking_cells(*blocker_scene(), **settings, rivals=rule)[0].nonzero().tolist() == [[3, 10]]
+        assert blocking_cells(*scene, **settings, rivals=rule)[0].nonzero().tolist() == [[3, 10]]
 
 
-def test_rivals_is_a_validated_config_value_and_reaches_eq3():
+def test_rivals_is_a_validated_config_value_and_reaches_the_blockers():
     eq3 = {"similarity": "pixel_heights", "uncontested": True}
     pixels = {"features": "pixels"}
+    assert set(RIVAL_RULES) == set(RIVALS)
     assert QNetConfig(eq3=eq3, eq4=pixels).eq3.rivals == "anyone"
     config = QNetConfig(eq3={**eq3, "rivals": "preferring"}, eq4=pixels)
     with pytest.raises(ValueError, match="eq3.rivals='some' is not supported"):

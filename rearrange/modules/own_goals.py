@@ -229,7 +229,8 @@ class UncontestedSimilarity(nn.Module):
     ):
         super().__init__()
         self.inner, self.features = inner, features
-        self.claims, self.first_frame_turned, self.rivals = claims, first_frame_turned, rivals
+        self.claims, self.first_frame_turned = claims, first_frame_turned
+        self.rivals = any_rival if rivals is None else rivals
         self.tallest = TallestPixels(features.stride)
         self.occupancy_height, self.num_rotations, self.crop_cells = occupancy_height, num_rotations, crop_cells
         self.margin, self.candidates = margin, candidates
@@ -327,6 +328,48 @@ STANDING_RADIUS = 2  # cells: windows this close to a goal window's cell are the
 TIE = 1e-6  # matches this close to the best are as good
 
 
+def any_rival(current, goal, occupied_now, occupied_goal, crop: int, num_rotations: int, candidates: int):
+    """A rival rule (``RIVAL_RULES["anyone"]``): a goal window at cell (row, col) [B] may be contested
+    by every object in view more than half a template from it. Returns ``(row, col, match) -> [B, h, w]
+    bool``, the rivals' cells (``match``, the window's [B, h, w], is not needed here)."""
+    size = current.shape[-2:]
+    return lambda row, col, match: occupied_now & ~square_around(row, col, crop // 2, size)
+
+
+OWN_CELL_RADIUS = 1  # cells: an object's best cells for two goal windows lie this close; wider mixes in a neighbour
+
+
+def preferring_rivals(current, goal, occupied_now, occupied_goal, crop: int, num_rotations: int, candidates: int):
+    """A rival rule (``RIVAL_RULES["preferring"]``): of ``any_rival``'s cells, those where the window
+    matches at least as well (to ``TIE``) as every other goal window does within ``OWN_CELL_RADIUS``.
+    Returns ``(row, col, match) -> [B, h, w] bool`` as ``any_rival`` does.
+
+    An object that another goal shows better is that goal's, not this one's: without the rule, a
+    placed object whose pose is a little off (a PLACE turns by whole steps of 2 pi / R) is contested
+    by any object of its colour and height that matches its window better than it does, such as one
+    lying far from its own free goal, and it is lifted again and again. The other goal windows are
+    those of every goal cell (``goal_windows`` of the occupied goal cells, whether someone stands on
+    them or not; matched back once, when first asked) more than half a template from the asked
+    window's cell.
+    """
+    half = crop // 2
+    elsewhere = any_rival(current, goal, occupied_now, occupied_goal, crop, num_rotations, candidates)
+    windows = []
+
+    def rival_cells(row, col, match):
+        if not windows:
+            windows.extend(goal_windows(occupied_goal, current, goal, occupied_goal, crop, num_rotations, candidates))
+        best_other = match.new_full(match.shape, -1.0)
+        for other_row, other_col, active, other in windows:
+            apart = active & (torch.maximum((other_row - row).abs(), (other_col - col).abs()) > half)
+            best_other = torch.where(apart.view(-1, 1, 1), torch.maximum(best_other, other), best_other)
+        size = 2 * OWN_CELL_RADIUS + 1
+        best_other = F.max_pool2d(best_other.unsqueeze(1), size, stride=1, padding=OWN_CELL_RADIUS)[:, 0]
+        return elsewhere(row, col, match) & (match >= best_other - TIE)
+
+    return rival_cells
+
+
 def blocking_cells(
     current,
     goal,
@@ -336,7 +379,7 @@ def blocking_cells(
     num_rotations: int,
     margin: float,
     candidates: int,
-    rivals=None,
+    rivals=any_rival,
 ) -> torch.Tensor:
     """Cells of objects standing where the goal shows another object in view better: [B, h, w] bool.
 
@@ -344,20 +387,22 @@ def blocking_cells(
     turn covered (the one most surrounded by others, an object's inside): its goal window (cut to the
     goal's occupied cells, ``match_back``) against the current view, on the object there (windows
     within ``STANDING_RADIUS`` cells, as a placed object may be off its goal by that much) and on its
-    rivals (``rivals``, a rule of ``RIVAL_RULES``; None: ``any_rival``, every object more than half a
-    template away). Contested: the occupied cells within half a template are a blocker's. Either way
+    rivals (``rivals``, a rule of ``RIVAL_RULES``: by default ``any_rival``, every object more than half
+    a template away). Contested: the occupied cells within half a template are a blocker's. Either way
     those cells are covered.
     """
     views = (current, goal, occupied_now, occupied_goal, crop, num_rotations)
     return contested_cells(*views, margin, candidates, rivals)[0]
 
 
-def contested_cells(current, goal, occupied_now, occupied_goal, crop, num_rotations, margin, candidates, rivals=None):
+def contested_cells(
+    current, goal, occupied_now, occupied_goal, crop, num_rotations, margin, candidates, rivals=any_rival
+):
     """``blocking_cells``' blockers [B, h, w] bool and, on each covered object's cells, how well the
     goal window under it matches it (its ``standing`` match; -1 where none was computed) [B, h, w]."""
     half = crop // 2
     views = (current, goal, occupied_now, occupied_goal, crop, num_rotations)
-    rival_cells = (rivals or any_rival)(*views, candidates)
+    rival_cells = rivals(*views, candidates)
     todo = occupied_now & occupied_goal
     blockers = torch.zeros_like(todo)
     standing_matches = torch.full(todo.shape, -1.0, device=current.device)
@@ -374,47 +419,6 @@ def contested_cells(current, goal, occupied_now, occupied_goal, crop, num_rotati
         standing_matches = torch.where(covered, standing.view(-1, 1, 1), standing_matches)
         todo &= ~covered
     return blockers, standing_matches
-
-
-def any_rival(current, goal, occupied_now, occupied_goal, crop: int, num_rotations: int, candidates: int):
-    """A rival rule (``RIVAL_RULES["anyone"]``): a goal window at cell (row, col) [B] may be contested
-    by every object in view more than half a template from it. Returns ``(row, col, match) -> [B, h, w]
-    bool``, the rivals' cells (``match``, the window's [B, h, w], is not needed here)."""
-    size = current.shape[-2:]
-    return lambda row, col, match: occupied_now & ~square_around(row, col, crop // 2, size)
-
-
-def preferring_rivals(current, goal, occupied_now, occupied_goal, crop: int, num_rotations: int, candidates: int):
-    """A rival rule (``RIVAL_RULES["preferring"]``): of ``any_rival``'s cells, those where the window
-    matches at least as well as every other goal window does nearby (within ``STANDING_RADIUS``).
-
-    An object that another goal shows better is that goal's, not this one's: without the rule, a
-    placed object whose pose is a little off (a PLACE turns by whole steps of 2 pi / R) is contested
-    by any object of its colour and height that matches its window better than it does, such as one
-    lying far from its own free goal, and it is lifted again and again. The other goal windows are
-    those of every goal cell (``next_goal_window`` in turn, up to ``candidates`` times, whether
-    someone stands on them or not) more than half a template from the asked window's cell.
-    """
-    size, half = current.shape[-2:], crop // 2
-    windows, todo = [], occupied_goal.clone()
-    for _ in range(candidates):
-        if not bool(todo.any()):
-            break
-        row, col, active, match = next_goal_window(todo, current, goal, occupied_goal, crop, num_rotations)
-        windows.append((row, col, active, match))
-        todo &= ~(active.view(-1, 1, 1) & square_around(row, col, half, size) & occupied_goal)
-    elsewhere = any_rival(current, goal, occupied_now, occupied_goal, crop, num_rotations, candidates)
-
-    def rival_cells(row, col, match):
-        best_other = match.new_full(match.shape, -1.0)
-        for other_row, other_col, active, other in windows:
-            apart = active & (torch.maximum((other_row - row).abs(), (other_col - col).abs()) > half)
-            best_other = torch.where(apart.view(-1, 1, 1), torch.maximum(best_other, other), best_other)
-        near = 2 * STANDING_RADIUS + 1
-        best_other = F.max_pool2d(best_other.unsqueeze(1), near, stride=1, padding=STANDING_RADIUS)[:, 0]
-        return elsewhere(row, col, match) & (match >= best_other)
-
-    return rival_cells
 
 
 def free_goal_claimants(
@@ -464,20 +468,28 @@ def free_goal_claimants(
     return claimants
 
 
-def free_goal_windows(current, goal, occupied_now, occupied_goal, crop: int, num_rotations: int, candidates: int):
-    """The free goal windows in turn, as the claim rules ask them: up to ``candidates`` times, the first
-    cell occupied in the goal and not now that no earlier turn covered (``next_goal_window``), its goal
-    window matched back against the current view. Yields active [B] bool (a window was left), match
-    [B, h, w] and the cells within ``STANDING_RADIUS`` of the window's cell [B, h, w] bool (its owner,
-    a little off); the cells of the goal within half a template of it are covered for the next turn."""
+def goal_windows(todo, current, goal, occupied_goal, crop: int, num_rotations: int, candidates: int):
+    """The goal windows of the cells of ``todo`` [B, h, w] (bool) in turn: up to ``candidates`` times, the
+    first cell of ``todo`` that no earlier turn covered (``next_goal_window``), its goal window matched
+    back against the current view. Yields row, col [B], active [B] bool (a window was left) and match
+    [B, h, w]; the cells of the goal within half a template of it are covered for the next turn."""
     size, half = current.shape[-2:], crop // 2
-    todo = occupied_goal & ~occupied_now
+    todo = todo.clone()
     for _ in range(candidates):
         if not bool(todo.any()):
             return
         row, col, active, match = next_goal_window(todo, current, goal, occupied_goal, crop, num_rotations)
-        yield active, match, square_around(row, col, STANDING_RADIUS, size)
+        yield row, col, active, match
         todo &= ~(active.view(-1, 1, 1) & square_around(row, col, half, size) & occupied_goal)
+
+
+def free_goal_windows(current, goal, occupied_now, occupied_goal, crop: int, num_rotations: int, candidates: int):
+    """The free goal windows in turn, as the claim rules ask them (``goal_windows`` of the cells occupied
+    in the goal and not now). Yields active [B] bool (a window was left), match [B, h, w] and the cells
+    within ``STANDING_RADIUS`` of the window's cell [B, h, w] bool (its owner, a little off)."""
+    free = occupied_goal & ~occupied_now
+    for row, col, active, match in goal_windows(free, current, goal, occupied_goal, crop, num_rotations, candidates):
+        yield active, match, square_around(row, col, STANDING_RADIUS, current.shape[-2:])
 
 
 def _standing_matches(standing_matches, views, margin: float, candidates: int) -> torch.Tensor:
@@ -523,9 +535,9 @@ def free_goal_owners(
         best = claiming.flatten(1).amax(dim=1).view(-1, 1, 1)
         # every best cell (cells can tie: a turned view would break the tie elsewhere) against the
         # objects beyond half a template of it; a tie between two objects is no lead
-        rivals = best_beyond(torch.where(occupied_now & ~near, match, match.new_tensor(-1.0)), half)
+        best_elsewhere = best_beyond(torch.where(occupied_now & ~near, match, match.new_tensor(-1.0)), half)
         owner_nearby = region_best(match, near & occupied_now).view(-1, 1, 1)
-        leads = (claiming >= best - TIE) & (best > torch.maximum(rivals, owner_nearby) + margin)
+        leads = (claiming >= best - TIE) & (best > torch.maximum(best_elsewhere, owner_nearby) + margin)
         its_cells = F.max_pool2d(leads.float().unsqueeze(1), 2 * half + 1, stride=1, padding=half)[:, 0] > 0
         claimants |= active.view(-1, 1, 1) & its_cells & eligible
     return claimants
