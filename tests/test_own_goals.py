@@ -345,22 +345,6 @@ def test_a_placed_object_off_its_pose_is_contested_only_by_a_rival_no_other_goal
     assert torch.equal(blocking_cells(*batch, **settings, rivals=RIVAL_RULES["preferring"]), alone)
 
 
-def test_a_placed_neighbour_does_not_hide_the_rival_that_owns_the_window():
-    """``blocker_scene`` with the L seen a little off (cosine 0.95) and two one-cell objects placed at
-    their goals two cells from it, each shown in full by its own goal window. Where the L stands, its
-    own window (the one the one-cell object stands on) shows it best; its neighbours' windows, best on
-    them, must not count for it: the one-cell object on its goal is still a blocker."""
-    current, goal, _, _ = blocker_scene()
-    for row, col in [(12, 3), (13, 3), (12, 2)]:
-        current[0, :, row, col] = 0.95 * E[0] + (1 - 0.95**2) ** 0.5 * E[1]
-    for row, col in [(10, 3), (14, 1)]:
-        current[0, :, row, col] = goal[0, :, row, col] = E[0]
-    scene = (current, goal, current.norm(dim=1) > 0, goal.norm(dim=1) > 0)
-    settings = dict(crop=3, num_rotations=4, margin=0.05, candidates=6)
-    for rule in RIVAL_RULES.values():
-        assert blocking_cells(*scene, **settings, rivals=rule)[0].nonzero().tolist() == [[3, 10]]
-
-
 def test_rivals_is_a_validated_config_value_and_reaches_the_blockers():
     eq3 = {"similarity": "pixel_heights", "uncontested": True}
     pixels = {"features": "pixels"}

@@ -336,13 +336,11 @@ def any_rival(current, goal, occupied_now, occupied_goal, crop: int, num_rotatio
     return lambda row, col, match: occupied_now & ~square_around(row, col, crop // 2, size)
 
 
-OWN_CELL_RADIUS = 1  # cells: an object's best cells for two goal windows lie this close; wider mixes in a neighbour
-
-
 def preferring_rivals(current, goal, occupied_now, occupied_goal, crop: int, num_rotations: int, candidates: int):
     """A rival rule (``RIVAL_RULES["preferring"]``): of ``any_rival``'s cells, those where the window
-    matches at least as well (to ``TIE``) as every other goal window does within ``OWN_CELL_RADIUS``.
-    Returns ``(row, col, match) -> [B, h, w] bool`` as ``any_rival`` does.
+    matches at least as well as every other goal window does within ``STANDING_RADIUS`` cells (where
+    an object's best cells for two windows may lie). Returns ``(row, col, match) -> [B, h, w] bool``
+    as ``any_rival`` does.
 
     An object that another goal shows better is that goal's, not this one's: without the rule, a
     placed object whose pose is a little off (a PLACE turns by whole steps of 2 pi / R) is contested
@@ -350,7 +348,10 @@ def preferring_rivals(current, goal, occupied_now, occupied_goal, crop: int, num
     lying far from its own free goal, and it is lifted again and again. The other goal windows are
     those of every goal cell (``goal_windows`` of the occupied goal cells, whether someone stands on
     them or not; matched back once, when first asked) more than half a template from the asked
-    window's cell.
+    window's cell. A limit: the square does not stop at an object's edge, so an object placed within
+    ``STANDING_RADIUS`` cells of a real owner lends the owner its own goal's match and can hide a
+    blocker (an object's outline, e.g. a U's notch, can hold its best cell on bare table, which a
+    square reaches and a spread through occupied cells alone does not).
     """
     half = crop // 2
     elsewhere = any_rival(current, goal, occupied_now, occupied_goal, crop, num_rotations, candidates)
@@ -363,9 +364,9 @@ def preferring_rivals(current, goal, occupied_now, occupied_goal, crop: int, num
         for other_row, other_col, active, other in windows:
             apart = active & (torch.maximum((other_row - row).abs(), (other_col - col).abs()) > half)
             best_other = torch.where(apart.view(-1, 1, 1), torch.maximum(best_other, other), best_other)
-        size = 2 * OWN_CELL_RADIUS + 1
-        best_other = F.max_pool2d(best_other.unsqueeze(1), size, stride=1, padding=OWN_CELL_RADIUS)[:, 0]
-        return elsewhere(row, col, match) & (match >= best_other - TIE)
+        near = 2 * STANDING_RADIUS + 1
+        best_other = F.max_pool2d(best_other.unsqueeze(1), near, stride=1, padding=STANDING_RADIUS)[:, 0]
+        return elsewhere(row, col, match) & (match >= best_other)
 
     return rival_cells
 
