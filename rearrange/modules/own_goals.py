@@ -350,8 +350,8 @@ def preferring_rivals(current, goal, occupied_now, occupied_goal, crop: int, num
     them or not; matched back once, when first asked) more than half a template from the asked
     window's cell. A limit: the square does not stop at an object's edge, so an object placed within
     ``STANDING_RADIUS`` cells of a real owner lends the owner its own goal's match and can hide a
-    blocker (an object's outline, e.g. a U's notch, can hold its best cell on bare table, which a
-    square reaches and a spread through occupied cells alone does not).
+    blocker (a smaller square, or one that spreads through occupied cells alone, misses the other
+    window's best cell on the rival in the case the rule is for; docs/ablations.md).
     """
     half = crop // 2
     elsewhere = any_rival(current, goal, occupied_now, occupied_goal, crop, num_rotations, candidates)
